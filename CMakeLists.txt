@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.25)
+project(meshtalk_edge VERSION 0.1.0 LANGUAGES C CXX)
+
+# Layout and dependencies between folders: ../shared/DESIGN.md, "Folders and targets".
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+option(MT_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
+set(MT_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
+option(MT_BUILD_TESTS "Build the test suites" ON)
+
+include(GNUInstallDirs)
+include(cmake/MtWarnings.cmake)
+
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(hal)
+add_subdirectory(sim)
+add_subdirectory(inference)
+add_subdirectory(firmware-host)
+if(MT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(cmake/MtInstall.cmake)

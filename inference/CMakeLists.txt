@@ -1,0 +1,1 @@
+# The inference runtime (mt::mel, mt::runtime) arrives with issue 5; see DESIGN.md.

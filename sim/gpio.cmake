@@ -1,0 +1,1 @@
+# GPIO sources (filled in by the GPIO work).

@@ -1,0 +1,19 @@
+# One gtest binary per area. Labels: unit, sim, integration, slow (STYLE.md §13).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ...)
+function(mt_add_gtest name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
+                        mt::build_flags)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60
+                       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(audio)
+add_subdirectory(gpio)
+add_subdirectory(shm)
