@@ -2,12 +2,17 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Tests compute expectations in mixed arithmetic; -Wconversion there is noise. Linked after
+# mt::build_flags so that these come last on the command line.
+add_library(mt_test_flags INTERFACE)
+target_compile_options(mt_test_flags INTERFACE -Wno-conversion -Wno-old-style-cast)
+
 # mt_add_gtest(NAME SOURCES... LIBS ... LABELS ...)
 function(mt_add_gtest name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
-                        mt::build_flags)
+                        mt::build_flags mt_test_flags)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60
                        WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
