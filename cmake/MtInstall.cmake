@@ -1,1 +1,57 @@
-# Install rules and the CMake package config for libmeshtalk-client (filled in with the shm work).
+# Install rules (DESIGN.md, "Folders and targets"). Two components:
+#   meshtalk_client  libmeshtalk-client, its C headers (include/meshtalk/), the CMake package
+#                    MeshtalkClient (imported target Meshtalk::client) and meshtalk-client.pc
+#   meshtalk_cli     the `meshtalk` command-line tool
+# Another project then uses:  find_package(MeshtalkClient 0.1 REQUIRED)
+#                             target_link_libraries(app PRIVATE Meshtalk::client)
+# or:                         cc app.c $(pkg-config --cflags --libs meshtalk-client)
+include(CMakePackageConfigHelpers)
+
+set(MT_CLIENT_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/MeshtalkClient)
+
+install(TARGETS meshtalk-client EXPORT MeshtalkClientTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT meshtalk_client
+          NAMELINK_COMPONENT meshtalk_client
+  PUBLIC_HEADER DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/meshtalk COMPONENT meshtalk_client)
+install(EXPORT MeshtalkClientTargets
+  NAMESPACE Meshtalk::
+  FILE MeshtalkClientTargets.cmake
+  DESTINATION ${MT_CLIENT_CMAKE_DIR}
+  COMPONENT meshtalk_client)
+
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfig.cmake.in [=[
+@PACKAGE_INIT@
+# Imported target Meshtalk::client: libmeshtalk-client and its C headers <meshtalk/client.h>.
+include("${CMAKE_CURRENT_LIST_DIR}/MeshtalkClientTargets.cmake")
+check_required_components(MeshtalkClient)
+]=])
+configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfig.cmake
+  INSTALL_DESTINATION ${MT_CLIENT_CMAKE_DIR})
+# 0.x: minor versions may change the API, so only the same minor version is compatible.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/MeshtalkClientConfigVersion.cmake
+  DESTINATION ${MT_CLIENT_CMAKE_DIR} COMPONENT meshtalk_client)
+
+# pkg-config file; paths relative to its own folder so that `cmake --install --prefix` and a
+# moved tree both work.
+file(RELATIVE_PATH MT_PC_TO_PREFIX /${CMAKE_INSTALL_LIBDIR}/pkgconfig /)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc.in [=[
+prefix=${pcfiledir}/@MT_PC_TO_PREFIX@
+libdir=${prefix}/@CMAKE_INSTALL_LIBDIR@
+includedir=${prefix}/@CMAKE_INSTALL_INCLUDEDIR@
+
+Name: meshtalk-client
+Description: Reader of meshtalk face meshes from shared memory (C API)
+Version: @PROJECT_VERSION@
+Cflags: -I${includedir}
+Libs: -L${libdir} -lmeshtalk-client
+]=])
+configure_file(${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc.in
+  ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT meshtalk_client)
+
+install(TARGETS meshtalk RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_cli)

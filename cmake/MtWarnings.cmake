@@ -1,7 +1,7 @@
 # Warnings and sanitizers for every project target (STYLE.md §14).
 add_library(mt_build_flags INTERFACE)
 add_library(mt::build_flags ALIAS mt_build_flags)
-target_compile_options(mt_build_flags INTERFACE -Wall -Wextra -Wshadow -Wnon-virtual-dtor
+target_compile_options(mt_build_flags INTERFACE -Wall -Wextra -Wshadow $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor>
                        $<$<COMPILE_LANGUAGE:CXX>:-Wold-style-cast> -Wconversion -Wno-sign-conversion)
 if(MT_WERROR)
   target_compile_options(mt_build_flags INTERFACE -Werror)

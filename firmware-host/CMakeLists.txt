@@ -1,1 +1,40 @@
+# The shared-memory transport (DESIGN.md, "Shared-memory segment"):
+#   mt::shm               the writer (C++), used by meshtalkd and the tools
+#   meshtalk-client       libmeshtalk-client, the public C reader API (shared library, installed)
+#   meshtalk              the command-line tool (cli/): watch, record, bench, ...
+# Install rules: cmake/MtInstall.cmake.
 
+add_library(mt_shm STATIC src/shm/writer.cpp)
+add_library(mt::shm ALIAS mt_shm)
+target_include_directories(mt_shm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_shm PUBLIC mt::core PRIVATE mt::build_flags)
+
+add_library(meshtalk-client SHARED src/client/client.c)
+add_library(Meshtalk::client ALIAS meshtalk-client)
+target_include_directories(meshtalk-client PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(meshtalk-client PRIVATE MT_CLIENT_BUILDING)
+# mt_build_flags stays inside the build tree: the exported target must not name it.
+target_link_libraries(meshtalk-client PRIVATE $<BUILD_INTERFACE:mt::build_flags>)
+set_target_properties(meshtalk-client PROPERTIES
+  C_VISIBILITY_PRESET hidden
+  VERSION ${PROJECT_VERSION}
+  SOVERSION 0
+  EXPORT_NAME client
+  PUBLIC_HEADER "${CMAKE_CURRENT_SOURCE_DIR}/include/meshtalk/client.h;${CMAKE_CURRENT_SOURCE_DIR}/include/meshtalk/shm_layout.h")
+
+find_package(OpenMesh REQUIRED)
+add_executable(meshtalk
+  cli/main.cpp
+  cli/args.cpp
+  cli/frame_stream.cpp
+  cli/cmd_watch.cpp
+  cli/cmd_record.cpp
+  cli/cmd_bench.cpp)
+target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
+                      mt::build_flags)
+set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+# GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
+# vectors (std::construct_at of VectorT); it is not in our code.
+set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)

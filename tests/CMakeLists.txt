@@ -5,7 +5,7 @@ include(GoogleTest)
 # Tests compute expectations in mixed arithmetic; -Wconversion there is noise. Linked after
 # mt::build_flags so that these come last on the command line.
 add_library(mt_test_flags INTERFACE)
-target_compile_options(mt_test_flags INTERFACE -Wno-conversion -Wno-old-style-cast)
+target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGUAGE:CXX>:-Wno-old-style-cast>)
 
 # mt_add_gtest(NAME SOURCES... LIBS ... LABELS ...)
 function(mt_add_gtest name)

@@ -1,0 +1,249 @@
+// meshtalk facekit: the face-model folder (DESIGN.md, "Face model and data").
+//   meshtalk facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]
+//                          [--identities K] [--expressions FILE] [--landmarks FILE]
+//                          [--facekit DIR] [--json]
+//   meshtalk facekit info [--facekit DIR] [--topology narrow|full] [--json]
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <span>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "args.h"
+#include "mt/core/json.h"
+#include "mt/facekit/face_model.h"
+#include "mt/facekit/import.h"
+
+namespace mt::cli {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: meshtalk facekit SUBCOMMAND [options]   (meshtalk facekit SUBCOMMAND --help)\n\n"
+    "subcommands:\n"
+    "  import CHECKOUT --out DIR   build a face-model folder from an ICT-FaceKit checkout\n"
+    "  info                        load and validate a face-model folder, print its counts\n";
+
+std::string json_array(std::span<const float> values) {
+  std::ostringstream out;
+  out.precision(std::numeric_limits<float>::max_digits10);
+  out << "[";
+  for (std::size_t i = 0; i < values.size(); ++i) out << (i ? "," : "") << values[i];
+  out << "]";
+  return out.str();
+}
+
+// Names, one per line; blank lines and surrounding blanks ignored.
+Expected<std::vector<std::string>> read_names(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return make_error(Errc::kNotFound, path + ": cannot open");
+  std::vector<std::string> names;
+  for (std::string line; std::getline(in, line);) {
+    const auto b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    names.push_back(line.substr(b, line.find_last_not_of(" \t\r") - b + 1));
+  }
+  if (names.empty()) return make_error(Errc::kBadFormat, path + ": no names");
+  return names;
+}
+
+int fail(const std::string& what, const Error& error, bool json) {
+  std::cerr << "meshtalk facekit " << what << ": " << error.message() << "\n";
+  if (json) {
+    JsonObject out;
+    out.add("ok", false).add("error", error.message()).add("code", errc_name(error.code()));
+    std::cout << out.str() << std::endl;
+  }
+  return 1;
+}
+
+int cmd_info(std::span<const std::string> argv) {
+  std::string dir_flag, topology_text = "narrow";
+  bool json = false;
+  Args args("meshtalk facekit info [--facekit DIR] [--topology narrow|full] [--json]",
+            "Load and validate a face-model folder; print its counts and the neutral face's\n"
+            "bounding box (mm). DIR defaults to MT_FACEKIT, then ../shared/facekit.");
+  args.option("--facekit", &dir_flag, "DIR", "face-model folder")
+      .choice("--topology", &topology_text, {"narrow", "full"}, "vertices to keep (default narrow)")
+      .flag("--json", &json, "print one JSON line on stdout");
+  if (auto code = args.parse(argv)) return *code;
+
+  auto dir = facekit::find_facekit_dir(dir_flag);
+  if (!dir) return fail("info", dir.error(), json);
+  const auto topology = facekit::parse_topology(topology_text);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto model = facekit::FaceModel::load(*dir, *topology);
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (!model) return fail("info", model.error(), json);
+
+  float lo[3], hi[3];
+  std::fill(lo, lo + 3, std::numeric_limits<float>::infinity());
+  std::fill(hi, hi + 3, -std::numeric_limits<float>::infinity());
+  const auto p = model->neutral();
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    lo[i % 3] = std::min(lo[i % 3], p[i]);
+    hi[i % 3] = std::max(hi[i % 3], p[i]);
+  }
+  if (json) {
+    JsonObject out;
+    out.add("ok", true)
+        .add("dir", *dir)
+        .add("topology", facekit::topology_name(model->topology()))
+        .add("vertices", model->vertex_count())
+        .add("full_vertices", model->full_vertex_count())
+        .add("polygons", model->polygon_count())
+        .add("triangles", model->triangle_count())
+        .add("identities", model->identity_count())
+        .add("expressions", model->expression_count())
+        .add("landmarks", static_cast<uint64_t>(model->landmarks().size()))
+        .add_raw("bbox_min_mm", json_array(lo))
+        .add_raw("bbox_max_mm", json_array(hi))
+        .add("load_ms", load_ms);
+    std::cout << out.str() << std::endl;
+    return 0;
+  }
+  std::printf("face model  %s (%s topology, loaded and validated in %.1f ms)\n", dir->c_str(),
+              facekit::topology_name(model->topology()), load_ms);
+  std::printf("vertices    %u of %u\n", model->vertex_count(), model->full_vertex_count());
+  std::printf("polygons    %u (%u triangles)\n", model->polygon_count(), model->triangle_count());
+  std::printf("identities  %u modes\n", model->identity_count());
+  std::printf("expressions %u (%s ... %s)\n", model->expression_count(),
+              model->expression_names().front().c_str(), model->expression_names().back().c_str());
+  std::printf("landmarks   %zu\n", model->landmarks().size());
+  std::printf("neutral bounding box, mm (x left, y up, z forward):\n"
+              "  min %9.3f %9.3f %9.3f\n  max %9.3f %9.3f %9.3f\n",
+              lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+  return 0;
+}
+
+int cmd_import(std::span<const std::string> argv) {
+  std::string checkout, out_dir, landmarks_file, dir_flag, names_file;
+  facekit::ImportOptions options;
+  bool json = false;
+  Args args(
+      "meshtalk facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]\n"
+      "                        [--identities K] [--expressions FILE] [--landmarks FILE]\n"
+      "                        [--facekit DIR] [--json]",
+      "Build a face-model folder (the format of ../shared/facekit) from an original\n"
+      "ICT-FaceKit checkout: CHECKOUT/FaceXModel/{generic_neutral_mesh,identity000..,\n"
+      "<ARKit name>}.obj. Keeps the first N vertices (the face area), converts cm to mm,\n"
+      "stores the shapes as offsets from neutral, then loads the result to validate it.\n"
+      "Landmarks (68 vertex indices) come from --landmarks FILE (a manifest.json or 68\n"
+      "integers), else from the manifest of the --facekit / MT_FACEKIT / ../shared/facekit\n"
+      "folder.");
+  args.positional("CHECKOUT", &checkout, "the ICT-FaceKit checkout (or its FaceXModel folder)")
+      .option("--out", &out_dir, "DIR", "output folder (created)", Args::kRequired)
+      .option("--vertices", &options.face_vertices, "N", "face-area vertices (default 9409)")
+      .option("--narrow-vertices", &options.narrow_vertices, "M",
+              "narrow-face vertices, M <= N (default 6706)")
+      .option("--identities", &options.identity_count, "K", "identity shapes (default 100)")
+      .option("--expressions", &names_file, "FILE",
+              "expression names to read, one per line (default: the 53 ARKit shapes)")
+      .option("--landmarks", &landmarks_file, "FILE", "68 landmark vertex indices")
+      .option("--facekit", &dir_flag, "DIR", "folder whose manifest gives the landmarks")
+      .flag("--json", &json, "print one JSON summary line on stdout");
+  if (auto code = args.parse(argv)) return *code;
+
+  if (!names_file.empty()) {
+    auto text = read_names(names_file);
+    if (!text) return fail("import", text.error(), json);
+    options.expression_names = std::move(*text);
+  }
+  if (landmarks_file.empty()) {
+    auto dir = facekit::find_facekit_dir(dir_flag);
+    if (!dir) {
+      Error e = dir.error();
+      return fail("import", e.context("no --landmarks FILE, and no face-model folder to take "
+                                      "them from"),
+                  json);
+    }
+    landmarks_file = *dir + "/manifest.json";
+  }
+  auto landmarks = facekit::read_landmarks(landmarks_file);
+  if (!landmarks) return fail("import", landmarks.error(), json);
+  options.landmarks = std::move(*landmarks);
+
+  const bool tty = ::isatty(STDERR_FILENO) == 1;
+  options.progress = [tty](std::size_t done, std::size_t total, const std::string& path) {
+    const std::string name = path.substr(path.find_last_of('/') + 1);
+    if (tty) {
+      std::fprintf(stderr, "\rimporting %3zu/%zu %-28s", done + 1, total, name.c_str());
+      if (done + 1 == total) std::fputc('\n', stderr);
+    } else if (done % 25 == 0 || done + 1 == total) {
+      std::fprintf(stderr, "importing %zu/%zu %s\n", done + 1, total, name.c_str());
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const Status st = facekit::import_ict_facekit(checkout, out_dir, options);
+  if (!st.ok()) {
+    if (tty) std::fputc('\n', stderr);
+    return fail("import", st.error(), json);
+  }
+  auto model = facekit::FaceModel::load(out_dir, facekit::Topology::kFull);
+  if (!model) {
+    Error e = model.error();
+    return fail("import", e.context("the imported folder does not validate"), json);
+  }
+  auto narrow = facekit::FaceModel::load(out_dir, facekit::Topology::kNarrow);
+  if (!narrow) {
+    Error e = narrow.error();
+    return fail("import", e.context("the imported folder's narrow face does not validate"), json);
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (json) {
+    JsonObject out;
+    out.add("ok", true)
+        .add("out", out_dir)
+        .add("vertices", model->vertex_count())
+        .add("polygons", model->polygon_count())
+        .add("narrow_vertices", narrow->vertex_count())
+        .add("narrow_polygons", narrow->polygon_count())
+        .add("identities", model->identity_count())
+        .add("expressions", model->expression_count())
+        .add("landmarks_from", landmarks_file)
+        .add("seconds", seconds);
+    std::cout << out.str() << std::endl;
+  } else {
+    std::printf("wrote %s: %u vertices (%u narrow), %u polygons (%u narrow), %u identities, %u "
+                "expressions, landmarks from %s (%.1f s)\n",
+                out_dir.c_str(), model->vertex_count(), narrow->vertex_count(),
+                model->polygon_count(), narrow->polygon_count(), model->identity_count(),
+                model->expression_count(), landmarks_file.c_str(), seconds);
+  }
+  return 0;
+}
+
+}  // namespace
+
+// `args` are the arguments after "facekit". Returns 0 ok, 1 failure, 2 usage error.
+int cmd_facekit(std::span<const std::string> args) {
+  if (args.empty()) {
+    std::cerr << kUsage;
+    return kExitUsage;
+  }
+  if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (args[0] == "import") return cmd_import(args.subspan(1));
+  if (args[0] == "info") return cmd_info(args.subspan(1));
+  std::cerr << "meshtalk facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
+  return kExitUsage;
+}
+
+// The same, from a main()-style argument vector whose argv[0] is "facekit" (or the program).
+int cmd_facekit(int argc, char** argv) {
+  if (argc < 1 || argv == nullptr) return cmd_facekit(std::span<const std::string>());
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  return cmd_facekit(std::span<const std::string>(args));
+}
+
+}  // namespace mt::cli

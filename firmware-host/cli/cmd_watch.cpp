@@ -1,0 +1,112 @@
+// meshtalk watch: attach to a segment and report what a renderer would see.
+#include <unistd.h>
+
+#include <cinttypes>
+#include <cstdio>
+#include <iostream>
+
+#include "args.h"
+#include "commands.h"
+#include "frame_stream.h"
+#include "mt/core/clock.h"
+#include "mt/core/json.h"
+#include "mt/core/stats.h"
+
+namespace mt::cli {
+
+int cmd_watch(std::span<const std::string> argv) {
+  std::string name;
+  uint64_t frames_wanted = 0;
+  int timeout_ms = 2000;
+  bool json = false;
+  Args args("meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--json]",
+            "Attach to a mesh segment through libmeshtalk-client and report frame rate, frame\n"
+            "age (now minus capture time), torn-read retries, missed frames and writer\n"
+            "restarts (re-attaching automatically). Stops after N frames or on SIGINT/SIGTERM.");
+  args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
+      .option("--frames", &frames_wanted, "N", "stop after N frames (default 0: until a signal)")
+      .option("--timeout-ms", &timeout_ms, "T",
+              "fail when no frame arrives for T ms (default 2000; < 0: wait forever)")
+      .flag("--json", &json, "print one JSON summary line on stdout at the end");
+  if (auto code = args.parse(argv)) return *code;
+
+  install_stop_signals();
+  auto stream = FrameStream::open(name);
+  if (!stream) {
+    std::cerr << "meshtalk watch: " << stream.error().message() << "\n";
+    return 1;
+  }
+  FrameStream& s = **stream;
+  const bool tty = ::isatty(STDERR_FILENO) == 1;
+  const bool progress = tty || !json;
+
+  uint64_t frames = 0, missed = 0, speech = 0, silence = 0, muted = 0, degraded = 0;
+  uint64_t last_frame = 0;
+  int64_t first_ns = 0, last_ns = 0, next_report_ns = monotonic_now_ns() + kNsPerSec;
+  std::vector<double> ages_ms;
+  std::string failure;
+  while (frames_wanted == 0 || frames < frames_wanted) {
+    Status st = s.next(timeout_ms);
+    if (!st.ok()) {
+      if (st.code() != Errc::kEndOfStream) failure = st.error().message();
+      break;
+    }
+    const int64_t now = monotonic_now_ns();
+    const mt_frame_info& info = s.info();
+    if (frames > 0 && !s.new_writer() && info.frame_number > last_frame + 1)
+      missed += info.frame_number - last_frame - 1;
+    last_frame = info.frame_number;
+    if (frames == 0) first_ns = now;
+    last_ns = now;
+    ++frames;
+    ages_ms.push_back(static_cast<double>(now - info.capture_ns) / static_cast<double>(kNsPerMs));
+    speech += (info.flags & MT_SHM_FLAG_SPEECH) != 0;
+    silence += (info.flags & MT_SHM_FLAG_SILENCE) != 0;
+    muted += (info.flags & MT_SHM_FLAG_MUTED) != 0;
+    degraded += (info.flags & MT_SHM_FLAG_DEGRADED) != 0;
+    if (progress && now >= next_report_ns) {
+      next_report_ns = now + kNsPerSec;
+      std::fprintf(stderr,
+                   "%s%s frame %" PRIu64 "  age %.1f ms  missed %" PRIu64 "  torn %" PRIu64
+                   "  restarts %u%s",
+                   tty ? "\r" : "", name.c_str(), info.frame_number, ages_ms.back(), missed,
+                   mt_client_torn_retries(s.client()), s.restarts(), tty ? "   " : "\n");
+    }
+  }
+  if (tty && progress) std::fprintf(stderr, "\n");
+
+  const double seconds = static_cast<double>(last_ns - first_ns) / static_cast<double>(kNsPerSec);
+  const double fps = frames > 1 && seconds > 0 ? static_cast<double>(frames - 1) / seconds : 0.0;
+  uint32_t fps_num = 0, fps_den = 1;
+  mt_client_fps(s.client(), &fps_num, &fps_den);
+  if (!failure.empty()) std::cerr << "meshtalk watch: " << failure << "\n";
+  if (json) {
+    JsonObject out;
+    out.add("shm", name)
+        .add("frames", frames)
+        .add("fps", fps)
+        .add("missed", missed)
+        .add("torn_retries", mt_client_torn_retries(s.client()))
+        .add("restarts", s.restarts())
+        .add("age_ms_p50", quantile(ages_ms, 0.5))
+        .add("age_ms_p99", quantile(ages_ms, 0.99))
+        .add("flags_speech", speech)
+        .add("flags_silence", silence)
+        .add("flags_muted", muted)
+        .add("flags_degraded", degraded)
+        .add("vertex_count", mt_client_vertex_count(s.client()))
+        .add("triangle_count", mt_client_triangle_count(s.client()))
+        .add("writer_fps", static_cast<double>(fps_num) / static_cast<double>(fps_den))
+        .add("generation", mt_client_generation(s.client()))
+        .add("ok", failure.empty());
+    std::cout << out.str() << std::endl;
+  } else {
+    std::printf("%" PRIu64 " frames, %.2f fps, missed %" PRIu64 ", torn retries %" PRIu64
+                ", restarts %u, age p50 %.2f ms p99 %.2f ms\n",
+                frames, fps, missed, mt_client_torn_retries(s.client()), s.restarts(),
+                quantile(ages_ms, 0.5), quantile(ages_ms, 0.99));
+  }
+  return failure.empty() ? 0 : 1;
+}
+
+}  // namespace mt::cli

@@ -1,0 +1,14 @@
+// The `meshtalk` commands. Each takes the arguments after its name and returns the process
+// exit code (0 ok, 1 failure, 2 usage error); none throws. Registered in main.cpp's table.
+#pragma once
+
+#include <span>
+#include <string>
+
+namespace mt::cli {
+
+int cmd_watch(std::span<const std::string> args);
+int cmd_record(std::span<const std::string> args);
+int cmd_bench(std::span<const std::string> args);
+
+}  // namespace mt::cli

@@ -1,0 +1,50 @@
+// meshtalk: the command-line tool. A dispatcher over the command table below; adding a
+// command is one line here plus its cmd_*.cpp (declared in commands.h).
+#include <iostream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "args.h"
+#include "commands.h"
+
+namespace {
+
+struct Command {
+  std::string_view name;
+  std::string_view summary;
+  int (*run)(std::span<const std::string> args);
+};
+
+constexpr Command kCommands[] = {
+    {"watch", "attach to a segment and report frame rate, age, torn reads, gaps",
+     mt::cli::cmd_watch},
+    {"record", "write every received frame as a mesh file (PLY or OBJ)", mt::cli::cmd_record},
+    {"bench", "measure the transport (bench shm: publish and read time)", mt::cli::cmd_bench},
+};
+
+void print_help(std::ostream& out) {
+  out << "usage: meshtalk COMMAND [options]   (meshtalk COMMAND --help for its options)\n\n"
+         "commands:\n";
+  for (const auto& c : kCommands) out << "  " << c.name << "\n      " << c.summary << "\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty()) {
+    print_help(std::cerr);
+    return mt::cli::kExitUsage;
+  }
+  if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
+    print_help(std::cout);
+    return 0;
+  }
+  for (const auto& c : kCommands) {
+    if (args[0] == c.name) return c.run(std::span(args).subspan(1));
+  }
+  std::cerr << "error: unknown command '" << args[0] << "'\n";
+  print_help(std::cerr);
+  return mt::cli::kExitUsage;
+}

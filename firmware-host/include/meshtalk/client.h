@@ -1,0 +1,134 @@
+/* libmeshtalk-client: the public C API for reading meshtalk face meshes from shared memory.
+ *
+ * A reader attaches to a segment published by meshtalkd (layout: meshtalk/shm_layout.h),
+ * copies the latest mesh out of it, or waits for a newer one. Readers map the segment
+ * read-only, never block the writer, and validate every size and offset against the file
+ * before trusting it: a malformed segment is refused with a message, never a crash.
+ *
+ * Threads: an mt_client is not thread-safe; use one per thread, or lock around it. Different
+ * clients are independent. No function keeps a pointer to caller memory after it returns.
+ * Errors: functions return MT_CLIENT_OK (0) or a negative MT_CLIENT_E_* code;
+ * mt_client_last_error() then says what happened, naming the segment.
+ * Signals: no function installs signal handlers; a wait interrupted by a signal returns
+ * MT_CLIENT_E_INTERRUPTED.
+ * Trust: the segment's sizes are checked once, at open. A writer that shrank the file later
+ * would make readers fault (SIGBUS); meshtalkd never resizes it, and only its user may write
+ * it (mode 0600, or 0640 for a configured group).
+ */
+#ifndef MESHTALK_CLIENT_H_
+#define MESHTALK_CLIENT_H_
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "meshtalk/shm_layout.h"
+
+#if defined(MT_CLIENT_BUILDING)
+#define MT_CLIENT_API __attribute__((visibility("default")))
+#else
+#define MT_CLIENT_API
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum {
+  MT_CLIENT_OK = 0,
+  MT_CLIENT_E_INVALID = -1,      /* bad argument (NULL pointer, malformed name) */
+  MT_CLIENT_E_NOENT = -2,        /* no segment of that name: is the daemon running? */
+  MT_CLIENT_E_ACCESS = -3,       /* not allowed to open the segment (mode 0600 / 0640) */
+  MT_CLIENT_E_NOT_READY = -4,    /* the writer has not finished creating it; try again */
+  MT_CLIENT_E_VERSION = -5,      /* a segment of another ABI version */
+  MT_CLIENT_E_CORRUPT = -6,      /* a size, offset or index failed validation */
+  MT_CLIENT_E_CAPACITY = -7,     /* the caller's buffer is too small */
+  MT_CLIENT_E_NO_FRAME = -8,     /* nothing published yet */
+  MT_CLIENT_E_TIMEOUT = -9,      /* no newer frame within the timeout */
+  MT_CLIENT_E_RESTARTED = -10,   /* the name now refers to a new writer: mt_client_reopen() */
+  MT_CLIENT_E_CLOSED = -11,      /* the writer closed or died and no new one exists yet */
+  MT_CLIENT_E_BUSY = -12,        /* no consistent copy after many torn reads; try again */
+  MT_CLIENT_E_INTERRUPTED = -13, /* a signal interrupted the wait */
+  MT_CLIENT_E_IO = -14,          /* another operating-system failure */
+  MT_CLIENT_E_NOMEM = -15
+};
+
+/* Pass as `after_frame` to mt_client_wait_newer() to wait for any frame at all. */
+#define MT_CLIENT_ANY_FRAME MT_SHM_NO_FRAME
+
+typedef struct mt_client mt_client;
+
+typedef struct mt_frame_info {
+  uint64_t frame_number;
+  int64_t capture_ns; /* CLOCK_MONOTONIC ns; compare with clock_gettime(CLOCK_MONOTONIC) */
+  int64_t publish_ns; /* CLOCK_MONOTONIC ns */
+  uint32_t flags;     /* MT_SHM_FLAG_* */
+  uint32_t reserved;
+} mt_frame_info;
+
+typedef struct mt_client_stats {
+  uint64_t frames_published;
+  uint64_t frames_dropped;
+  uint64_t audio_overruns;
+  uint32_t latency_p50_us;
+  uint32_t latency_p99_us;
+} mt_client_stats;
+
+/* Opens the segment `name` ("/meshtalk") read-only and validates it. On success stores a new
+ * client in *out (the caller owns it: mt_client_close()). On failure *out is NULL and, when
+ * `err` is not NULL, a NUL-terminated message of at most errlen bytes is written to err. */
+MT_CLIENT_API int mt_client_open(const char* name, mt_client** out, char* err, size_t errlen);
+
+/* After MT_CLIENT_E_RESTARTED or MT_CLIENT_E_CLOSED: attaches to whatever segment the name
+ * refers to now. On failure the client keeps its old mapping and returns the open error. */
+MT_CLIENT_API int mt_client_reopen(mt_client* client);
+
+/* Unmaps and frees. NULL is allowed. */
+MT_CLIENT_API void mt_client_close(mt_client* client);
+
+/* The message for the last failed call on `client` ("" if none). Valid until the next call. */
+MT_CLIENT_API const char* mt_client_last_error(const mt_client* client);
+
+/* A short static description of a code. */
+MT_CLIENT_API const char* mt_client_strerror(int code);
+
+/* Properties of the attached segment (fixed until mt_client_reopen()). */
+MT_CLIENT_API const char* mt_client_name(const mt_client* client);
+MT_CLIENT_API uint32_t mt_client_vertex_count(const mt_client* client);
+MT_CLIENT_API uint32_t mt_client_triangle_count(const mt_client* client);
+MT_CLIENT_API uint32_t mt_client_slot_count(const mt_client* client);
+MT_CLIENT_API void mt_client_fps(const mt_client* client, uint32_t* num, uint32_t* den);
+MT_CLIENT_API uint64_t mt_client_generation(const mt_client* client);
+MT_CLIENT_API int32_t mt_client_writer_pid(const mt_client* client);
+
+/* Copies the 3 x triangle_count vertex indices (already checked < vertex_count) into
+ * `indices`, which holds `capacity` uint32 values. */
+MT_CLIENT_API int mt_client_copy_topology(mt_client* client, uint32_t* indices, size_t capacity);
+
+/* Copies the latest frame: 3 x vertex_count floats into `positions` (capacity in floats) and,
+ * when `info` is not NULL, its metadata. Retries torn reads (each retry is counted, see
+ * mt_client_torn_retries()). Never blocks on the writer; returns MT_CLIENT_E_NO_FRAME before
+ * the first publish, MT_CLIENT_E_RESTARTED / MT_CLIENT_E_CLOSED when the writer went away
+ * (checked on every call when the segment says closed, otherwise at most every 100 ms). */
+MT_CLIENT_API int mt_client_read_latest(mt_client* client, float* positions, size_t capacity_floats,
+                                        mt_frame_info* info);
+
+/* Waits until a frame newer than `after_frame` (or any frame, MT_CLIENT_ANY_FRAME) is
+ * published, then reads the latest as mt_client_read_latest(). timeout_ms < 0 waits without
+ * limit, 0 only polls. Sleeps on a futex in the segment; returns MT_CLIENT_E_TIMEOUT,
+ * MT_CLIENT_E_INTERRUPTED, or MT_CLIENT_E_RESTARTED / MT_CLIENT_E_CLOSED (a writer that died
+ * without closing is noticed within about 100 ms). */
+MT_CLIENT_API int mt_client_wait_newer(mt_client* client, uint64_t after_frame, int timeout_ms,
+                                       float* positions, size_t capacity_floats,
+                                       mt_frame_info* info);
+
+/* Torn or lapped reads retried since open (kept across mt_client_reopen()). */
+MT_CLIENT_API uint64_t mt_client_torn_retries(const mt_client* client);
+
+/* The writer's statistics fields (each read on its own; not one snapshot). */
+MT_CLIENT_API int mt_client_stats_read(const mt_client* client, mt_client_stats* out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MESHTALK_CLIENT_H_ */

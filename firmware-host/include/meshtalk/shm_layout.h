@@ -1,0 +1,150 @@
+/* meshtalk shared-memory segment layout, ABI version 1 (../shared/DESIGN.md, "Shared-memory
+ * segment"). Shared by the writer (mt::shm::Writer, C++) and the reader (libmeshtalk-client,
+ * C). Plain C, fixed-width fields, explicit padding; any change to a size or an offset below
+ * must bump MT_SHM_ABI_VERSION (the static asserts and tests/shm/shm_layout_test.cpp pin it).
+ *
+ *   offset 0                  mt_shm_header (header_size bytes, 256 in ABI 1)
+ *   topology_offset           triangle_count x 3 uint32 vertex indices, written once
+ *   slots_offset (64-aligned) slot_count slots of slot_size bytes (64-aligned), each an
+ *                             mt_shm_slot followed by vertex_count x 3 float32 positions (mm)
+ *
+ * Concurrency. One writer; any number of readers, which map the segment read-only and never
+ * block the writer. All fields are written before `magic`, which is stored last with release
+ * ordering; a reader that loads `magic` with acquire ordering and sees MT_SHM_MAGIC may trust
+ * every field marked "immutable" (after validating it against the file size). Fields marked
+ * "atomic" are accessed with __atomic builtins / std::atomic_ref only.
+ *
+ * Frame slots. Frame numbers are strictly increasing; frame f lives in slot f % slot_count.
+ * Each slot is a seqlock: `seq` is odd while the writer fills the slot.
+ *   writer: store seq+1 (relaxed); release fence; write fields and positions;
+ *           store seq+2 (release); store latest_frame = f (release); futex_seq += 1;
+ *           FUTEX_WAKE(&futex_seq) (shared, not private: readers are other processes).
+ *   reader: f = latest_frame (acquire); s1 = slot.seq (acquire), must be even; copy;
+ *           acquire fence; s2 = slot.seq (relaxed); the copy is valid iff s1 == s2 and the
+ *           copied frame_number == f (otherwise the writer lapped the reader: retry).
+ */
+#ifndef MESHTALK_SHM_LAYOUT_H_
+#define MESHTALK_SHM_LAYOUT_H_
+
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#ifdef __cplusplus
+#define MT_SHM_STATIC_ASSERT(cond, msg) static_assert(cond, msg)
+extern "C" {
+#else
+#define MT_SHM_STATIC_ASSERT(cond, msg) _Static_assert(cond, msg)
+#endif
+
+/* "MTALKSHM" read as a little-endian uint64. */
+#define MT_SHM_MAGIC UINT64_C(0x4D48534B4C41544D)
+#define MT_SHM_ABI_VERSION 1u
+#define MT_SHM_DEFAULT_NAME "/meshtalk"
+/* The name without its leading '/' is at most this long, so that "<name>.lock" fits NAME_MAX. */
+#define MT_SHM_NAME_MAX 250u
+#define MT_SHM_ALIGN 64u
+#define MT_SHM_MIN_SLOTS 3u
+#define MT_SHM_MAX_SLOTS 1024u
+#define MT_SHM_DEFAULT_SLOTS 4u
+/* Limits both sides enforce, so that every size below fits comfortably in 64 bits. */
+#define MT_SHM_MAX_VERTICES (1u << 24)
+#define MT_SHM_MAX_TRIANGLES (1u << 26)
+/* latest_frame before the first publish; never a valid frame number. */
+#define MT_SHM_NO_FRAME UINT64_MAX
+
+/* mt_shm_header.state */
+#define MT_SHM_STATE_INITIALISING 0u
+#define MT_SHM_STATE_LIVE 1u
+#define MT_SHM_STATE_CLOSED 2u
+
+/* mt_shm_slot.flags */
+#define MT_SHM_FLAG_SPEECH 0x1u   /* the model heard speech in this frame's audio */
+#define MT_SHM_FLAG_SILENCE 0x2u  /* the audio was silence; the face is at rest */
+#define MT_SHM_FLAG_MUTED 0x4u    /* the mute switch (or wear sensor) gated the microphone */
+#define MT_SHM_FLAG_DEGRADED 0x8u /* late or lost audio, fallback model, or other trouble */
+
+typedef struct mt_shm_header {
+  uint64_t magic;             /* MT_SHM_MAGIC, stored last (release) */
+  uint32_t abi_version;       /* immutable: MT_SHM_ABI_VERSION */
+  uint32_t header_size;       /* immutable: sizeof(mt_shm_header) */
+  uint32_t slot_size;         /* immutable: bytes per slot, multiple of 64 */
+  uint32_t slot_count;        /* immutable: MT_SHM_MIN_SLOTS..MT_SHM_MAX_SLOTS */
+  uint64_t segment_size;      /* immutable: total bytes, equals the file size */
+  uint32_t vertex_count;      /* immutable: V */
+  uint32_t triangle_count;    /* immutable: T */
+  uint32_t fps_num;           /* immutable: frame rate = fps_num / fps_den */
+  uint32_t fps_den;           /* immutable */
+  uint64_t topology_offset;   /* immutable: T x 3 uint32 */
+  uint64_t slots_offset;      /* immutable: 64-aligned */
+  uint64_t writer_generation; /* immutable: random, non-zero, new for every writer start */
+  int32_t writer_pid;         /* immutable */
+  uint32_t state;             /* atomic: MT_SHM_STATE_* */
+  uint64_t latest_frame;      /* atomic: last published frame number, or MT_SHM_NO_FRAME */
+  uint32_t futex_seq;         /* atomic: +1 after every publish and at close; futex word */
+  uint32_t reserved0;
+  /* Statistics (atomic, relaxed; each field on its own, no snapshot across fields). */
+  uint64_t frames_published; /* maintained by the writer */
+  uint64_t frames_dropped;   /* set by the daemon: frames it could not compute in time */
+  uint64_t audio_overruns;   /* set by the daemon: capture overruns since start */
+  uint32_t latency_p50_us;   /* set by the daemon: sound-to-publish latency */
+  uint32_t latency_p99_us;
+  uint64_t reserved[16]; /* zero; for later fields of the same ABI */
+} mt_shm_header;
+
+typedef struct mt_shm_slot {
+  uint64_t seq;          /* atomic: seqlock counter, odd while being written */
+  uint64_t frame_number; /* strictly increasing across publishes */
+  int64_t capture_ns;    /* CLOCK_MONOTONIC ns of the audio the frame was computed from */
+  int64_t publish_ns;    /* CLOCK_MONOTONIC ns when the writer published it */
+  uint32_t flags;        /* MT_SHM_FLAG_* */
+  uint32_t reserved0;
+  uint64_t reserved[3];
+  /* followed by vertex_count x 3 float32 positions, x y z per vertex */
+} mt_shm_slot;
+
+MT_SHM_STATIC_ASSERT(sizeof(mt_shm_header) == 256, "mt_shm_header size is ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, abi_version) == 8, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, segment_size) == 24, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, vertex_count) == 32, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, topology_offset) == 48, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, writer_generation) == 64, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, state) == 76, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, latest_frame) == 80, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, futex_seq) == 88, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, frames_published) == 96, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, latency_p50_us) == 120, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, reserved) == 128, "ABI");
+MT_SHM_STATIC_ASSERT(sizeof(mt_shm_slot) == 64, "mt_shm_slot size is ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, frame_number) == 8, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, capture_ns) == 16, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, publish_ns) == 24, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, flags) == 32, "ABI");
+
+static inline uint64_t mt_shm_align_up(uint64_t n) {
+  return (n + (MT_SHM_ALIGN - 1u)) & ~(uint64_t)(MT_SHM_ALIGN - 1u);
+}
+
+/* Bytes the writer uses for one slot of V vertices (V <= MT_SHM_MAX_VERTICES). */
+static inline uint64_t mt_shm_slot_size_for(uint32_t vertex_count) {
+  return mt_shm_align_up(sizeof(mt_shm_slot) + (uint64_t)vertex_count * 3u * sizeof(float));
+}
+
+/* NULL when `name` is a usable segment name ("/meshtalk": a leading '/', no other '/', 1 to
+ * MT_SHM_NAME_MAX further characters, not "." or ".."); otherwise why it is not. */
+static inline const char* mt_shm_name_problem(const char* name) {
+  if (name == NULL) return "no name given";
+  if (name[0] != '/') return "a segment name must start with '/'";
+  size_t len = strlen(name + 1);
+  if (len == 0) return "a segment name needs characters after '/'";
+  if (len > MT_SHM_NAME_MAX) return "segment name too long (at most 250 characters after '/')";
+  if (strchr(name + 1, '/') != NULL) return "a segment name may not contain '/' after the first";
+  if (strcmp(name, "/.") == 0 || strcmp(name, "/..") == 0) return "'.' and '..' are not names";
+  return NULL;
+}
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MESHTALK_SHM_LAYOUT_H_ */

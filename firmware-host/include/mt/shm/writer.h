@@ -1,0 +1,107 @@
+// mt::shm::Writer: the one writer of a meshtalk shared-memory segment (layout and protocol:
+// meshtalk/shm_layout.h; readers: meshtalk/client.h).
+//
+// Ownership. A Writer owns the segment `name` in /dev/shm for its lifetime, and the lock
+// object "<name>.lock" beside it (created if missing, never unlinked, so that two starting
+// writers always contend for the same lock). The destructor marks the segment closed, wakes
+// waiting readers and unlinks it; readers that still map it keep a valid (closed) mapping.
+//
+// Threads. create() may run on any thread. publish() and set_stats() must be called from one
+// thread at a time (the daemon's publishing thread); they never block, never wait for
+// readers and never allocate: publish() copies the frame into the ring and makes one futex
+// system call. generation() and name() are safe from any thread.
+//
+// Errors are values (STYLE.md §7): nothing here throws.
+#pragma once
+
+#include <sys/types.h>
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "meshtalk/shm_layout.h"
+#include "mt/core/error.h"
+#include "mt/core/posix.h"
+
+namespace mt::shm {
+
+struct WriterOptions {
+  std::string name = MT_SHM_DEFAULT_NAME;  // "/meshtalk": leading '/', no other '/'
+  uint32_t vertex_count = 0;               // V, 1..MT_SHM_MAX_VERTICES
+  std::vector<uint32_t> triangles;         // 3 x T indices, each < V; copied into the segment
+  uint32_t fps_num = 30;                   // frame rate fps_num / fps_den, both > 0
+  uint32_t fps_den = 1;
+  uint32_t slot_count = MT_SHM_DEFAULT_SLOTS;  // MT_SHM_MIN_SLOTS..MT_SHM_MAX_SLOTS
+  // Empty: mode 0600, the writer's user only. A group name or numeric gid: mode 0640 and the
+  // segment's group set to it, so that members of that group may read.
+  std::string group;
+};
+
+struct FrameMeta {
+  uint64_t frame_number = 0;  // strictly greater than the previous publish's, < MT_SHM_NO_FRAME
+  int64_t capture_ns = 0;     // CLOCK_MONOTONIC ns of the audio this frame was computed from
+  uint32_t flags = 0;         // MT_SHM_FLAG_*
+};
+
+// The statistics fields the daemon owns (frames_published is counted by publish() itself).
+struct WriterStats {
+  uint64_t frames_dropped = 0;
+  uint64_t audio_overruns = 0;
+  uint32_t latency_p50_us = 0;
+  uint32_t latency_p99_us = 0;
+};
+
+namespace detail {
+struct Unmap {
+  std::size_t size = 0;
+  void operator()(unsigned char* p) const;
+};
+}  // namespace detail
+
+class Writer {
+ public:
+  // Validates `options`, takes the name's lock, replaces a stale segment left by a writer
+  // that died, and creates a fresh one (O_EXCL, mode 0600 or 0640 regardless of umask) whose
+  // magic is written last. Errors: kInvalidArgument (options), kBusy (another live writer
+  // holds the name: the message names the segment and its pid), kNotFound (unknown group),
+  // kPermissionDenied, kIo. On failure nothing half-made is left under the name.
+  static Expected<std::unique_ptr<Writer>> create(const WriterOptions& options);
+
+  ~Writer();
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  // Copies `positions` (exactly 3 x vertex_count floats) into slot frame_number % slot_count
+  // under the slot's seqlock, makes it the latest frame and wakes waiting readers.
+  // kInvalidArgument for a wrong size or a frame number that does not increase; nothing is
+  // published then.
+  Status publish(const FrameMeta& meta, std::span<const float> positions);
+
+  // Stores the daemon's statistics in the header (each field on its own, relaxed).
+  void set_stats(const WriterStats& stats);
+
+  uint64_t generation() const { return generation_; }
+  const std::string& name() const { return name_; }
+  uint32_t vertex_count() const { return vertex_count_; }
+  uint64_t segment_size() const { return size_; }
+
+ private:
+  Writer() = default;
+
+  std::string name_;
+  UniqueFd lock_fd_;  // flock()ed for the writer's lifetime; released last
+  std::unique_ptr<unsigned char, detail::Unmap> map_;
+  uint64_t size_ = 0;
+  uint32_t vertex_count_ = 0;
+  uint32_t slot_count_ = 0;
+  uint64_t slot_size_ = 0;
+  uint64_t slots_offset_ = 0;
+  uint64_t generation_ = 0;
+  uint64_t last_frame_ = MT_SHM_NO_FRAME;
+  uint64_t published_ = 0;
+};
+
+}  // namespace mt::shm

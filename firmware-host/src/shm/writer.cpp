@@ -1,0 +1,337 @@
+// The meshtalk segment writer. Contract: mt/shm/writer.h; layout: meshtalk/shm_layout.h.
+#include "mt/shm/writer.h"
+
+#include <fcntl.h>
+#include <grp.h>
+#include <linux/futex.h>
+#include <sys/file.h>
+#include <sys/mman.h>
+#include <sys/random.h>
+#include <sys/stat.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <charconv>
+#include <climits>
+#include <cstring>
+
+#include "mt/core/clock.h"
+#include "mt/core/log.h"
+
+namespace mt::shm {
+
+void detail::Unmap::operator()(unsigned char* p) const { ::munmap(p, size); }
+
+namespace {
+
+// Each C call is wrapped once here; a failure names the call and its arguments.
+
+std::string octal(mode_t mode) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0%o", static_cast<unsigned>(mode));
+  return buf;
+}
+
+Expected<UniqueFd> sys_shm_open(const std::string& name, int flags, const char* flags_text,
+                                mode_t mode) {
+  const int fd = ::shm_open(name.c_str(), flags | O_CLOEXEC, mode);
+  if (fd < 0)
+    return errno_error("shm_open", "\"" + name + "\", " + flags_text + ", " + octal(mode), errno);
+  return UniqueFd(fd);
+}
+
+// true: locked; false: another open file description holds the lock.
+Expected<bool> sys_try_flock_exclusive(int fd, const std::string& name) {
+  if (::flock(fd, LOCK_EX | LOCK_NB) == 0) return true;
+  if (errno == EWOULDBLOCK) return false;
+  return errno_error("flock", "\"" + name + "\", LOCK_EX|LOCK_NB", errno);
+}
+
+Status sys_ftruncate(int fd, uint64_t size, const std::string& name) {
+  if (::ftruncate(fd, static_cast<off_t>(size)) != 0)
+    return errno_error("ftruncate", "\"" + name + "\", " + std::to_string(size), errno);
+  return Status::Ok();
+}
+
+Status sys_pwrite_all(int fd, const std::string& text, const std::string& name) {
+  if (::pwrite(fd, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size()))
+    return errno_error("pwrite", "\"" + name + "\", " + std::to_string(text.size()) + " bytes",
+                       errno);
+  return Status::Ok();
+}
+
+Status sys_fchmod(int fd, mode_t mode, const std::string& name) {
+  if (::fchmod(fd, mode) != 0)
+    return errno_error("fchmod", "\"" + name + "\", " + octal(mode), errno);
+  return Status::Ok();
+}
+
+Status sys_fchown_group(int fd, gid_t gid, const std::string& name) {
+  if (::fchown(fd, static_cast<uid_t>(-1), gid) != 0)
+    return errno_error("fchown", "\"" + name + "\", -1, " + std::to_string(gid), errno);
+  return Status::Ok();
+}
+
+// Ok when the name was removed or did not exist.
+Status sys_shm_unlink(const std::string& name) {
+  if (::shm_unlink(name.c_str()) != 0 && errno != ENOENT)
+    return errno_error("shm_unlink", "\"" + name + "\"", errno);
+  return Status::Ok();
+}
+
+Expected<unsigned char*> sys_mmap_rw(int fd, uint64_t size, const std::string& name) {
+  void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  if (p == MAP_FAILED)
+    return errno_error("mmap",
+                       "NULL, " + std::to_string(size) + ", PROT_READ|PROT_WRITE, " +
+                           "MAP_SHARED, \"" + name + "\"",
+                       errno);
+  return static_cast<unsigned char*>(p);
+}
+
+// Never blocks: wakes every reader sleeping on `word`. Shared, not FUTEX_PRIVATE_FLAG: the
+// readers are other processes. Failure (only EFAULT, impossible here) is ignored.
+void futex_wake_all(uint32_t* word) {
+  ::syscall(SYS_futex, word, FUTEX_WAKE, INT_MAX, nullptr, nullptr, 0);
+}
+
+Expected<uint64_t> random_generation() {
+  uint64_t g = 0;
+  while (g == 0) {
+    if (::getrandom(&g, sizeof g, 0) != static_cast<ssize_t>(sizeof g))
+      return errno_error("getrandom", "8 bytes, 0", errno);
+  }
+  return g;
+}
+
+Expected<gid_t> resolve_group(const std::string& group) {
+  unsigned long gid = 0;
+  const char* end = group.data() + group.size();
+  if (auto [p, ec] = std::from_chars(group.data(), end, gid); ec == std::errc() && p == end) {
+    if (gid >= static_cast<unsigned long>(static_cast<gid_t>(-1)))
+      return make_error(Errc::kInvalidArgument, "group id " + group + " out of range");
+    return static_cast<gid_t>(gid);
+  }
+  const long hint = ::sysconf(_SC_GETGR_R_SIZE_MAX);
+  std::vector<char> buf(hint > 0 ? static_cast<std::size_t>(hint) : 16384);
+  for (;;) {
+    struct group entry {};
+    struct group* found = nullptr;
+    const int rc = ::getgrnam_r(group.c_str(), &entry, buf.data(), buf.size(), &found);
+    if (rc == ERANGE && buf.size() < (1u << 20)) {
+      buf.resize(buf.size() * 2);
+      continue;
+    }
+    if (rc != 0) return errno_error("getgrnam_r", "\"" + group + "\"", rc);
+    if (found == nullptr) return make_error(Errc::kNotFound, "no group named \"" + group + "\"");
+    return found->gr_gid;
+  }
+}
+
+// The pid a lock holder wrote into "<name>.lock", or 0 if unreadable.
+long read_lock_pid(int fd) {
+  char buf[32] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  if (n <= 0) return 0;
+  long pid = 0;
+  std::from_chars(buf, buf + n, pid);
+  return pid;
+}
+
+Status validate(const WriterOptions& o) {
+  if (const char* problem = mt_shm_name_problem(o.name.c_str()))
+    return make_error(Errc::kInvalidArgument, "bad segment name \"" + o.name + "\": " + problem);
+  if (o.name.find('\0') != std::string::npos)
+    return make_error(Errc::kInvalidArgument, "segment name contains a NUL byte");
+  if (o.vertex_count == 0 || o.vertex_count > MT_SHM_MAX_VERTICES)
+    return make_error(Errc::kInvalidArgument, "vertex count " + std::to_string(o.vertex_count) +
+                                                  " out of range (1.." +
+                                                  std::to_string(MT_SHM_MAX_VERTICES) + ")");
+  if (o.triangles.size() % 3 != 0 || o.triangles.size() / 3 > MT_SHM_MAX_TRIANGLES)
+    return make_error(Errc::kInvalidArgument,
+                      std::to_string(o.triangles.size()) +
+                          " triangle indices: need a multiple of 3, at most 3 x " +
+                          std::to_string(MT_SHM_MAX_TRIANGLES));
+  for (std::size_t i = 0; i < o.triangles.size(); ++i) {
+    if (o.triangles[i] >= o.vertex_count)
+      return make_error(Errc::kInvalidArgument, "triangle " + std::to_string(i / 3) +
+                                                    " uses vertex " +
+                                                    std::to_string(o.triangles[i]) + " of " +
+                                                    std::to_string(o.vertex_count));
+  }
+  if (o.fps_num == 0 || o.fps_den == 0)
+    return make_error(Errc::kInvalidArgument,
+                      "frame rate " + std::to_string(o.fps_num) + "/" + std::to_string(o.fps_den));
+  if (o.slot_count < MT_SHM_MIN_SLOTS || o.slot_count > MT_SHM_MAX_SLOTS)
+    return make_error(Errc::kInvalidArgument, "slot count " + std::to_string(o.slot_count) +
+                                                  " out of range (" +
+                                                  std::to_string(MT_SHM_MIN_SLOTS) + ".." +
+                                                  std::to_string(MT_SHM_MAX_SLOTS) + ")");
+  return Status::Ok();
+}
+
+// Removes the segment it names unless dismissed: no half-made segment survives a failure.
+class UnlinkGuard {
+ public:
+  explicit UnlinkGuard(const std::string& name) : name_(name) {}
+  ~UnlinkGuard() {
+    if (armed_) ::shm_unlink(name_.c_str());
+  }
+  UnlinkGuard(const UnlinkGuard&) = delete;
+  UnlinkGuard& operator=(const UnlinkGuard&) = delete;
+  void dismiss() { armed_ = false; }
+
+ private:
+  const std::string& name_;
+  bool armed_ = true;
+};
+
+template <typename T>
+std::atomic_ref<T> atomic(T& field) {
+  return std::atomic_ref<T>(field);
+}
+
+}  // namespace
+
+Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
+  MT_RETURN_IF_ERROR(validate(o));
+  gid_t gid = 0;
+  if (!o.group.empty()) {
+    auto g = resolve_group(o.group);
+    if (!g) return g.error().context("segment " + o.name);
+    gid = *g;
+  }
+  auto fresh_generation = random_generation();
+  if (!fresh_generation) return fresh_generation.error();
+
+  // 1. The lock. Held by the kernel for this open file description, so it vanishes with a
+  // crashed writer; the lock object itself is never unlinked.
+  const std::string lock_name = o.name + ".lock";
+  auto lock = sys_shm_open(lock_name, O_RDWR | O_CREAT, "O_RDWR|O_CREAT", 0600);
+  if (!lock) return lock.error().context("locking segment " + o.name);
+  const long previous_pid = read_lock_pid(lock->get());
+  auto locked = sys_try_flock_exclusive(lock->get(), lock_name);
+  if (!locked) return locked.error();
+  if (!*locked) {
+    return make_error(Errc::kBusy, "segment " + o.name + " is already published by writer pid " +
+                                       (previous_pid > 0 ? std::to_string(previous_pid)
+                                                         : std::string("(unknown)")) +
+                                       " (it holds /dev/shm" + lock_name + ")");
+  }
+  MT_RETURN_IF_ERROR(sys_ftruncate(lock->get(), 0, lock_name));
+  MT_RETURN_IF_ERROR(sys_pwrite_all(lock->get(), std::to_string(::getpid()) + "\n", lock_name));
+
+  // 2. Whatever segment has this name now belongs to a writer that is gone (we hold the lock).
+  if (UniqueFd stale(::shm_open(o.name.c_str(), O_RDONLY | O_CLOEXEC, 0)); stale.valid()) {
+    MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid " << previous_pid;
+  }
+  MT_RETURN_IF_ERROR(sys_shm_unlink(o.name));
+
+  // 3. A fresh segment, exclusively ours; removed again if anything below fails.
+  auto fd = sys_shm_open(o.name, O_RDWR | O_CREAT | O_EXCL, "O_RDWR|O_CREAT|O_EXCL", 0600);
+  if (!fd) return fd.error();
+  UnlinkGuard guard(o.name);
+  if (!o.group.empty()) MT_RETURN_IF_ERROR(sys_fchown_group(fd->get(), gid, o.name));
+  MT_RETURN_IF_ERROR(sys_fchmod(fd->get(), o.group.empty() ? 0600 : 0640, o.name));
+
+  const uint64_t topology_offset = sizeof(mt_shm_header);
+  const uint64_t topology_bytes = o.triangles.size() * sizeof(uint32_t);
+  const uint64_t slots_offset = mt_shm_align_up(topology_offset + topology_bytes);
+  const uint64_t slot_size = mt_shm_slot_size_for(o.vertex_count);
+  const uint64_t size = slots_offset + o.slot_count * slot_size;
+  MT_RETURN_IF_ERROR(sys_ftruncate(fd->get(), size, o.name));  // zero-filled
+  auto base = sys_mmap_rw(fd->get(), size, o.name);
+  if (!base) return base.error();
+
+  std::unique_ptr<Writer> w(new Writer());
+  w->map_ = std::unique_ptr<unsigned char, detail::Unmap>(*base, detail::Unmap{size});
+  w->name_ = o.name;
+  w->size_ = size;
+  w->vertex_count_ = o.vertex_count;
+  w->slot_count_ = o.slot_count;
+  w->slot_size_ = slot_size;
+  w->slots_offset_ = slots_offset;
+  w->generation_ = *fresh_generation;
+
+  auto* h = reinterpret_cast<mt_shm_header*>(*base);
+  h->abi_version = MT_SHM_ABI_VERSION;
+  h->header_size = sizeof(mt_shm_header);
+  h->slot_size = static_cast<uint32_t>(slot_size);
+  h->slot_count = o.slot_count;
+  h->segment_size = size;
+  h->vertex_count = o.vertex_count;
+  h->triangle_count = static_cast<uint32_t>(o.triangles.size() / 3);
+  h->fps_num = o.fps_num;
+  h->fps_den = o.fps_den;
+  h->topology_offset = topology_offset;
+  h->slots_offset = slots_offset;
+  h->writer_generation = w->generation_;
+  h->writer_pid = static_cast<int32_t>(::getpid());
+  h->latest_frame = MT_SHM_NO_FRAME;
+  if (topology_bytes > 0) std::memcpy(*base + topology_offset, o.triangles.data(), topology_bytes);
+  atomic(h->state).store(MT_SHM_STATE_LIVE, std::memory_order_relaxed);
+  atomic(h->magic).store(MT_SHM_MAGIC, std::memory_order_release);  // last: now readers trust it
+
+  guard.dismiss();
+  w->lock_fd_ = std::move(*lock);
+  MT_LOG(kInfo) << "publishing " << o.name << ": " << o.vertex_count << " vertices, "
+                << h->triangle_count << " triangles, " << o.slot_count << " slots, " << size
+                << " bytes, mode " << (o.group.empty() ? "0600" : "0640 group " + o.group);
+  return w;
+}
+
+Writer::~Writer() {
+  if (!map_) return;
+  auto* h = reinterpret_cast<mt_shm_header*>(map_.get());
+  atomic(h->state).store(MT_SHM_STATE_CLOSED, std::memory_order_release);
+  atomic(h->futex_seq).fetch_add(1, std::memory_order_release);
+  futex_wake_all(&h->futex_seq);
+  if (Status s = sys_shm_unlink(name_); !s.ok()) {
+    MT_LOG(kWarn) << s.error().to_string();
+  }
+}
+
+Status Writer::publish(const FrameMeta& meta, std::span<const float> positions) {
+  const std::size_t need = static_cast<std::size_t>(vertex_count_) * 3;
+  if (positions.size() != need)
+    return make_error(Errc::kInvalidArgument, "publish to " + name_ + ": got " +
+                                                  std::to_string(positions.size()) +
+                                                  " floats, a frame needs " + std::to_string(need));
+  if (meta.frame_number == MT_SHM_NO_FRAME ||
+      (last_frame_ != MT_SHM_NO_FRAME && meta.frame_number <= last_frame_))
+    return make_error(Errc::kInvalidArgument,
+                      "publish to " + name_ + ": frame " + std::to_string(meta.frame_number) +
+                          " does not follow frame " + std::to_string(last_frame_));
+
+  unsigned char* slot = map_.get() + slots_offset_ + (meta.frame_number % slot_count_) * slot_size_;
+  auto* s = reinterpret_cast<mt_shm_slot*>(slot);
+  auto seq = atomic(s->seq);
+  const uint64_t before = seq.load(std::memory_order_relaxed);
+  seq.store(before + 1, std::memory_order_relaxed);  // odd: being written
+  std::atomic_thread_fence(std::memory_order_release);
+  atomic(s->frame_number).store(meta.frame_number, std::memory_order_relaxed);
+  atomic(s->capture_ns).store(meta.capture_ns, std::memory_order_relaxed);
+  atomic(s->publish_ns).store(monotonic_now_ns(), std::memory_order_relaxed);
+  atomic(s->flags).store(meta.flags, std::memory_order_relaxed);
+  std::memcpy(slot + sizeof(mt_shm_slot), positions.data(), need * sizeof(float));
+  seq.store(before + 2, std::memory_order_release);  // even: complete
+
+  auto* h = reinterpret_cast<mt_shm_header*>(map_.get());
+  atomic(h->latest_frame).store(meta.frame_number, std::memory_order_release);
+  atomic(h->frames_published).store(++published_, std::memory_order_relaxed);
+  atomic(h->futex_seq).fetch_add(1, std::memory_order_release);
+  futex_wake_all(&h->futex_seq);
+  last_frame_ = meta.frame_number;
+  return Status::Ok();
+}
+
+void Writer::set_stats(const WriterStats& stats) {
+  auto* h = reinterpret_cast<mt_shm_header*>(map_.get());
+  atomic(h->frames_dropped).store(stats.frames_dropped, std::memory_order_relaxed);
+  atomic(h->audio_overruns).store(stats.audio_overruns, std::memory_order_relaxed);
+  atomic(h->latency_p50_us).store(stats.latency_p50_us, std::memory_order_relaxed);
+  atomic(h->latency_p99_us).store(stats.latency_p99_us, std::memory_order_relaxed);
+}
+
+}  // namespace mt::shm

@@ -1,0 +1,302 @@
+// The `meshtalk` command line, run as a subprocess against writers in this test.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <future>
+#include <optional>
+#include <regex>
+#include <thread>
+
+#include "mt/core/clock.h"
+#include "shm_test_util.h"
+
+namespace mt::shm {
+namespace {
+
+using testing::frame_positions;
+using testing::grid_options;
+using ::testing::HasSubstr;
+using testing::unique_name;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+// Runs build/bin/meshtalk with `args`, collecting stdout and stderr; sends SIGINT after
+// `interrupt_after` when given; killed after 30 s.
+Outcome meshtalk(const std::vector<std::string>& args,
+                 std::optional<std::chrono::milliseconds> interrupt_after = std::nullopt) {
+  int out[2], err[2];
+  if (::pipe(out) != 0 || ::pipe(err) != 0) return {};
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::dup2(out[1], STDOUT_FILENO);
+    ::dup2(err[1], STDERR_FILENO);
+    ::close(out[0]);
+    ::close(err[0]);
+    std::vector<char*> argv{const_cast<char*>(MESHTALK_BIN)};
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    ::execv(MESHTALK_BIN, argv.data());
+    ::_exit(127);
+  }
+  ::close(out[1]);
+  ::close(err[1]);
+  int64_t interrupt_at =
+      interrupt_after ? monotonic_now_ns() + interrupt_after->count() * kNsPerMs : INT64_MAX;
+  Outcome r;
+  pollfd fds[2] = {{out[0], POLLIN, 0}, {err[0], POLLIN, 0}};
+  const int64_t deadline = monotonic_now_ns() + 30 * kNsPerSec;
+  int open_fds = 2;
+  while (open_fds > 0 && monotonic_now_ns() < deadline) {
+    if (monotonic_now_ns() >= interrupt_at) {
+      ::kill(pid, SIGINT);
+      interrupt_at = INT64_MAX;
+    }
+    if (::poll(fds, 2, 10) <= 0) continue;
+    for (int i = 0; i < 2; ++i) {
+      if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP)) == 0) continue;
+      char buf[4096];
+      const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
+      if (n <= 0) {
+        ::close(fds[i].fd);
+        fds[i].fd = -1;
+        --open_fds;
+      } else {
+        (i == 0 ? r.out : r.err).append(buf, static_cast<std::size_t>(n));
+      }
+    }
+  }
+  if (open_fds > 0) ::kill(pid, SIGKILL);
+  for (auto& f : fds) {
+    if (f.fd >= 0) ::close(f.fd);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+// The number under `key` in a one-line JSON object, or -1.
+double json_number(const std::string& json, const std::string& key) {
+  std::smatch m;
+  if (!std::regex_search(json, m, std::regex("\"" + key + "\":(-?[0-9.e+-]+)"))) return -1;
+  return std::stod(m[1]);
+}
+
+// Publishes frames from another thread until stopped, every `period`, skipping the numbers
+// in [skip_from, skip_to).
+class Publisher {
+ public:
+  Publisher(Writer& w, std::chrono::milliseconds period, uint64_t skip_from = 0,
+            uint64_t skip_to = 0)
+      : thread_([&w, period, skip_from, skip_to, this] {
+          for (uint64_t f = 0; !stop_.load(); ++f) {
+            if (f >= skip_from && f < skip_to) continue;
+            const uint32_t flags = f % 2 == 0 ? MT_SHM_FLAG_SPEECH : MT_SHM_FLAG_SILENCE;
+            (void)w.publish({f, monotonic_now_ns(), flags}, frame_positions(f, w.vertex_count()));
+            std::this_thread::sleep_for(period);
+          }
+        }) {}
+  ~Publisher() {
+    stop_ = true;
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST(MeshtalkCli, HelpListsCommandsAndExitsZero) {
+  const Outcome top = meshtalk({"--help"});
+  const Outcome watch = meshtalk({"watch", "--help"});
+  EXPECT_EQ(top.exit_code, 0);
+  EXPECT_THAT(top.out, HasSubstr("watch"));
+  EXPECT_THAT(top.out, HasSubstr("record"));
+  EXPECT_THAT(top.out, HasSubstr("bench"));
+  EXPECT_EQ(watch.exit_code, 0);
+  EXPECT_THAT(watch.out, HasSubstr("--shm NAME"));
+}
+
+TEST(MeshtalkCli, UnknownFlagIsRejectedByName) {
+  const Outcome sut = meshtalk({"watch", "--shm", "/x", "--bogus"});
+  EXPECT_EQ(sut.exit_code, 2);
+  EXPECT_THAT(sut.err, HasSubstr("unknown flag --bogus"));
+}
+
+TEST(MeshtalkCli, UnparsableValueIsRejectedNamingFlagAndValue) {
+  const Outcome sut = meshtalk({"watch", "--shm", "/x", "--frames", "ten"});
+  EXPECT_EQ(sut.exit_code, 2);
+  EXPECT_THAT(sut.err, HasSubstr("'ten'"));
+  EXPECT_THAT(sut.err, HasSubstr("--frames"));
+}
+
+TEST(MeshtalkCli, MissingRequiredFlagAndUnknownCommandAreUsageErrors) {
+  EXPECT_EQ(meshtalk({"watch"}).exit_code, 2);
+  EXPECT_THAT(meshtalk({"watch"}).err, HasSubstr("--shm"));
+  EXPECT_EQ(meshtalk({"frobnicate"}).exit_code, 2);
+  EXPECT_EQ(meshtalk({"record", "--shm", "/x", "--out", "/tmp", "--format", "stl"}).exit_code, 2);
+}
+
+TEST(MeshtalkCli, WatchWithoutSegmentSaysSoAndFails) {
+  const std::string name = unique_name("cli-none");
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--json"});
+  EXPECT_NE(sut.exit_code, 0);
+  EXPECT_THAT(sut.err, HasSubstr("no segment " + name + ": is the daemon running?"));
+  EXPECT_EQ(sut.out, "");
+}
+
+TEST(MeshtalkCli, WatchFailsWhenNoFrameArrivesInTime) {
+  const std::string name = unique_name("cli-quiet");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--timeout-ms", "200", "--json"});
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("no frame from " + name + " within 200 ms"));
+  EXPECT_EQ(json_number(sut.out, "frames"), 0);
+}
+
+TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
+  const std::string name = unique_name("cli-watch");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  // Frames 0, 1, 2, ... every 10 ms with 40..44 left out: 60 frames seen means 5 missed.
+  auto run = std::async(std::launch::async, [&] {
+    return meshtalk({"watch", "--shm", name, "--frames", "60", "--json", "--timeout-ms", "3000"});
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let it attach before frame 0
+  Publisher publisher(**writer, std::chrono::milliseconds(10), 40, 45);
+
+  const Outcome sut = run.get();
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "frames"), 60);
+  EXPECT_EQ(json_number(sut.out, "missed"), 5) << sut.out;
+  EXPECT_EQ(json_number(sut.out, "restarts"), 0);
+  EXPECT_EQ(json_number(sut.out, "vertex_count"), 64);
+  EXPECT_EQ(json_number(sut.out, "flags_speech"), 30);
+  EXPECT_GT(json_number(sut.out, "fps"), 30);
+  EXPECT_GE(json_number(sut.out, "age_ms_p50"), 0);
+  EXPECT_GE(json_number(sut.out, "age_ms_p99"), json_number(sut.out, "age_ms_p50"));
+  EXPECT_GE(json_number(sut.out, "torn_retries"), 0);
+  EXPECT_EQ(std::count(sut.out.begin(), sut.out.end(), '\n'), 1) << "exactly one JSON line";
+}
+
+TEST(MeshtalkCli, WatchFollowsARestartedWriter) {
+  const std::string name = unique_name("cli-restart");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  auto run = std::async(std::launch::async, [&] {
+    return meshtalk({"watch", "--shm", name, "--frames", "20", "--json", "--timeout-ms", "3000"});
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  for (uint64_t f = 0; f < 10; ++f) {
+    ASSERT_TRUE((*writer)->publish({f, monotonic_now_ns(), 0}, frame_positions(f, 64)).ok());
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  writer->reset();
+  auto again = Writer::create(grid_options(name));
+  ASSERT_TRUE(again.ok());
+  Publisher publisher(**again, std::chrono::milliseconds(10));
+
+  const Outcome sut = run.get();
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "frames"), 20);
+  EXPECT_EQ(json_number(sut.out, "restarts"), 1) << sut.out;
+  EXPECT_EQ(json_number(sut.out, "missed"), 0) << sut.out;
+}
+
+TEST(MeshtalkCli, WatchStopsOnSigintAndStillSummarises) {
+  const std::string name = unique_name("cli-sigint");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--json", "--timeout-ms", "-1"},
+                               std::chrono::milliseconds(400));
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_GT(json_number(sut.out, "frames"), 5);
+}
+
+TEST(MeshtalkCli, RecordWritesReadablePlyFilesWithTheSegmentsMesh) {
+  const std::string name = unique_name("cli-record");
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("mt-record-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  auto writer = Writer::create(grid_options(name, 10, 6));
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+
+  const Outcome sut = meshtalk(
+      {"record", "--shm", name, "--out", (dir / "sub").string(), "--frames", "3", "--json"});
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "frames"), 3);
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir / "sub")) files.push_back(e.path());
+  ASSERT_EQ(files.size(), 3u);
+  for (const auto& f : files) {
+    EXPECT_THAT(f.filename().string(), ::testing::MatchesRegex("frame_[0-9]{6}\\.ply"));
+    OpenMesh::TriMesh_ArrayKernelT<> mesh;
+    ASSERT_TRUE(OpenMesh::IO::read_mesh(mesh, f.string())) << f;
+    EXPECT_EQ(mesh.n_vertices(), 60u);
+    EXPECT_EQ(mesh.n_faces(), 9u * 5u * 2u);
+    const uint64_t frame = std::stoull(f.filename().string().substr(6, 6));
+    const auto p = mesh.point(OpenMesh::VertexHandle(7));
+    EXPECT_EQ(p[0], testing::expected_coordinate(frame, 21));
+    EXPECT_EQ(p[2], testing::expected_coordinate(frame, 23));
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(MeshtalkCli, RecordWritesObjOnRequest) {
+  const std::string name = unique_name("cli-obj");
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("mt-obj-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+
+  const Outcome sut = meshtalk(
+      {"record", "--shm", name, "--out", dir.string(), "--frames", "1", "--format", "obj"});
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) files.push_back(e.path());
+  ASSERT_EQ(files.size(), 1u);
+  EXPECT_EQ(files[0].extension(), ".obj");
+  OpenMesh::TriMesh_ArrayKernelT<> mesh;
+  ASSERT_TRUE(OpenMesh::IO::read_mesh(mesh, files[0].string()));
+  EXPECT_EQ(mesh.n_vertices(), 64u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(MeshtalkCli, RecordIntoAnUnwritablePlaceFailsClearly) {
+  const Outcome sut = meshtalk({"record", "--shm", "/x", "--out", "/dev/null/frames"});
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("cannot create output folder /dev/null/frames"));
+}
+
+TEST(MeshtalkCli, BenchReportsPublishAndReadMedians) {
+  const Outcome sut = meshtalk({"bench", "shm", "--iterations", "200", "--json"});
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_GT(json_number(sut.out, "publish_us"), 0);
+  EXPECT_GT(json_number(sut.out, "read_us"), 0);
+  EXPECT_EQ(json_number(sut.out, "vertices"), 6706);
+}
+
+}  // namespace
+}  // namespace mt::shm

@@ -1,0 +1,251 @@
+// mt::shm::Writer: creation, access, exclusivity, stale replacement, publishing.
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <grp.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include "shm_test_util.h"
+
+namespace mt::shm {
+namespace {
+
+using testing::ClientPtr;
+using testing::grid_options;
+using ::testing::HasSubstr;
+using testing::open_client;
+using testing::unique_name;
+
+bool segment_exists(const std::string& name) {
+  struct stat st {};
+  return ::stat(("/dev/shm" + name).c_str(), &st) == 0;
+}
+
+struct stat stat_segment(const std::string& name) {
+  struct stat st {};
+  EXPECT_EQ(::stat(("/dev/shm" + name).c_str(), &st), 0) << name;
+  return st;
+}
+
+// A group other than our effective one when there is one (root may use any group).
+std::optional<gid_t> other_group() {
+  if (::geteuid() == 0) {
+    if (struct group* g = ::getgrgid(1)) return g->gr_gid;
+  }
+  std::vector<gid_t> groups(static_cast<std::size_t>(::getgroups(0, nullptr)));
+  ::getgroups(static_cast<int>(groups.size()), groups.data());
+  for (gid_t g : groups) {
+    if (g != ::getegid()) return g;
+  }
+  return std::nullopt;
+}
+
+TEST(ShmWriter, CreatesSegmentReadableByOwnerOnlyWhateverTheUmask) {
+  const std::string name = unique_name("mode");
+  const mode_t old_umask = ::umask(0);
+  auto sut = Writer::create(grid_options(name));
+  ::umask(old_umask);
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  EXPECT_EQ(stat_segment(name).st_mode & 07777, 0600u);
+}
+
+TEST(ShmWriter, ConfiguredGroupGivesMode0640AndThatGroup) {
+  const auto gid = other_group();
+  if (!gid) GTEST_SKIP() << "no second group to test with";
+  const std::string name = unique_name("group");
+  auto options = grid_options(name);
+  options.group = std::to_string(*gid);
+  auto sut = Writer::create(options);
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  const struct stat st = stat_segment(name);
+  EXPECT_EQ(st.st_mode & 07777, 0640u);
+  EXPECT_EQ(st.st_gid, *gid);
+}
+
+TEST(ShmWriter, GroupMayBeGivenByName) {
+  const auto gid = other_group();
+  if (!gid) GTEST_SKIP() << "no second group to test with";
+  struct group* g = ::getgrgid(*gid);
+  if (g == nullptr) GTEST_SKIP() << "group " << *gid << " has no name";
+  const std::string name = unique_name("groupname");
+  auto options = grid_options(name);
+  options.group = g->gr_name;
+  auto sut = Writer::create(options);
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  EXPECT_EQ(stat_segment(name).st_gid, *gid);
+}
+
+TEST(ShmWriter, UnknownGroupIsRefusedAndLeavesNothing) {
+  const std::string name = unique_name("nogroup");
+  auto options = grid_options(name);
+  options.group = "no-such-group-meshtalk";
+  auto sut = Writer::create(options);
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kNotFound);
+  EXPECT_THAT(sut.error().message(), HasSubstr("no-such-group-meshtalk"));
+  EXPECT_FALSE(segment_exists(name));
+}
+
+TEST(ShmWriter, SecondLiveWriterIsRefusedNamingSegmentAndPid) {
+  const std::string name = unique_name("busy");
+  auto first = Writer::create(grid_options(name));
+  ASSERT_TRUE(first.ok()) << first.error().to_string();
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kBusy);
+  EXPECT_THAT(sut.error().message(), HasSubstr(name));
+  EXPECT_THAT(sut.error().message(), HasSubstr("pid " + std::to_string(::getpid())));
+  EXPECT_TRUE(segment_exists(name)) << "the refused writer must not touch the live segment";
+}
+
+TEST(ShmWriter, NameIsFreeAgainAfterTheWriterIsDestroyed) {
+  const std::string name = unique_name("reuse");
+  {
+    auto first = Writer::create(grid_options(name));
+    ASSERT_TRUE(first.ok());
+  }
+  auto sut = Writer::create(grid_options(name));
+  EXPECT_TRUE(sut.ok()) << sut.error().to_string();
+}
+
+TEST(ShmWriter, StaleSegmentOfKilledWriterIsReplaced) {
+  const std::string name = unique_name("stale");
+  int ready[2];
+  ASSERT_EQ(::pipe(ready), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto w = Writer::create(grid_options(name));
+    if (w.ok()) (void)(*w)->publish({0, 1, 0}, testing::frame_positions(0, 64));
+    const char byte = w.ok() ? 'y' : 'n';
+    (void)!::write(ready[1], &byte, 1);
+    ::pause();
+    ::_exit(0);
+  }
+  char byte = 0;
+  ASSERT_EQ(::read(ready[0], &byte, 1), 1);
+  ASSERT_EQ(byte, 'y');
+  ::kill(child, SIGKILL);
+  ::waitpid(child, nullptr, 0);
+  ::close(ready[0]);
+  ::close(ready[1]);
+  ClientPtr stale = open_client(name);
+  ASSERT_NE(stale, nullptr) << "the killed writer's segment should still be there";
+  EXPECT_EQ(mt_client_writer_pid(stale.get()), child);
+
+  auto sut = Writer::create(grid_options(name));
+
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  ClientPtr fresh = open_client(name);
+  ASSERT_NE(fresh, nullptr);
+  EXPECT_EQ(mt_client_writer_pid(fresh.get()), ::getpid());
+  EXPECT_EQ(mt_client_generation(fresh.get()), (*sut)->generation());
+  EXPECT_NE(mt_client_generation(fresh.get()), mt_client_generation(stale.get()));
+}
+
+TEST(ShmWriter, DestructorMarksClosedAndUnlinks) {
+  const std::string name = unique_name("close");
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_TRUE(sut.ok());
+  ClientPtr reader = open_client(name);
+  ASSERT_NE(reader, nullptr);
+
+  sut->reset();
+
+  EXPECT_FALSE(segment_exists(name));
+  std::vector<float> p(64 * 3);
+  EXPECT_EQ(mt_client_read_latest(reader.get(), p.data(), p.size(), nullptr), MT_CLIENT_E_CLOSED);
+}
+
+TEST(ShmWriter, EveryWriterGetsANewGeneration) {
+  const std::string name = unique_name("gen");
+  uint64_t first = 0;
+  {
+    auto w = Writer::create(grid_options(name));
+    ASSERT_TRUE(w.ok());
+    first = (*w)->generation();
+  }
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_TRUE(sut.ok());
+  EXPECT_NE((*sut)->generation(), 0u);
+  EXPECT_NE((*sut)->generation(), first);
+}
+
+TEST(ShmWriter, BadNamesAreRefusedAtTheFrontDoor) {
+  for (const std::string& bad :
+       std::vector<std::string>{"", "meshtalk", "/", "/a/b", "/..", "/" + std::string(251, 'n')}) {
+    auto options = grid_options(bad);
+    auto sut = Writer::create(options);
+    ASSERT_FALSE(sut.ok()) << "'" << bad << "'";
+    EXPECT_EQ(sut.error().code(), Errc::kInvalidArgument) << bad;
+    EXPECT_THAT(sut.error().message(), HasSubstr("segment name")) << bad;
+  }
+}
+
+TEST(ShmWriter, BadOptionsAreRefusedAndLeaveNothing) {
+  const std::string name = unique_name("opts");
+  auto no_vertices = grid_options(name);
+  no_vertices.vertex_count = 0;
+  auto bad_index = grid_options(name);
+  bad_index.triangles.back() = 64;
+  auto ragged = grid_options(name);
+  ragged.triangles.pop_back();
+  auto few_slots = grid_options(name);
+  few_slots.slot_count = 2;
+  auto no_rate = grid_options(name);
+  no_rate.fps_den = 0;
+  for (const auto& options : {no_vertices, bad_index, ragged, few_slots, no_rate}) {
+    auto sut = Writer::create(options);
+    ASSERT_FALSE(sut.ok());
+    EXPECT_EQ(sut.error().code(), Errc::kInvalidArgument) << sut.error().message();
+  }
+  EXPECT_FALSE(segment_exists(name));
+}
+
+TEST(ShmWriter, PublishRefusesWrongSize) {
+  auto sut = Writer::create(grid_options(unique_name("size")));
+  ASSERT_TRUE(sut.ok());
+  std::vector<float> short_frame(64 * 3 - 1);
+  Status st = (*sut)->publish({0, 0, 0}, short_frame);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.code(), Errc::kInvalidArgument);
+  EXPECT_THAT(st.error().message(), HasSubstr("191 floats"));
+}
+
+TEST(ShmWriter, PublishRefusesFrameNumbersThatDoNotIncrease) {
+  auto sut = Writer::create(grid_options(unique_name("order")));
+  ASSERT_TRUE(sut.ok());
+  const auto p = testing::frame_positions(5, 64);
+  ASSERT_TRUE((*sut)->publish({5, 0, 0}, p).ok());
+  EXPECT_EQ((*sut)->publish({5, 0, 0}, p).code(), Errc::kInvalidArgument);
+  EXPECT_EQ((*sut)->publish({4, 0, 0}, p).code(), Errc::kInvalidArgument);
+  EXPECT_EQ((*sut)->publish({MT_SHM_NO_FRAME, 0, 0}, p).code(), Errc::kInvalidArgument);
+  EXPECT_TRUE((*sut)->publish({9, 0, 0}, p).ok());
+}
+
+TEST(ShmWriter, StatisticsReachReaders) {
+  const std::string name = unique_name("stats");
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_TRUE(sut.ok());
+  ASSERT_TRUE((*sut)->publish({0, 0, 0}, testing::frame_positions(0, 64)).ok());
+  ASSERT_TRUE((*sut)->publish({1, 0, 0}, testing::frame_positions(1, 64)).ok());
+  (*sut)->set_stats({.frames_dropped = 3,
+                     .audio_overruns = 2,
+                     .latency_p50_us = 140000,
+                     .latency_p99_us = 151000});
+  ClientPtr reader = open_client(name);
+  ASSERT_NE(reader, nullptr);
+  mt_client_stats stats{};
+  ASSERT_EQ(mt_client_stats_read(reader.get(), &stats), MT_CLIENT_OK);
+  EXPECT_EQ(stats.frames_published, 2u);
+  EXPECT_EQ(stats.frames_dropped, 3u);
+  EXPECT_EQ(stats.audio_overruns, 2u);
+  EXPECT_EQ(stats.latency_p50_us, 140000u);
+  EXPECT_EQ(stats.latency_p99_us, 151000u);
+}
+
+}  // namespace
+}  // namespace mt::shm
