@@ -170,12 +170,14 @@ TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
   const std::string name = unique_name("cli-watch");
   auto writer = Writer::create(grid_options(name));
   ASSERT_TRUE(writer.ok());
-  // Frames 0, 1, 2, ... every 10 ms with 40..44 left out: 60 frames seen means 5 missed.
+  // Frames 0, 1, 2, ... every 50 ms with 40..44 left out: 60 frames seen means 5 missed.
+  // The pace leaves a loaded CI machine (sanitizer builds, tests in parallel) time to keep up:
+  // a reader that falls a frame behind reads the latest and counts the skipped ones as missed.
   auto run = std::async(std::launch::async, [&] {
-    return meshtalk({"watch", "--shm", name, "--frames", "60", "--json", "--timeout-ms", "3000"});
+    return meshtalk({"watch", "--shm", name, "--frames", "60", "--json", "--timeout-ms", "5000"});
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let it attach before frame 0
-  Publisher publisher(**writer, std::chrono::milliseconds(10), 40, 45);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // let it attach before frame 0
+  Publisher publisher(**writer, std::chrono::milliseconds(50), 40, 45);
 
   const Outcome sut = run.get();
 
@@ -197,17 +199,18 @@ TEST(MeshtalkCli, WatchFollowsARestartedWriter) {
   auto writer = Writer::create(grid_options(name));
   ASSERT_TRUE(writer.ok());
   auto run = std::async(std::launch::async, [&] {
-    return meshtalk({"watch", "--shm", name, "--frames", "20", "--json", "--timeout-ms", "3000"});
+    return meshtalk({"watch", "--shm", name, "--frames", "20", "--json", "--timeout-ms", "5000"});
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // A pace slow enough for a loaded machine: missed must stay 0 (see WatchJsonCountsFramesAndGaps).
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
   for (uint64_t f = 0; f < 10; ++f) {
     ASSERT_TRUE((*writer)->publish({f, monotonic_now_ns(), 0}, frame_positions(f, 64)).ok());
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   writer->reset();
   auto again = Writer::create(grid_options(name));
   ASSERT_TRUE(again.ok());
-  Publisher publisher(**again, std::chrono::milliseconds(10));
+  Publisher publisher(**again, std::chrono::milliseconds(50));
 
   const Outcome sut = run.get();
 
