@@ -187,7 +187,7 @@ TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
   EXPECT_EQ(json_number(sut.out, "restarts"), 0);
   EXPECT_EQ(json_number(sut.out, "vertex_count"), 64);
   EXPECT_EQ(json_number(sut.out, "flags_speech"), 30);
-  EXPECT_GT(json_number(sut.out, "fps"), 30);
+  EXPECT_GT(json_number(sut.out, "fps"), 10);  // 20 frames a second published
   EXPECT_GE(json_number(sut.out, "age_ms_p50"), 0);
   EXPECT_GE(json_number(sut.out, "age_ms_p99"), json_number(sut.out, "age_ms_p50"));
   EXPECT_GE(json_number(sut.out, "torn_retries"), 0);
