@@ -1,0 +1,136 @@
+#include "mt/talker/voices.h"
+
+#include "mt/core/json.h"
+
+namespace mt::talker {
+namespace {
+
+Voice make(const char* name, const char* language, const char* variant, Gender gender, int pitch,
+           int range, int rate, Split split, int word_gap = 0, bool breathy = false) {
+  Voice v;
+  v.name = name;
+  v.language = language;
+  v.variant = variant;
+  v.gender = gender;
+  v.pitch = pitch;
+  v.range = range;
+  v.rate_wpm = rate;
+  v.word_gap = word_gap;
+  v.breathy = breathy;
+  v.split = split;
+  return v;
+}
+
+std::vector<Voice> build_bank() {
+  constexpr Gender M = Gender::kMale;
+  constexpr Gender F = Gender::kFemale;
+  constexpr Split kTr = Split::kTrain;
+  constexpr Split kVa = Split::kVal;
+  constexpr Split kTe = Split::kTest;
+  return {
+      // TRAIN: variants m1 m2 m3 m4 m6 m7 f1 f2 f3 f5 klatt klatt3 whisper.
+      make("us-m1", "en-us", "m1", M, 40, 50, 170, kTr),
+      make("us-f1", "en-us", "f1", F, 60, 60, 165, kTr),
+      make("us-klatt", "en-us", "klatt", M, 45, 45, 175, kTr),
+      make("us-whisper", "en-us", "whisper", M, 50, 30, 150, kTr, 0, true),
+      make("gb-m3", "en-gb", "m3", M, 45, 40, 160, kTr),
+      make("gb-f2", "en-gb", "f2", F, 65, 70, 175, kTr),
+      make("sc-m2", "en-gb-scotland", "m2", M, 35, 45, 150, kTr),
+      make("rp-f3", "en-gb-x-rp", "f3", F, 55, 50, 180, kTr),
+      make("car-m4", "en-029", "m4", M, 50, 60, 155, kTr),
+      make("nyc-f5", "en-us-nyc", "f5", F, 62, 55, 190, kTr),
+      make("lan-m7", "en-gb-x-gbclan", "m7", M, 30, 40, 165, kTr),
+      make("wmd-f1", "en-gb-x-gbcwmd", "f1", F, 70, 60, 170, kTr),
+      make("us-m6-fast", "en-us", "m6", M, 38, 70, 220, kTr),
+      make("gb-klatt3-gap", "en-gb", "klatt3", M, 48, 55, 145, kTr, 1),
+      make("us-f2-slow", "en-us", "f2", F, 58, 40, 130, kTr),
+      make("rp-m1", "en-gb-x-rp", "m1", M, 42, 35, 185, kTr),
+      // VAL: TRAIN variants, accent/pitch/rate combinations not in TRAIN.
+      make("val-sc-f3", "en-gb-scotland", "f3", F, 60, 55, 170, kVa),
+      make("val-car-m6", "en-029", "m6", M, 44, 50, 185, kVa),
+      make("val-nyc-m2", "en-us-nyc", "m2", M, 36, 60, 160, kVa),
+      make("val-lan-f2", "en-gb-x-gbclan", "f2", F, 64, 45, 155, kVa),
+      // TEST: variants no TRAIN or VAL voice uses (m5 m8 f4 klatt2 whisperf).
+      make("test-us-m5", "en-us", "m5", M, 46, 55, 175, kTe),
+      make("test-gb-f4", "en-gb", "f4", F, 66, 65, 165, kTe),
+      make("test-sc-m8", "en-gb-scotland", "m8", M, 34, 50, 160, kTe),
+      make("test-rp-whisperf", "en-gb-x-rp", "whisperf", F, 60, 40, 150, kTe, 0, true),
+      make("test-wmd-klatt2", "en-gb-x-gbcwmd", "klatt2", M, 50, 60, 170, kTe),
+  };
+}
+
+}  // namespace
+
+std::string Voice::espeak_name() const {
+  // espeak-ng 1.51 calls its British English voice file "en"; "en-gb" is not a voice name.
+  const std::string base = language == "en-gb" ? "en" : language;
+  return variant.empty() ? base : base + "+" + variant;
+}
+
+std::string Voice::describe() const {
+  std::string s = name + " (" + espeak_name() + ", pitch " + std::to_string(pitch) + ", range " +
+                  std::to_string(range) + ", " + std::to_string(rate_wpm) + " wpm";
+  if (word_gap > 0) s += ", word gap " + std::to_string(word_gap * 10) + " ms";
+  return s + ")";
+}
+
+std::string Voice::to_json() const {
+  JsonObject o;
+  o.add("name", name)
+      .add("language", language)
+      .add("variant", variant)
+      .add("gender", gender == Gender::kMale ? "male" : "female")
+      .add("pitch", pitch)
+      .add("range", range)
+      .add("rate_wpm", rate_wpm)
+      .add("word_gap", word_gap)
+      .add("breathy", breathy)
+      .add("split", split_name(split));
+  return o.str();
+}
+
+Status validate_voice(const Voice& v) {
+  auto bad = [&](const std::string& what) {
+    return Error(Errc::kInvalidArgument, "voice \"" + v.name + "\": " + what);
+  };
+  if (v.name.empty()) return bad("no name");
+  if (v.language.empty()) return bad("no language");
+  if (v.pitch < 0 || v.pitch > 99) return bad("pitch " + std::to_string(v.pitch) + " not in 0..99");
+  if (v.range < 0 || v.range > 99) return bad("range " + std::to_string(v.range) + " not in 0..99");
+  if (v.rate_wpm < 80 || v.rate_wpm > 450) {
+    return bad("rate " + std::to_string(v.rate_wpm) + " wpm not in 80..450");
+  }
+  if (v.word_gap < 0 || v.word_gap > 20) {
+    return bad("word gap " + std::to_string(v.word_gap) + " not in 0..20");
+  }
+  for (const std::string* s : {&v.language, &v.variant}) {
+    for (char c : *s) {
+      const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                      c == '-' || c == '_';
+      if (!ok) return bad("language/variant \"" + *s + "\" has a character espeak-ng cannot take");
+    }
+  }
+  return Status::Ok();
+}
+
+const std::vector<Voice>& voice_bank() {
+  static const std::vector<Voice> bank = build_bank();
+  return bank;
+}
+
+std::vector<Voice> voices_for_split(Split split) {
+  std::vector<Voice> out;
+  for (const Voice& v : voice_bank()) {
+    if (v.split == split) out.push_back(v);
+  }
+  return out;
+}
+
+Expected<Voice> find_voice(const std::string& name) {
+  for (const Voice& v : voice_bank()) {
+    if (v.name == name) return v;
+  }
+  return Error(Errc::kNotFound, "no voice \"" + name + "\" in the talker's voice bank");
+}
+
+}  // namespace mt::talker
