@@ -1,0 +1,161 @@
+"""Configurations: every model size and training setting is a value here.
+
+`get_config("tiny")` trains in well under two minutes on two cores (tests and the C++ tests
+use it); `get_config("default")` is the narrow-face model of MESHTALK.md (V=6706, H=16,
+C=128). Values can be overridden with `apply_overrides(cfg, ["model.heads=8", ...])`.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, Dict, List
+
+
+@dataclass
+class MelConfig:
+    """The log-mel settings; exactly the C++ MelSettings (mel.h). Not meant to be changed."""
+    sample_rate: int = 16000
+    n_fft: int = 1024
+    win_length: int = 800
+    hop: int = 160
+    n_mels: int = 80
+    f_min: float = 55.0
+    f_max: float = 8000.0
+    log_offset: float = 1e-6
+
+    def to_meta(self) -> Dict[str, Any]:
+        """The same keys and values as C++ MelSettings::to_json()."""
+        return {
+            "sample_rate": self.sample_rate, "n_fft": self.n_fft,
+            "win_length": self.win_length, "hop": self.hop, "n_mels": self.n_mels,
+            "f_min": _num(self.f_min), "f_max": _num(self.f_max),
+            "log_offset": self.log_offset, "window": "hann_periodic", "mel_scale": "htk",
+            "norm": "none", "power": 2, "log": "ln(mel+log_offset)",
+            "padding": "zeros_left", "frame_centre": "t*hop",
+        }
+
+
+def _num(x: float):
+    return int(x) if float(x).is_integer() else x
+
+
+@dataclass
+class ModelConfig:
+    vertex_count: int = 6706          # V; must equal the dataset's vertex_count
+    heads: int = 16                   # H categorical heads
+    classes: int = 128                # C classes per head
+    fps: int = 30
+    # Audio encoder (MESHTALK.md "Audio encoder"; streaming causal temporal CNN).
+    context_ms: int = 500             # mel history before the frame
+    lookahead_ms: int = 100           # mel frames after the frame (the only look-ahead)
+    audio_channels: int = 128
+    audio_first_taps: int = 5
+    audio_taps: int = 5
+    audio_dilations: List[int] = field(default_factory=lambda: [1, 2, 3, 1, 2, 3])
+    audio_code: int = 128
+    # Expression encoder: V*3 -> hidden... -> LSTM -> code.
+    expr_hidden: List[int] = field(default_factory=lambda: [256, 128, 128])
+    expr_lstm: int = 128
+    expr_code: int = 128
+    # Fusion MLP [expr code, audio code] -> H*C logits.
+    fusion_hidden: List[int] = field(default_factory=lambda: [256, 256])
+    # UNet decoder.
+    dec_hidden: List[int] = field(default_factory=lambda: [512, 256, 128])
+    dec_lstm_layers: int = 2
+    # Context model (paper §3.2): hidden per head, kernel 2, dilations.
+    ctx_hidden: int = 64
+    ctx_dilations: List[int] = field(default_factory=lambda: [1, 2, 4, 8])
+    # Regression baseline: continuous code size.
+    reg_code: int = 128
+    leaky: float = 0.2
+
+
+@dataclass
+class TrainConfig:
+    seed: int = 1
+    batch: int = 8
+    segment: int = 32                 # visual frames per training segment
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    step1_iters: int = 6000
+    step2_iters: int = 4000
+    baseline_iters: int = 6000
+    lr_drop_at: float = 0.8           # lr x0.1 after this fraction of the iterations
+    warmup: int = 200                 # linear lr warm-up iterations (Adam's first steps move
+                                      # every output weight by ~lr: warm-up avoids a spike)
+    gumbel_tau: float = 1.0
+    region_low: float = 0.1           # weight outside a region in the region losses
+    w_xmod: float = 1.0
+    w_eyelid: float = 1.0
+    w_recon: float = 1.0
+    val_every: int = 500
+    ckpt_every: int = 500
+    val_batches: int = 8
+    stats_frames: int = 20000         # frames used for the per-vertex mean/std
+    ctx_segment: int = 96             # step 2: frames per teacher-forced crop
+    threads: int = 0                  # 0: all cores
+
+
+@dataclass
+class Config:
+    name: str = "default"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    mel: MelConfig = field(default_factory=MelConfig)
+
+    def to_dict(self) -> Dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(d: Dict[str, Any]) -> "Config":
+        return Config(name=d.get("name", "custom"), model=ModelConfig(**d["model"]),
+                      train=TrainConfig(**d["train"]), mel=MelConfig(**d.get("mel", {})))
+
+
+def tiny() -> Config:
+    m = ModelConfig(heads=4, classes=16, audio_channels=32, audio_dilations=[1, 2, 4],
+                    audio_code=32, expr_hidden=[64, 32], expr_lstm=32, expr_code=32,
+                    fusion_hidden=[64], dec_hidden=[64, 32, 32], ctx_hidden=8,
+                    ctx_dilations=[1, 2, 4, 8], reg_code=32)
+    t = TrainConfig(batch=4, segment=16, lr=2e-3, step1_iters=100, step2_iters=120,
+                    baseline_iters=60, val_every=40, ckpt_every=40, val_batches=2,
+                    stats_frames=2000, ctx_segment=48, warmup=20)
+    return Config(name="tiny", model=m, train=t)
+
+
+def default() -> Config:
+    return Config(name="default")
+
+
+CONFIGS = {"tiny": tiny, "default": default}
+
+
+def get_config(name: str) -> Config:
+    if name not in CONFIGS:
+        raise ValueError(f"unknown config {name!r}; known: {sorted(CONFIGS)}")
+    return CONFIGS[name]()
+
+
+def apply_overrides(cfg: Config, overrides: List[str]) -> Config:
+    """`section.key=value` (value parsed as JSON, else taken as a string)."""
+    cfg = copy.deepcopy(cfg)
+    for item in overrides or []:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ValueError(f"override {item!r} is not section.key=value")
+        key, raw = item.split("=", 1)
+        section, name = key.split(".", 1)
+        obj = getattr(cfg, section, None)
+        if obj is None or not hasattr(obj, name):
+            raise ValueError(f"override {item!r}: no setting {key}")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        setattr(obj, name, value)
+    return cfg
+
+
+def mel_frames_per_visual(cfg: Config) -> float:
+    return cfg.mel.sample_rate / cfg.mel.hop / cfg.model.fps

@@ -1,0 +1,125 @@
+"""The whole recipe in one command: dataset -> step 1 -> step 2 -> baseline -> export (float,
+int8) -> evaluation.
+
+  /usr/bin/python3 -m training.recipe --config tiny --out runs/tiny
+  /usr/bin/python3 -m training.recipe --config default --out runs/default --data DATASET
+
+Without --data the dataset is generated first with the C++ generator (issue 3):
+  build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
+      --test-identities N --sentences-per-identity M --seed S
+Every stage resumes from its checkpoint, so rerunning the command after an interruption
+continues where it stopped. Timings go to RUN/recipe.json, metrics to RUN/eval.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .config import apply_overrides, get_config
+from .facemodel import REPO_ROOT
+
+# Dataset sizes per config (identities train/val/test, sentences per identity).
+DATASET_SIZES = {"tiny": (6, 2, 2, 3), "default": (150, 20, 40, 30)}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m training.recipe", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default="default")
+    p.add_argument("--set", action="append", default=[])
+    p.add_argument("--out", required=True)
+    p.add_argument("--data", default=None, help="use this dataset, skip generation")
+    p.add_argument("--meshtalk", default=str(REPO_ROOT / "build" / "bin" / "meshtalk"),
+                   help="the C++ CLI that generates datasets")
+    p.add_argument("--identities", default=None, metavar="TRAIN,VAL,TEST,SENTENCES")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--facekit", default=None)
+    p.add_argument("--device", default=None, choices=["cpu", "cuda"])
+    p.add_argument("--no-baseline", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    cfg = apply_overrides(get_config(args.config), args.set)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    times = {}
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + (
+        [env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    if args.facekit:
+        env["MT_FACEKIT"] = args.facekit
+
+    def stage(name, fn):
+        t = time.time()
+        rc = fn()
+        times[name] = round(time.time() - t, 1)
+        (out / "recipe.json").write_text(json.dumps({"config": cfg.name, "seconds": times},
+                                                    indent=1))
+        if rc:
+            print(f"recipe: stage {name} failed (exit {rc})", file=sys.stderr)
+            sys.exit(rc)
+
+    data = args.data
+    if data is None:
+        data = str(out / "dataset")
+        if not (Path(data) / "dataset.json").is_file():
+            sizes = DATASET_SIZES.get(cfg.name, DATASET_SIZES["default"])
+            if args.identities:
+                sizes = tuple(int(x) for x in args.identities.split(","))
+            exe = Path(args.meshtalk)
+            if not exe.is_file():
+                print(f"error: {exe}: dataset generator not built (build the C++ tree or pass "
+                      f"--data DIR)", file=sys.stderr)
+                return 2
+            cmd = [str(exe), "dataset", "--out", data, "--train-identities", str(sizes[0]),
+                   "--val-identities", str(sizes[1]), "--test-identities", str(sizes[2]),
+                   "--sentences-per-identity", str(sizes[3]), "--seed", str(args.seed)]
+            print("recipe:", " ".join(cmd))
+            stage("dataset", lambda: subprocess.call(cmd, env=env))
+
+    common = ["--config", args.config, "--data", data, "--out", str(out)]
+    for s in args.set:
+        common += ["--set", s]
+    if args.facekit:
+        common += ["--facekit", args.facekit]
+    if args.device:
+        common += ["--device", args.device]
+    if args.no_progress:
+        common += ["--no-progress"]
+    py = [sys.executable, "-m"]
+    run = lambda cmd: subprocess.call(py + cmd, env=env)   # noqa: E731
+    stage("step1", lambda: run(["training.train", "step1"] + common))
+    stage("step2", lambda: run(["training.train", "step2"] + common))
+    if not args.no_baseline:
+        stage("baseline", lambda: run(["training.train", "baseline"] + common))
+    stage("export", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
+                                 "--out", str(out / "model.pt")]))
+    stage("export_int8", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
+                                      "--out", str(out / "model_int8.pt"), "--int8"]))
+    if not args.no_baseline:
+        stage("export_baseline", lambda: run(["training.export", "--ckpt",
+                                              str(out / "baseline.ckpt"),
+                                              "--out", str(out / "baseline.pt")]))
+    split = str(Path(data) / "test")
+
+    def ev():
+        cmd = py + ["training.eval", "--model", str(out / "model.pt"), "--data", split, "--json"]
+        if not args.no_baseline:
+            cmd += ["--baseline", str(out / "baseline.pt")]
+        if args.facekit:
+            cmd += ["--facekit", args.facekit]
+        with open(out / "eval.json", "w") as f:
+            return subprocess.call(cmd, env=env, stdout=f)
+    stage("eval", ev)
+    res = json.loads((out / "eval.json").read_text())
+    print(f"recipe: done in {sum(times.values()):.0f} s; lip error {res['lip_error_mm']:.3f} mm, "
+          f"perplexity {res['perplexity']:.3f}; files in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

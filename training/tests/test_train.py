@@ -1,0 +1,163 @@
+"""Training: losses fall, checkpoints resume, corrupt or mismatched inputs give clear errors,
+DistributedDataParallel runs with 2 CPU processes (gloo)."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from training.config import apply_overrides, tiny
+from training.data import Dataset, DatasetError, SegmentSampler, vertex_stats
+from training.model import MeshTalk
+from training.train import (CheckpointError, Step1Loss, Step2Loss, load_checkpoint,
+                            train_segments)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_step1_loss_falls_on_a_fixed_batch(dataset_dir, face):
+    torch.manual_seed(0)
+    cfg = tiny()
+    ds = Dataset(dataset_dir, "train", cfg, face)
+    model = MeshTalk(cfg)
+    mean, std = vertex_stats(ds, 500, 0)
+    model.vertex_mean.copy_(mean)
+    model.vertex_std.copy_(std)
+    mel = torch.cat([s.mel for s in ds.sequences])
+    model.audio.mel_mean.copy_(mel.mean(0))
+    model.audio.mel_std.copy_(mel.std(0))
+    sut = Step1Loss(model, ds.masks, cfg)
+    batch = SegmentSampler(ds, cfg, 0).batch(2)
+    args = (batch["mel"], batch["mel_end"], batch["meshes"], batch["template"])
+    opt = torch.optim.Adam(sut.parameters(), 1e-3)
+    with torch.no_grad():
+        first = float(sut(*args, True)[0])
+    for _ in range(20):
+        loss, _ = sut(*args)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        last = float(sut(*args, True)[0])
+    assert last < 0.8 * first, (first, last)
+
+
+def test_step2_loss_falls_on_fixed_codes():
+    torch.manual_seed(1)
+    cfg = tiny()
+    sut = Step2Loss(MeshTalk(cfg).context)
+    codes = torch.randint(0, cfg.model.classes, (2, 30, cfg.model.heads))
+    audio = torch.randn(2, 30, cfg.model.audio_code)
+    mask = torch.ones(2, 30)
+    opt = torch.optim.Adam(sut.parameters(), 3e-3)
+    first = float(sut(codes, audio, mask)[0])
+    for _ in range(40):
+        loss, _ = sut(codes, audio, mask)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(sut(codes, audio, mask)[0]) < 0.5 * first
+
+
+def test_checkpoint_resumes(dataset_dir, tmp_path):
+    base = ["train.threads=2", "train.val_batches=1", "train.val_every=3", "train.ckpt_every=3"]
+    cfg = apply_overrides(tiny(), base + ["train.step1_iters=3"])
+    train_segments("baseline", apply_overrides(cfg, ["train.baseline_iters=3"]),
+                   str(dataset_dir), tmp_path, progress=False)
+    ck = load_checkpoint(tmp_path / "baseline.ckpt", "baseline")
+    assert ck["iter"] == 3 and ck["done"]
+    # Same run asked for more iterations: continues from 3, keeps the history.
+    ck["done"] = False
+    ck["config"]["train"]["baseline_iters"] = 6
+    torch.save(ck, tmp_path / "baseline.ckpt")
+    more = apply_overrides(cfg, ["train.baseline_iters=6"])
+    train_segments("baseline", more, str(dataset_dir), tmp_path, progress=False)
+    ck2 = load_checkpoint(tmp_path / "baseline.ckpt", "baseline")
+    assert ck2["iter"] == 6 and [h["iter"] for h in ck2["history"]] == [3, 6]
+
+
+def test_corrupt_or_mismatched_checkpoint_is_a_clear_error(tmp_path, trained_run):
+    bad = tmp_path / "step1.ckpt"
+    bad.write_bytes(b"\x00garbage" * 100)
+    with pytest.raises(CheckpointError, match=str(bad)):
+        load_checkpoint(bad)
+    torch.save({"hello": 1}, bad)
+    with pytest.raises(CheckpointError, match="not a meshtalk-edge checkpoint"):
+        load_checkpoint(bad)
+    good = trained_run / "step1.ckpt"
+    with pytest.raises(CheckpointError, match="'step1' checkpoint, expected 'step2'"):
+        load_checkpoint(good, "step2")
+    with pytest.raises(CheckpointError, match="heads=4 in the checkpoint, 8 requested"):
+        load_checkpoint(good, "step1", apply_overrides(tiny(), ["model.heads=8"]))
+    truncated = tmp_path / "trunc.ckpt"
+    truncated.write_bytes(good.read_bytes()[:5000])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(truncated)
+
+
+def _copy(dataset_dir, tmp_path):
+    dst = tmp_path / "ds"
+    shutil.copytree(dataset_dir, dst)
+    return dst
+
+
+def _edit_json(path, **changes):
+    d = json.loads(path.read_text())
+    d.update(changes)
+    path.write_text(json.dumps(d))
+
+
+def test_dataset_errors_name_the_file(dataset_dir, tmp_path, face):
+    cfg = tiny()
+    ds = _copy(dataset_dir, tmp_path)
+    _edit_json(ds / "dataset.json", format_version=2)
+    with pytest.raises(DatasetError, match=r"dataset.json: format_version 2"):
+        Dataset(ds, "train", cfg, face)
+    _edit_json(ds / "dataset.json", format_version=1, vertex_count=9409)
+    with pytest.raises(DatasetError, match=r"dataset.json: vertex_count 9409"):
+        Dataset(ds, "train", cfg, face)
+    _edit_json(ds / "dataset.json", vertex_count=6706)
+    seq = ds / "train" / json.loads((ds / "dataset.json").read_text())["splits"]["train"][0]
+    w = (seq / "weights.f32").read_bytes()
+    (seq / "weights.f32").write_bytes(w[:-8])
+    with pytest.raises(DatasetError, match=r"weights.f32: .* is not T x 53"):
+        Dataset(ds, "train", cfg, face)
+    (seq / "weights.f32").write_bytes(w)
+    (seq / "audio.wav").unlink()
+    with pytest.raises(DatasetError, match=r"audio.wav: missing"):
+        Dataset(ds, "train", cfg, face)
+    (seq / "audio.wav").write_bytes(b"RIFFnonsense")
+    with pytest.raises(DatasetError, match=r"audio.wav: not a readable PCM WAV"):
+        Dataset(ds, "train", cfg, face)
+    m = json.loads((ds / "masks.json").read_text())
+    m["mouth"] = m["mouth"][:100]
+    (ds / "masks.json").write_text(json.dumps(m))
+    with pytest.raises(DatasetError, match=r"masks.json: 'mouth' must have 6706"):
+        Dataset(ds, "val", cfg, face)
+    (ds / "dataset.json").unlink()
+    with pytest.raises(DatasetError, match=r"dataset.json: missing"):
+        Dataset(ds, "val", cfg, face)
+
+
+def test_ddp_two_cpu_processes_gloo(dataset_dir, tmp_path):
+    out = tmp_path / "ddp"
+    # Debian's torchrun (torch 1.13 on Python 3.11) cannot start (its --redirects parsing
+    # returns None), so the ranks are spawned by training.train --nproc 2 with
+    # torch.multiprocessing; they set up the same env:// rendezvous torchrun would.
+    cmd = [sys.executable, "-m", "training.train", "step1", "--nproc", "2", "--config", "tiny", "--data", str(dataset_dir),
+           "--out", str(out), "--no-progress", "--device", "cpu",
+           "--set", "train.step1_iters=4", "--set", "train.val_every=2",
+           "--set", "train.ckpt_every=2", "--set", "train.val_batches=1",
+           "--set", "train.threads=1", "--set", "train.batch=2"]
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    ck = load_checkpoint(out / "step1.ckpt", "step1")
+    assert ck["iter"] == 4 and ck["done"]
+    assert len(ck["rng"]["torch"]) == 2          # one RNG state per rank
+    assert all(np.isfinite(h["val"]) for h in ck["history"])

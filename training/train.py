@@ -1,0 +1,555 @@
+"""Training: step 1 (latent space, cross-modality loss), step 2 (context model) and the
+regression baseline. Paper §3.1-3.2; MESHTALK.md "Training".
+
+  /usr/bin/python3 -m training.train step1    --config tiny --data DATASET --out RUN
+  /usr/bin/python3 -m training.train step2    --config tiny --data DATASET --out RUN
+  /usr/bin/python3 -m training.train baseline --config tiny --data DATASET --out RUN
+  torchrun --nproc_per_node=2 -m training.train step1 ...     (DistributedDataParallel)
+
+Checkpoints RUN/step1.ckpt, RUN/step2.ckpt, RUN/baseline.ckpt are written every
+`ckpt_every` iterations and at the end; running the same command again resumes from them
+(a finished stage is skipped; --restart starts over). Losses go to a tqdm bar and to
+RUN/<stage>.log.jsonl (with validation losses every `val_every` iterations).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch import Tensor, nn
+from tqdm import tqdm
+
+from .config import Config, apply_overrides, get_config
+from .data import Dataset, SegmentSampler, sequence_mel, vertex_stats
+from .facemodel import FaceModel
+from .model import MeshTalk, RegressionBaseline, gumbel_softmax_st
+
+CKPT_MAGIC = "meshtalk-edge-checkpoint"
+CKPT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is corrupt, of another kind, or does not match the config/data."""
+
+
+# ---------------------------------------------------------------------------------------
+# Checkpoints
+def save_checkpoint(path: Path, payload: Dict) -> None:
+    payload = dict(payload, magic=CKPT_MAGIC, version=CKPT_VERSION)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path, kind: Optional[str] = None, cfg: Optional[Config] = None) -> Dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint missing")
+    try:
+        ck = torch.load(path, map_location="cpu")
+    except Exception as e:  # pickle/zip errors of every kind
+        raise CheckpointError(f"{path}: corrupt or not a checkpoint ({type(e).__name__}: "
+                              f"{e})") from e
+    if not isinstance(ck, dict) or ck.get("magic") != CKPT_MAGIC:
+        raise CheckpointError(f"{path}: not a meshtalk-edge checkpoint")
+    if ck.get("version") != CKPT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')}, this code "
+                              f"reads {CKPT_VERSION}")
+    if kind is not None and ck.get("kind") != kind:
+        raise CheckpointError(f"{path}: a '{ck.get('kind')}' checkpoint, expected '{kind}'")
+    if cfg is not None:
+        theirs = ck["config"]["model"]
+        ours = cfg.to_dict()["model"]
+        diff = [k for k in ours if theirs.get(k) != ours[k]]
+        if diff:
+            k = diff[0]
+            raise CheckpointError(f"{path}: model config differs: {k}={theirs.get(k)!r} in the "
+                                  f"checkpoint, {ours[k]!r} requested")
+    return ck
+
+
+def load_state(module: nn.Module, state: Dict, path) -> None:
+    try:
+        module.load_state_dict(state)
+    except RuntimeError as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({str(e)[:300]})") from e
+
+
+# ---------------------------------------------------------------------------------------
+# Distributed / device
+class Env:
+    def __init__(self, device: Optional[str], threads: int):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.local = int(os.environ.get("LOCAL_RANK", "0"))
+        if device is None:
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        self.device = torch.device(f"cuda:{self.local}" if device == "cuda" else device)
+        if self.world > 1 and not dist.is_initialized():
+            dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
+        if self.device.type == "cuda":
+            torch.cuda.set_device(self.device)
+        n = threads or max(1, (os.cpu_count() or 1) // self.world)
+        torch.set_num_threads(n)
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def wrap(self, module: nn.Module) -> nn.Module:
+        module.to(self.device)
+        if self.world > 1:
+            return nn.parallel.DistributedDataParallel(
+                module, device_ids=[self.local] if self.device.type == "cuda" else None)
+        return module
+
+    def mean(self, x: float) -> float:
+        if self.world == 1:
+            return x
+        t = torch.tensor([x], dtype=torch.float64)
+        dist.all_reduce(t)
+        return float(t) / self.world
+
+    def barrier(self):
+        if self.world > 1:
+            dist.barrier()
+
+
+def seed_everything(seed: int, rank: int) -> None:
+    torch.manual_seed(seed * 1000 + rank)
+    np.random.seed((seed * 1000 + rank) % 2**32)
+
+
+# ---------------------------------------------------------------------------------------
+# Losses
+def region_weights(mask: Tensor, low: float) -> Tensor:
+    return low + (1.0 - low) * mask.clamp(0, 1)
+
+
+def weighted_mse(pred: Tensor, gt: Tensor, w: Tensor) -> Tensor:
+    """Mean over frames of sum_v w_v |pred_v - gt_v|^2 / sum_v w_v  (mm^2)."""
+    d = ((pred - gt) ** 2).sum(-1)                                 # [..., V]
+    return (d * w).sum(-1).mean() / w.sum()
+
+
+class Step1Loss(nn.Module):
+    """Step 1 (paper §3.1, eq. 3): L = L_xMod(mouth) + L_xMod(upper face) + L_eyelid +
+    L_recon (release). The audio and expression encoders run once per segment; the three
+    decodes (reconstruction, audio->mouth, expression->upper face) share one decoder call
+    and one template encoding per segment."""
+
+    def __init__(self, model: MeshTalk, masks: Dict[str, Tensor], cfg: Config):
+        super().__init__()
+        self.audio, self.expr, self.fusion, self.decoder = (model.audio, model.expr,
+                                                            model.fusion, model.decoder)
+        self.register_buffer("mean", model.vertex_mean.clone())
+        self.register_buffer("std", model.vertex_std.clone())
+        low = cfg.train.region_low
+        self.register_buffer("w_mouth", region_weights(masks["mouth"], low))
+        self.register_buffer("w_upper", region_weights(masks["upper_face"], low))
+        self.register_buffer("w_eyelid", (masks["eyelids"] > 0.5).float())
+        self.tau = cfg.train.gumbel_tau
+        self.tr = cfg.train
+        self.v = cfg.model.vertex_count
+
+    def norm(self, x):
+        return ((x - self.mean) / self.std).flatten(-2)
+
+    def forward(self, mel, ends, meshes, template, hard: bool = False):
+        b, t = meshes.shape[:2]
+        gt = self.norm(meshes)                                # [B, T, V*3]
+        ea = self.audio.codes(mel, ends)                      # [B, T, A]   once
+        ex = self.expr(gt)                                    # [B, T, E]   once
+        perm = torch.roll(torch.arange(b, device=mel.device), 1)
+        logp = torch.cat([self.fusion(ex, ea),                # reconstruction
+                          self.fusion(ex[perm], ea),          # correct audio, other expr
+                          self.fusion(ex, ea[perm])], 0)      # correct expr, other audio
+        code = gumbel_softmax_st(logp, self.tau, hard).flatten(-2)
+        tcode = self.decoder.encode_template(self.norm(template))          # once per seq
+        out, _ = self.decoder(code, tcode.repeat(3, 1), self.decoder.zero_state(code))
+        # Squared error in mm per vertex: (normalised difference * std)^2 summed over xyz.
+        diff = (out.view(3, b, t, -1) - gt.unsqueeze(0)) * self.std.flatten()
+        d = diff.square().view(3, b, t, self.v, 3).sum(-1)   # [3, B, T, V]
+        l_rec = d[0].mean()
+        l_mouth = (d[1] * self.w_mouth).sum(-1).mean() / self.w_mouth.sum()
+        l_upper = (d[2] * self.w_upper).sum(-1).mean() / self.w_upper.sum()
+        l_eye = (d[2] * self.w_eyelid).sum(-1).mean() / self.w_eyelid.sum().clamp_min(1)
+        total = (self.tr.w_xmod * (l_mouth + l_upper) + self.tr.w_eyelid * l_eye
+                 + self.tr.w_recon * l_rec)
+        return total, torch.stack([l_rec, l_mouth, l_upper, l_eye]).detach()
+
+
+STEP1_NAMES = ["rec", "mouth", "upper", "eyelid"]
+
+
+class BaselineLoss(nn.Module):
+    def __init__(self, model: RegressionBaseline, masks, cfg: Config):
+        super().__init__()
+        self.model = model
+        self.register_buffer("w_mouth", region_weights(masks["mouth"], cfg.train.region_low))
+
+    def forward(self, mel, ends, meshes, template, hard: bool = False):
+        out = self.model.run_batch(mel, ends, template)
+        l_rec = ((out - meshes) ** 2).sum(-1).mean()
+        l_mouth = weighted_mse(out, meshes, self.w_mouth)
+        return l_rec + l_mouth, torch.stack([l_rec, l_mouth]).detach()
+
+
+class Step2Loss(nn.Module):
+    def __init__(self, context):
+        super().__init__()
+        self.context = context
+
+    def forward(self, codes, audio, mask):
+        logits = self.context(codes, audio)                    # [B, T, H, C]
+        ce = F.cross_entropy(logits.flatten(0, 2), codes.flatten(), reduction="none")
+        ce = ce.view(codes.shape)
+        m = mask.unsqueeze(-1).expand_as(ce)
+        loss = (ce * m).sum() / m.sum().clamp_min(1)
+        return loss, loss.detach().unsqueeze(0)
+
+
+# ---------------------------------------------------------------------------------------
+# The generic loop
+def lr_at(cfg: Config, it: int, iters: int) -> float:
+    warm = min(1.0, (it + 1) / max(1, cfg.train.warmup))
+    return warm * cfg.train.lr * (0.1 if it >= int(cfg.train.lr_drop_at * iters) else 1.0)
+
+
+def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
+             params: List[nn.Parameter], iters: int, next_batch, val_fn, names: List[str],
+             save_extra, ck: Optional[Dict], progress: bool, sampler_rng) -> Dict:
+    """Adam with lr x0.1 at lr_drop_at; resumes from ck; returns history."""
+    wrapped = env.wrap(loss_mod)
+    opt = torch.optim.Adam(params, lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
+    start, history = 0, []
+    if ck is not None:
+        opt.load_state_dict(ck["optim"])
+        start, history = ck["iter"], ck.get("history", [])
+        torch.set_rng_state(ck["rng"]["torch"][env.rank % len(ck["rng"]["torch"])])
+        sampler_rng.bit_generator.state = ck["rng"]["numpy"][env.rank % len(ck["rng"]["numpy"])]
+    log_path = out / f"{stage}.log.jsonl"
+    bar = tqdm(range(start, iters), initial=start, total=iters, desc=stage,
+               disable=not (progress and env.main), dynamic_ncols=True)
+    t0 = time.time()
+    running = None
+
+    def checkpoint(it: int, done: bool):
+        torch_states = [torch.get_rng_state()]
+        np_states = [sampler_rng.bit_generator.state]
+        if env.world > 1:
+            gathered = [None] * env.world
+            dist.all_gather_object(gathered, (torch_states[0], np_states[0]))
+            torch_states = [g[0] for g in gathered]
+            np_states = [g[1] for g in gathered]
+        if env.main:
+            payload = {"kind": stage, "config": cfg.to_dict(), "iter": it, "done": done,
+                       "optim": opt.state_dict(), "history": history,
+                       "rng": {"torch": torch_states, "numpy": np_states}}
+            payload.update(save_extra())
+            save_checkpoint(out / f"{stage}.ckpt", payload)
+        env.barrier()
+
+    for it in bar:
+        for g in opt.param_groups:
+            g["lr"] = lr_at(cfg, it, iters)
+        batch = next_batch()
+        loss, parts = wrapped(*batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        vals = [float(loss)] + parts.tolist()
+        running = vals if running is None else [0.9 * r + 0.1 * v for r, v in zip(running, vals)]
+        bar.set_postfix({k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)})
+        last = it + 1 == iters
+        if (it + 1) % cfg.train.val_every == 0 or last:
+            val = env.mean(val_fn())
+            rec = {"iter": it + 1, "train": running[0],
+                   **{f"train_{k}": v for k, v in zip(names, running[1:])},
+                   "val": val, "seconds": time.time() - t0}
+            history.append(rec)
+            if env.main:
+                with open(log_path, "a") as f:
+                    f.write(json.dumps(rec) + "\n")
+                bar.write(f"{stage} iter {it + 1}: train {running[0]:.4g} val {val:.4g}")
+        if (it + 1) % cfg.train.ckpt_every == 0 or last:
+            checkpoint(it + 1, last)
+    bar.close()
+    if start >= iters and ck is not None:
+        history = ck.get("history", [])
+    return {"history": history, "seconds": time.time() - t0}
+
+
+def _resume(out: Path, stage: str, cfg: Config, restart: bool) -> Optional[Dict]:
+    path = out / f"{stage}.ckpt"
+    if restart or not path.exists():
+        return None
+    return load_checkpoint(path, stage, cfg)
+
+
+def data_description(ds: Dataset) -> Dict:
+    return {"root": str(ds.root), "description": ds.info.get("description", ""),
+            "seed": ds.info.get("seed"), "topology": ds.info.get("topology"),
+            "splits": {k: len(v) for k, v in ds.info.get("splits", {}).items()},
+            "identities": ds.info.get("identities")}
+
+
+# ---------------------------------------------------------------------------------------
+# Stages
+def _segment_batches(env, sampler, cfg):
+    dev = env.device
+
+    def nxt():
+        b = sampler.batch(cfg.train.batch)
+        return (b["mel"].to(dev), b["mel_end"].to(dev), b["meshes"].to(dev),
+                b["template"].to(dev))
+    return nxt
+
+
+def _segment_val(env, loss_mod, val_sampler, cfg):
+    rng = np.random.default_rng(cfg.train.seed + 12345)
+    batches = [val_sampler.batch(cfg.train.batch, rng) for _ in range(cfg.train.val_batches)]
+    dev = env.device
+
+    def val():
+        loss_mod.eval()
+        with torch.no_grad():
+            vals = [float(loss_mod(b["mel"].to(dev), b["mel_end"].to(dev), b["meshes"].to(dev),
+                                   b["template"].to(dev), True)[0]) for b in batches]
+        loss_mod.train()
+        return float(np.mean(vals))
+    return val
+
+
+def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, device=None,
+                   restart=False, progress=True) -> Path:
+    """step1 or baseline."""
+    out.mkdir(parents=True, exist_ok=True)
+    env = Env(device, cfg.train.threads)
+    seed_everything(cfg.train.seed, env.rank)
+    ck = _resume(out, stage, cfg, restart)
+    if ck is not None and ck.get("done"):
+        if env.main:
+            print(f"{out / (stage + '.ckpt')}: already finished, skipping (--restart to redo)")
+        return out / f"{stage}.ckpt"
+    face = FaceModel(facekit, cfg.model.vertex_count)
+    train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
+    val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
+    model = MeshTalk(cfg) if stage == "step1" else RegressionBaseline(cfg)
+    if ck is not None:
+        load_state(model, ck["model"], out / f"{stage}.ckpt")
+    else:
+        mean, std = vertex_stats(train_ds, cfg.train.stats_frames, cfg.train.seed)
+        model.vertex_mean.copy_(mean)
+        model.vertex_std.copy_(std)
+        mel = torch.cat([q.mel for q in train_ds.sequences])
+        model.audio.mel_mean.copy_(mel.mean(0))
+        model.audio.mel_std.copy_(mel.std(0).clamp_min(1e-3))
+    model.to(env.device)
+    if stage == "step1":
+        loss_mod = Step1Loss(model, train_ds.masks, cfg)
+        names = STEP1_NAMES
+        iters = cfg.train.step1_iters
+    else:
+        loss_mod = BaselineLoss(model, train_ds.masks, cfg)
+        names = ["rec", "mouth"]
+        iters = cfg.train.baseline_iters
+    sampler = SegmentSampler(train_ds, cfg, cfg.train.seed, env.rank, env.world)
+    val_sampler = SegmentSampler(val_ds, cfg, cfg.train.seed)
+    params = [p for p in loss_mod.parameters() if p.requires_grad]
+
+    def extra():
+        return {"model": {k: v.cpu() for k, v in model.state_dict().items()},
+                "data": data_description(train_ds), "fingerprint": face.fingerprint}
+    res = run_loop(env, stage, cfg, out, loss_mod, params, iters,
+                   _segment_batches(env, sampler, cfg),
+                   _segment_val(env, loss_mod, val_sampler, cfg), names, extra, ck, progress,
+                   sampler.rng)
+    if env.main:
+        print(f"{stage}: {iters} iterations in {res['seconds']:.1f} s -> {out / (stage + '.ckpt')}")
+    return out / f"{stage}.ckpt"
+
+
+@torch.no_grad()
+def encode_dataset(model: MeshTalk, ds: Dataset, cfg: Config, progress=True
+                   ) -> List[Tuple[Tensor, Tensor]]:
+    """(argmax codes [T, H], audio codes [T, A]) of every sequence, frozen step-1 model."""
+    model.eval()
+    out = []
+    for i in tqdm(range(len(ds)), desc=f"encode {ds.split}", disable=not progress,
+                  leave=False):
+        s = ds.sequences[i]
+        a = model.audio_codes(s.mel, s.frames)
+        c = model.encode(ds.meshes(i), a)
+        out.append((c, a))
+    return out
+
+
+def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, restart=False,
+                progress=True) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    env = Env(device, cfg.train.threads)
+    seed_everything(cfg.train.seed + 1, env.rank)
+    ck = _resume(out, "step2", cfg, restart)
+    if ck is not None and ck.get("done"):
+        if env.main:
+            print(f"{out / 'step2.ckpt'}: already finished, skipping (--restart to redo)")
+        return out / "step2.ckpt"
+    s1 = load_checkpoint(out / "step1.ckpt", "step1", cfg)
+    if not s1.get("done"):
+        raise CheckpointError(f"{out / 'step1.ckpt'}: step 1 has not finished "
+                              f"({s1['iter']} of {cfg.train.step1_iters} iterations)")
+    model = MeshTalk(cfg)
+    load_state(model, (ck or s1)["model"], out / ("step2.ckpt" if ck else "step1.ckpt"))
+    face = FaceModel(facekit, cfg.model.vertex_count)
+    train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
+    val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
+    # Step 2 uses the frozen step-1 encoder's argmax codes (paper §3.2).
+    train_codes = encode_dataset(model, train_ds, cfg, progress and env.main)
+    val_codes = encode_dataset(model, val_ds, cfg, progress and env.main)
+    ctx = model.context
+    ctx.train()
+    loss_mod = Step2Loss(ctx)
+    rng = np.random.default_rng([cfg.train.seed + 2, env.rank])
+    warm = 1 + sum(cfg.model.ctx_dilations)   # context receptive field in frames
+    seg = cfg.train.ctx_segment
+    dev = env.device
+
+    def make(items, crop_rng):
+        lens = [min(seg, c.shape[0]) for c, _ in items]
+        tmax = max(lens)
+        b = len(items)
+        h, a = cfg.model.heads, cfg.model.audio_code
+        codes = torch.zeros(b, tmax, h, dtype=torch.long)
+        audio = torch.zeros(b, tmax, a)
+        mask = torch.zeros(b, tmax)
+        for k, ((c, au), n) in enumerate(zip(items, lens)):
+            t0 = 0 if crop_rng is None else int(crop_rng.integers(0, c.shape[0] - n + 1))
+            codes[k, :n], audio[k, :n] = c[t0:t0 + n], au[t0:t0 + n]
+            mask[k, :n] = 1
+            if t0 > 0:   # history before the crop is unknown: no loss until it is filled
+                mask[k, :min(warm, n)] = 0
+        return codes.to(dev), audio.to(dev), mask.to(dev)
+
+    def nxt():
+        idx = rng.integers(0, len(train_codes), size=cfg.train.batch)
+        return make([train_codes[i] for i in idx], rng)
+
+    val_items = [make([v], None) for v in val_codes]
+
+    def val():
+        ctx.eval()
+        with torch.no_grad():
+            tot, n = 0.0, 0.0
+            for c, a, m in val_items:
+                tot += float(loss_mod(c, a, m)[0]) * float(m.sum())
+                n += float(m.sum())
+        ctx.train()
+        return tot / max(n, 1.0)
+
+    def extra():
+        return {"model": {k: v.cpu() for k, v in model.state_dict().items()},
+                "data": data_description(train_ds), "fingerprint": face.fingerprint,
+                "step1": s1.get("history", [])}
+    res = run_loop(env, "step2", cfg, out, loss_mod, list(ctx.parameters()),
+                   cfg.train.step2_iters, nxt, val, ["ce"], extra, ck, progress, rng)
+    if env.main:
+        v = res["history"][-1]["val"] if res["history"] else float("nan")
+        print(f"step2: {cfg.train.step2_iters} iterations in {res['seconds']:.1f} s, val CE "
+              f"{v:.4f} (perplexity {math.exp(v):.3f}) -> {out / 'step2.ckpt'}")
+    return out / "step2.ckpt"
+
+
+def config_from_args(args) -> Config:
+    cfg = get_config(args.config)
+    return apply_overrides(cfg, args.set)
+
+
+def add_common(p: argparse.ArgumentParser):
+    p.add_argument("--config", default="default", help="tiny | default")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a config value, e.g. train.step1_iters=100")
+    p.add_argument("--facekit", default=None, help="face model folder (default: $MT_FACEKIT "
+                   "or the repository's ../shared/facekit)")
+    p.add_argument("--device", default=None, choices=["cpu", "cuda"])
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _spawned(rank: int, world: int, port: int, argv: List[str]) -> None:
+    os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world),
+                      LOCAL_WORLD_SIZE=str(world), MASTER_ADDR="127.0.0.1",
+                      MASTER_PORT=str(port))
+    rc = main(argv)
+    if rc:
+        sys.exit(rc)
+
+
+def spawn(nproc: int, argv: List[str]) -> int:
+    """Launches nproc ranks on this machine (gloo on CPU, nccl on CUDA); what torchrun
+    --standalone --nproc_per_node=N does. (Debian's torchrun 1.13 fails under Python 3.11
+    in its stream-redirect parsing, so this is the tested launcher here.)"""
+    import torch.multiprocessing as mp
+    from training import train as this   # importable name for the spawned processes
+    try:
+        mp.spawn(this._spawned, args=(nproc, _free_port(), argv), nprocs=nproc, join=True)
+    except mp.ProcessRaisedException as e:
+        print(f"error: a rank failed: {e}", file=sys.stderr)
+        return 1
+    except mp.ProcessExitedException as e:
+        print(f"error: a rank exited: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("stage", choices=["step1", "step2", "baseline"])
+    p.add_argument("--data", required=True, help="dataset folder (with dataset.json)")
+    p.add_argument("--out", required=True, help="run folder for checkpoints and logs")
+    p.add_argument("--restart", action="store_true", help="ignore existing checkpoints")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--nproc", type=int, default=1,
+                   help="data-parallel processes on this machine (spawned here with "
+                        "torch.multiprocessing; torchrun works too where it runs)")
+    add_common(p)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = p.parse_args(argv)
+    if args.nproc > 1 and "WORLD_SIZE" not in os.environ:
+        return spawn(args.nproc, argv + ["--nproc", "1"])
+    cfg = config_from_args(args)
+    out = Path(args.out)
+    kw = dict(facekit=args.facekit, device=args.device, restart=args.restart,
+              progress=not args.no_progress)
+    try:
+        if args.stage == "step2":
+            train_step2(cfg, args.data, out, **kw)
+        else:
+            train_segments(args.stage, cfg, args.data, out, **kw)
+    except (CheckpointError, ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    finally:
+        if dist.is_initialized():
+            dist.destroy_process_group()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
