@@ -13,4 +13,5 @@ target_link_libraries(mt_sim PUBLIC mt::hal PRIVATE PkgConfig::SNDFILE mt::build
 # Simulated GPIO chip sources join mt_sim.
 include(${CMAKE_CURRENT_SOURCE_DIR}/gpio.cmake)
 add_subdirectory(render)
+add_subdirectory(facekit)
 add_subdirectory(talker)

@@ -1,0 +1,24 @@
+# mt::facekit: the face model, mesh files, region masks, importer, folder lookup (label unit).
+# Tests that need ../shared/facekit skip when it is absent.
+mt_add_gtest(facekit_test
+  SOURCES
+    facekit_test_util.cpp
+    face_model_test.cpp
+    import_test.cpp
+    locate_test.cpp
+    mesh_io_test.cpp
+    region_masks_test.cpp
+  LIBS mt::facekit
+  LABELS unit)
+
+# The `meshtalk facekit` command, compiled in-process with the CLI's argument parser.
+set(MT_CLI_DIR ${PROJECT_SOURCE_DIR}/firmware-host/cli)
+mt_add_gtest(facekit_cli_test
+  SOURCES
+    facekit_test_util.cpp
+    cmd_facekit_test.cpp
+    ${MT_CLI_DIR}/cmd_facekit.cpp
+    ${MT_CLI_DIR}/args.cpp
+  LIBS mt::facekit
+  LABELS unit)
+target_include_directories(facekit_cli_test PRIVATE ${MT_CLI_DIR})

@@ -1,0 +1,128 @@
+// `meshtalk facekit` (firmware-host/cli/cmd_facekit.cpp), called in-process.
+#include <gtest/gtest.h>
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "facekit_test_util.h"
+#include "mt/facekit/face_model.h"
+#include "mt/facekit/import.h"
+
+namespace mt::cli {
+int cmd_facekit(std::span<const std::string> args);
+}  // namespace mt::cli
+
+namespace mt::facekit {
+namespace {
+
+using testing::FakeCheckout;
+using testing::TempDir;
+using testing::write_text;
+
+int run(std::vector<std::string> args) {
+  return cli::cmd_facekit(std::span<const std::string>(args));
+}
+
+std::string landmarks_file(const TempDir& dir) {
+  std::string text;
+  for (uint32_t i : FakeCheckout::landmarks()) text += std::to_string(i) + "\n";
+  write_text(dir.file("landmarks.txt"), text);
+  return dir.file("landmarks.txt");
+}
+
+TEST(CmdFacekit, ImportWritesAFolderThatLoads) {
+  TempDir checkout, out;
+  testing::write_fake_checkout(checkout.path());
+  write_text(checkout.file("names.txt"), "browDown_L\neyeBlink_L\njawOpen\nmouthClose\n");
+
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  const int code =
+      run({"import", checkout.path(), "--out", out.path(), "--vertices", "20", "--narrow-vertices",
+           "12", "--identities", "3", "--expressions", checkout.file("names.txt"), "--landmarks",
+           landmarks_file(checkout), "--json"});
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  const std::string json = ::testing::internal::GetCapturedStdout();
+
+  EXPECT_EQ(code, 0) << json << err;
+  EXPECT_NE(json.find("\"ok\":true"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"narrow_polygons\":5"), std::string::npos) << json;
+  EXPECT_NE(err.find("importing 8/8"), std::string::npos) << err;  // progress on stderr
+  EXPECT_TRUE(FaceModel::load(out.path()).ok());
+}
+
+TEST(CmdFacekit, ImportOfTheDefault53ShapesNamesTheFirstMissingOne) {
+  TempDir checkout, out;
+  testing::write_fake_checkout(checkout.path());
+
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  const int code =
+      run({"import", checkout.path(), "--out", out.path(), "--vertices", "20", "--narrow-vertices",
+           "12", "--identities", "3", "--landmarks", landmarks_file(checkout), "--json"});
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  const std::string json = ::testing::internal::GetCapturedStdout();
+
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("browDown_R.obj"), std::string::npos) << err;
+  EXPECT_NE(json.find("\"code\":\"not_found\""), std::string::npos) << json;
+}
+
+TEST(CmdFacekit, InfoPrintsCountsOfTheImportedFolder) {
+  TempDir checkout, out;
+  testing::write_fake_checkout(checkout.path());
+  ImportOptions options;
+  options.face_vertices = FakeCheckout::kFaceVertices;
+  options.narrow_vertices = FakeCheckout::kNarrowVertices;
+  options.identity_count = FakeCheckout::kIdentities;
+  options.expression_names = {"browDown_L", "eyeBlink_L", "jawOpen", "mouthClose"};
+  options.landmarks = FakeCheckout::landmarks();
+  ASSERT_TRUE(import_ict_facekit(checkout.path(), out.path(), options).ok());
+
+  ::testing::internal::CaptureStdout();
+  const int code = run({"info", "--facekit", out.path(), "--topology", "full", "--json"});
+  const std::string json = ::testing::internal::GetCapturedStdout();
+
+  EXPECT_EQ(code, 0) << json;
+  EXPECT_NE(json.find("\"vertices\":20"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"polygons\":11"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"expressions\":4"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"bbox_min_mm\":["), std::string::npos) << json;
+}
+
+TEST(CmdFacekit, InfoOnTheSharedFolder) {
+  if (testing::shared_dir().empty()) GTEST_SKIP() << "../shared/facekit is absent";
+
+  ::testing::internal::CaptureStdout();
+  const int code = run({"info", "--facekit", testing::shared_dir(), "--json"});
+  const std::string json = ::testing::internal::GetCapturedStdout();
+
+  EXPECT_EQ(code, 0) << json;
+  EXPECT_NE(json.find("\"vertices\":6706"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"triangles\":13120"), std::string::npos) << json;
+}
+
+TEST(CmdFacekit, InfoOnAMissingFolderFailsAndSaysWhy) {
+  ::testing::internal::CaptureStderr();
+  const int code = run({"info", "--facekit", "/nonexistent/facekit"});
+  const std::string err = ::testing::internal::GetCapturedStderr();
+
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("/nonexistent/facekit"), std::string::npos) << err;
+}
+
+TEST(CmdFacekit, UnknownSubcommandAndMissingOutAreUsageErrors) {
+  ::testing::internal::CaptureStderr();
+  const int unknown = run({"explode"});
+  const int no_out = run({"import", "/tmp"});
+  const int none = run({});
+  (void)::testing::internal::GetCapturedStderr();
+
+  EXPECT_EQ(unknown, 2);
+  EXPECT_EQ(no_out, 2);
+  EXPECT_EQ(none, 2);
+}
+
+}  // namespace
+}  // namespace mt::facekit
