@@ -117,9 +117,10 @@ int cmd_info(std::span<const std::string> argv) {
   std::printf("expressions %u (%s ... %s)\n", model->expression_count(),
               model->expression_names().front().c_str(), model->expression_names().back().c_str());
   std::printf("landmarks   %zu\n", model->landmarks().size());
-  std::printf("neutral bounding box, mm (x left, y up, z forward):\n"
-              "  min %9.3f %9.3f %9.3f\n  max %9.3f %9.3f %9.3f\n",
-              lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+  std::printf(
+      "neutral bounding box, mm (x left, y up, z forward):\n"
+      "  min %9.3f %9.3f %9.3f\n  max %9.3f %9.3f %9.3f\n",
+      lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
   return 0;
 }
 
@@ -160,8 +161,9 @@ int cmd_import(std::span<const std::string> argv) {
     auto dir = facekit::find_facekit_dir(dir_flag);
     if (!dir) {
       Error e = dir.error();
-      return fail("import", e.context("no --landmarks FILE, and no face-model folder to take "
-                                      "them from"),
+      return fail("import",
+                  e.context("no --landmarks FILE, and no face-model folder to take "
+                            "them from"),
                   json);
     }
     landmarks_file = *dir + "/manifest.json";
@@ -212,11 +214,12 @@ int cmd_import(std::span<const std::string> argv) {
         .add("seconds", seconds);
     std::cout << out.str() << std::endl;
   } else {
-    std::printf("wrote %s: %u vertices (%u narrow), %u polygons (%u narrow), %u identities, %u "
-                "expressions, landmarks from %s (%.1f s)\n",
-                out_dir.c_str(), model->vertex_count(), narrow->vertex_count(),
-                model->polygon_count(), narrow->polygon_count(), model->identity_count(),
-                model->expression_count(), landmarks_file.c_str(), seconds);
+    std::printf(
+        "wrote %s: %u vertices (%u narrow), %u polygons (%u narrow), %u identities, %u "
+        "expressions, landmarks from %s (%.1f s)\n",
+        out_dir.c_str(), model->vertex_count(), narrow->vertex_count(), model->polygon_count(),
+        narrow->polygon_count(), model->identity_count(), model->expression_count(),
+        landmarks_file.c_str(), seconds);
   }
   return 0;
 }
@@ -237,13 +240,6 @@ int cmd_facekit(std::span<const std::string> args) {
   if (args[0] == "info") return cmd_info(args.subspan(1));
   std::cerr << "meshtalk facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
   return kExitUsage;
-}
-
-// The same, from a main()-style argument vector whose argv[0] is "facekit" (or the program).
-int cmd_facekit(int argc, char** argv) {
-  if (argc < 1 || argv == nullptr) return cmd_facekit(std::span<const std::string>());
-  const std::vector<std::string> args(argv + 1, argv + argc);
-  return cmd_facekit(std::span<const std::string>(args));
 }
 
 }  // namespace mt::cli

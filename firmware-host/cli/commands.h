@@ -10,5 +10,8 @@ namespace mt::cli {
 int cmd_watch(std::span<const std::string> args);
 int cmd_record(std::span<const std::string> args);
 int cmd_bench(std::span<const std::string> args);
+int cmd_feed(std::span<const std::string> args);
+int cmd_render(std::span<const std::string> args);
+int cmd_facekit(std::span<const std::string> args);
 
 }  // namespace mt::cli

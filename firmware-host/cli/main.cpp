@@ -17,9 +17,12 @@ struct Command {
 };
 
 constexpr Command kCommands[] = {
+    {"feed", "capture audio and publish one frame per 1/30 s (transport exerciser, no model)", mt::cli::cmd_feed},
     {"watch", "attach to a segment and report frame rate, age, torn reads, gaps",
      mt::cli::cmd_watch},
     {"record", "write every received frame as a mesh file (PLY or OBJ)", mt::cli::cmd_record},
+    {"facekit", "import an ICT-FaceKit checkout; validate and describe a face-model folder", mt::cli::cmd_facekit},
+    {"render", "draw meshes into an MP4 (with audio) or a PNG (software renderer)", mt::cli::cmd_render},
     {"bench", "measure the transport (bench shm: publish and read time)", mt::cli::cmd_bench},
 };
 

@@ -303,3 +303,100 @@ TEST(MeshtalkCli, BenchReportsPublishAndReadMedians) {
 
 }  // namespace
 }  // namespace mt::shm
+
+// ---- meshtalk feed: the simulated microphone feeding the transport --------------------------
+
+namespace mt::shm {
+namespace {
+
+std::string write_grid_ply(const std::string& tag) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("mt-feed-" + tag + "-" + std::to_string(::getpid()) + ".ply");
+  OpenMesh::TriMesh_ArrayKernelT<> mesh;
+  std::vector<OpenMesh::VertexHandle> v;
+  for (int i = 0; i < 16; ++i) v.push_back(mesh.add_vertex({float(i % 4), float(i / 4), 0.0f}));
+  const auto tris = testing::grid_triangles(4, 4);
+  for (std::size_t t = 0; t < tris.size(); t += 3) mesh.add_face(v[tris[t]], v[tris[t + 1]], v[tris[t + 2]]);
+  EXPECT_TRUE(OpenMesh::IO::write_mesh(mesh, path.string()));
+  return path.string();
+}
+
+TEST(MeshtalkFeed, PublishesOneFramePerThirtiethOfASecondOfAudio) {
+  const std::string name = unique_name("feed");
+  const std::string ply = write_grid_ply("rate");
+  auto feeder = std::async(std::launch::async, [&] {
+    return meshtalk({"feed", "--audio", "sim:babble:2", "--shm", name, "--mesh", ply,
+                     "--seconds", "3", "--json"});
+  });
+  // watch needs the segment to exist: retry until the feeder has created it.
+  Outcome sut;
+  for (int i = 0; i < 50; ++i) {
+    sut = meshtalk({"watch", "--shm", name, "--frames", "45", "--json", "--timeout-ms", "3000"});
+    if (sut.exit_code == 0 || sut.err.find("no segment") == std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const Outcome fed = feeder.get();
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "frames"), 45);
+  EXPECT_EQ(json_number(sut.out, "missed"), 0) << sut.out;
+  EXPECT_EQ(json_number(sut.out, "vertex_count"), 16);
+  EXPECT_NEAR(json_number(sut.out, "fps"), 30, 3);
+  EXPECT_GT(json_number(sut.out, "flags_speech"), 0);   // babble has phrases...
+  EXPECT_GT(json_number(sut.out, "flags_silence"), 0);  // ...and pauses
+  EXPECT_EQ(json_number(sut.out, "flags_degraded"), 0);
+  EXPECT_EQ(fed.exit_code, 0) << fed.err;
+  EXPECT_NEAR(json_number(fed.out, "frames"), 90, 1);  // 3 s of audio
+  EXPECT_LT(json_number(fed.out, "latency_ms_p50"), 100);
+  std::filesystem::remove(ply);
+}
+
+TEST(MeshtalkFeed, LostAudioLeavesAGapAndFlagsTheNextFrameDegraded) {
+  const std::string name = unique_name("feed-faults");
+  const std::string ply = write_grid_ply("faults");
+  auto feeder = std::async(std::launch::async, [&] {
+    return meshtalk({"feed", "--audio", "sim:tone:300", "--shm", name, "--mesh", ply,
+                     "--faults", "overrun@1+0.3", "--seconds", "2", "--json"});
+  });
+  Outcome sut;
+  for (int i = 0; i < 50; ++i) {
+    sut = meshtalk({"watch", "--shm", name, "--frames", "40", "--json", "--timeout-ms", "3000"});
+    if (sut.exit_code == 0 || sut.err.find("no segment") == std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const Outcome fed = feeder.get();
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_GE(json_number(sut.out, "missed"), 8) << sut.out;  // 300 ms = 9 frames
+  EXPECT_GE(json_number(sut.out, "flags_degraded"), 1) << sut.out;
+  EXPECT_EQ(json_number(fed.out, "overruns"), 1) << fed.out;
+  EXPECT_NEAR(json_number(fed.out, "lost_frames"), 4800, 320) << fed.out;
+  std::filesystem::remove(ply);
+}
+
+TEST(MeshtalkFeed, AnUnknownAudioSourceIsNamed) {
+  const Outcome sut = meshtalk({"feed", "--audio", "mic0", "--shm", "/x", "--mesh", "/x.ply"});
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("'mic0'"));
+}
+
+TEST(MeshtalkFeed, AMissingWavFileIsNamed) {
+  const std::string ply = write_grid_ply("missing");
+  const Outcome sut =
+      meshtalk({"feed", "--audio", "sim:/nonexistent/talk.wav", "--shm", "/x", "--mesh", ply});
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("/nonexistent/talk.wav"));
+  std::filesystem::remove(ply);
+}
+
+TEST(MeshtalkFeed, AMissingAlsaDeviceFailsWhenTheConfigurationIsMissing) {
+  const std::string ply = write_grid_ply("alsa");
+  const Outcome sut = meshtalk({"feed", "--audio", "alsa:mic", "--alsa-config",
+                                "/nonexistent/asound.conf", "--shm", "/x", "--mesh", ply});
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("/nonexistent/asound.conf"));
+  std::filesystem::remove(ply);
+}
+
+}  // namespace
+}  // namespace mt::shm
