@@ -89,6 +89,11 @@ std::string AlsaSource::do_describe() const {
 }
 
 Status AlsaSource::do_open(const AudioConfig&) {
+  // A missing configuration file is a mistake in the set-up, not an absent microphone: never
+  // wait for it.
+  if (struct stat st {}; !options_.config_file.empty() && ::stat(options_.config_file.c_str(), &st) != 0) {
+    return errno_error("stat", "ALSA configuration " + options_.config_file, errno);
+  }
   reopen_attempts_ = 0;
   reopen_backoff_ns_ = options_.reopen_initial_ns;
   Status s = open_device();

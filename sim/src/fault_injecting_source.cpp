@@ -18,10 +18,6 @@ constexpr KindName kKindNames[] = {{FaultKind::kOverrun, "overrun"}, {FaultKind:
                                    {FaultKind::kLoss, "loss"},       {FaultKind::kClip, "clip"},
                                    {FaultKind::kSilence, "silence"}, {FaultKind::kDc, "dc"}};
 
-bool is_sample_fault(FaultKind k) {
-  return k == FaultKind::kClip || k == FaultKind::kSilence || k == FaultKind::kDc;
-}
-
 std::string trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\n");
   if (b == std::string::npos) return "";
@@ -137,6 +133,7 @@ Status FaultInjectingSource::do_open(const hal::AudioConfig& config) {
   active_.clear();
   stall_until_ns_ = 0;
   loss_until_pos_ = 0;
+  discard_until_pos_ = 0;
   lost_ = false;
   inner_lost_seen_ = 0;
   fired_ = {};
@@ -186,6 +183,7 @@ void FaultInjectingSource::apply_sample_faults(std::span<float> samples,
 Expected<hal::AudioBlock> FaultInjectingSource::do_read(std::span<float> out, int64_t timeout_ns) {
   const int64_t deadline = clock_->now_ns() + timeout_ns;
   const double rate = config().sample_rate;
+  const auto ch = static_cast<std::size_t>(config().channels);
 
   if (stall_until_ns_ > clock_->now_ns()) {
     clock_->sleep_until(std::min(stall_until_ns_, deadline));
@@ -194,70 +192,72 @@ Expected<hal::AudioBlock> FaultInjectingSource::do_read(std::span<float> out, in
     }
   }
 
-  auto r = read_inner(out, deadline);
-  if (!r.ok()) return r;
-  hal::AudioBlock block = r.value();
-  const auto block_end = block.position + block.frames;
+  for (;;) {
+    auto r = read_inner(out, deadline);
+    if (!r.ok()) return r;
+    hal::AudioBlock block = r.value();
 
-  if (lost_) {
-    if (block_end <= loss_until_pos_) {
+    if (block.position + block.frames <= discard_until_pos_) continue;  // lost to an overrun
+    if (block.position < discard_until_pos_) {
+      const auto skip = static_cast<std::size_t>(discard_until_pos_ - block.position);
+      std::copy(out.begin() + static_cast<std::ptrdiff_t>(skip * ch),
+                out.begin() + static_cast<std::ptrdiff_t>(block.frames * ch), out.begin());
+      block.frames -= skip;
+      block.position += skip;
+      block.capture_ns += static_cast<int64_t>(static_cast<double>(skip) * 1e9 / rate);
+    }
+    const uint64_t block_end = block.position + block.frames;
+
+    if (lost_) {
+      if (block_end <= loss_until_pos_) {
+        return Error(Errc::kDeviceGone, "microphone unavailable: " + do_describe() +
+                                            " (simulated unplug)");
+      }
+      lost_ = false;
+      set_state(inner_->state());
+    }
+
+    // Fire the faults whose start this block has reached.
+    uint64_t overrun_until = 0;
+    while (next_ < script_.faults().size() &&
+           static_cast<double>(block_end) >= script_.faults()[next_].at_s * rate) {
+      const Fault& f = script_.faults()[next_++];
+      ++fired_[static_cast<std::size_t>(f.kind)];
+      const auto end_pos = static_cast<uint64_t>((f.at_s + f.duration_s) * rate);
+      switch (f.kind) {
+        case FaultKind::kOverrun: overrun_until = std::max({overrun_until, end_pos, block_end}); break;
+        case FaultKind::kStall:
+          stall_until_ns_ = clock_->now_ns() + static_cast<int64_t>(f.duration_s * 1e9);
+          break;
+        case FaultKind::kLoss:
+          lost_ = true;
+          loss_until_pos_ = std::max(loss_until_pos_, end_pos);
+          break;
+        default: active_.push_back(f);
+      }
+    }
+    // Sample faults that have ended are forgotten.
+    std::erase_if(active_, [&](const Fault& f) {
+      return (f.at_s + f.duration_s) * rate <= static_cast<double>(block.position);
+    });
+
+    if (overrun_until > 0) {
+      // This block and the audio up to the fault's end are lost: like a reader that came back
+      // too late, the caller hears of it now and sees the gap in the positions that follow.
+      discard_until_pos_ = overrun_until;
+      const uint64_t lost = overrun_until - block.position;
+      add_lost_frames(lost);
+      return Error(Errc::kOverrun, "overrun on " + do_describe() + ": lost " +
+                                       std::to_string(lost) + " frames (injected)");
+    }
+    if (lost_) {
+      set_state(hal::AudioState::kUnavailable);
       return Error(Errc::kDeviceGone, "microphone unavailable: " + do_describe() +
                                           " (simulated unplug)");
     }
-    lost_ = false;
-    set_state(inner_->state());
+    apply_sample_faults(out.first(block.frames * ch), block);
+    return block;
   }
-
-  // Fire the faults whose start this block has reached.
-  bool overrun = false;
-  uint64_t overrun_until = 0;
-  while (next_ < script_.faults().size() &&
-         static_cast<double>(block_end) >= script_.faults()[next_].at_s * rate) {
-    const Fault& f = script_.faults()[next_++];
-    ++fired_[static_cast<std::size_t>(f.kind)];
-    const auto end_pos = static_cast<uint64_t>((f.at_s + f.duration_s) * rate);
-    switch (f.kind) {
-      case FaultKind::kOverrun:
-        overrun = true;
-        overrun_until = std::max(overrun_until, end_pos);
-        break;
-      case FaultKind::kStall:
-        stall_until_ns_ = clock_->now_ns() + static_cast<int64_t>(f.duration_s * 1e9);
-        break;
-      case FaultKind::kLoss:
-        lost_ = true;
-        loss_until_pos_ = std::max(loss_until_pos_, end_pos);
-        break;
-      default:
-        active_.push_back(f);
-    }
-  }
-  // Sample faults that have ended are forgotten.
-  std::erase_if(active_, [&](const Fault& f) {
-    return is_sample_fault(f.kind) && (f.at_s + f.duration_s) * rate <= static_cast<double>(block.position);
-  });
-
-  if (overrun) {
-    // This block and everything up to the end of the fault are lost.
-    uint64_t lost = block.frames;
-    uint64_t pos = block_end;
-    while (pos < overrun_until) {
-      auto more = read_inner(out, deadline);
-      if (!more.ok()) break;
-      lost += more->frames;
-      pos = more->position + more->frames;
-    }
-    add_lost_frames(lost);
-    return Error(Errc::kOverrun, "overrun on " + do_describe() + ": lost " +
-                                     std::to_string(lost) + " frames (injected)");
-  }
-  if (lost_) {
-    set_state(hal::AudioState::kUnavailable);
-    return Error(Errc::kDeviceGone, "microphone unavailable: " + do_describe() +
-                                        " (simulated unplug)");
-  }
-  apply_sample_faults(out.first(block.frames * static_cast<std::size_t>(config().channels)), block);
-  return block;
 }
 
 }  // namespace mt::sim

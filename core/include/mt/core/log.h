@@ -33,9 +33,15 @@ class Line {
   std::ostringstream stream_;
 };
 
+// Turns the streamed Line into void so that MT_LOG is one expression, safe in an unbraced if.
+struct Voidify {
+  void operator&(const Line&) {}
+};
+
 }  // namespace mt::log
 
-#define MT_LOG(lvl)                                                       \
-  if (::mt::log::Level::lvl < ::mt::log::level()) {                      \
-  } else                                                                  \
-    ::mt::log::Line(::mt::log::Level::lvl)
+// The message is not even formatted when its level is below log::level().
+#define MT_LOG(lvl)                                                           \
+  (::mt::log::Level::lvl < ::mt::log::level()) ? (void)0                       \
+                                               : ::mt::log::Voidify() &        \
+                                                     ::mt::log::Line(::mt::log::Level::lvl)

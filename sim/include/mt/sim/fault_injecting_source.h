@@ -4,8 +4,9 @@
 //
 // Times are stream seconds: a fault fires at the first block whose position (in frames, lost
 // ones included) has reached at_s × rate, so a script is reproducible whatever the clock does.
-//   overrun   discards duration_s of audio (at least one block); read() returns kOverrun and
-//             lost_frames() grows by the frames discarded.
+//   overrun   the block in hand and the audio up to the fault's end are lost: read() returns
+//             kOverrun at once, lost_frames() grows by that many frames, and later blocks
+//             start after the gap.
 //   stall     no data for duration_s of clock time; the wrapped source keeps capturing, so a
 //             stall longer than its buffer makes it overrun, as a real device would.
 //   loss      the microphone is unplugged for duration_s: read() returns kDeviceGone and
@@ -82,6 +83,7 @@ class FaultInjectingSource final : public hal::AudioSource {
   std::vector<Fault> active_;       // sample faults in progress or ahead
   int64_t stall_until_ns_ = 0;
   uint64_t loss_until_pos_ = 0;     // stream position at which an unplug ends
+  uint64_t discard_until_pos_ = 0;  // audio before this position was lost to an overrun
   bool lost_ = false;
   uint64_t inner_lost_seen_ = 0;
   std::array<uint64_t, kFaultKinds> fired_{};
