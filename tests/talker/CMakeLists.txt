@@ -7,3 +7,4 @@ mt_add_gtest(talker_test
 add_executable(talker_speed talker_speed.cpp)
 target_link_libraries(talker_speed PRIVATE mt::talker mt::build_flags mt_test_flags)
 set_target_properties(talker_speed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+include(${CMAKE_CURRENT_SOURCE_DIR}/animation.cmake)
