@@ -35,9 +35,10 @@ add_executable(meshtalk
   cli/cmd_feed.cpp
   cli/cmd_render.cpp
   cli/cmd_facekit.cpp
+  cli/cmd_dataset.cpp
   cli/audio_spec.cpp)
 target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
-                      mt::sim mt::hal_alsa mt::facekit mt::render
+                      mt::sim mt::hal_alsa mt::facekit mt::render mt::talker
                       mt::build_flags)
 set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 # GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property

@@ -14,11 +14,13 @@
 #include "commands.h"
 #include "frame_stream.h"  // install_stop_signals, stop_requested
 #include "mt/core/json.h"
+#include "mt/facekit/face_model.h"
 #include "mt/render/camera.h"
 #include "mt/render/mesh_source.h"
 #include "mt/render/png.h"
 #include "mt/render/renderer.h"
 #include "mt/render/video_writer.h"
+#include "mt/talker/dataset.h"
 
 namespace mt::cli {
 namespace {
@@ -31,10 +33,55 @@ render::Vec3 axis(const std::string& name) {
   return {a == 'x' ? sign : 0.0f, a == 'y' ? sign : 0.0f, a == 'z' ? sign : 0.0f};
 }
 
-// Where the frames come from. Only --meshes for now; a dataset sequence (--sequence DIR,
-// meshes computed from the face model, with its audio.wav and frame rate) is another
-// render::FrameSource and slots in here.
-Expected<std::unique_ptr<render::FrameSource>> open_source(const std::string& meshes) {
+// A dataset sequence (docs/dataset-format.md): meshes composed from the face model with the
+// sequence's identity and blendshape weights, with its audio.wav, at 30 fps.
+class SequenceSource final : public render::FrameSource {
+ public:
+  static Expected<std::unique_ptr<render::FrameSource>> open(const std::string& dir,
+                                                              const std::string& facekit_dir) {
+    auto seq = talker::read_sequence(dir);
+    if (!seq.ok()) return seq.error();
+    auto where = facekit::find_facekit_dir(facekit_dir);
+    if (!where.ok()) return where.error();
+    auto model = facekit::FaceModel::load(*where, seq->topology);
+    if (!model.ok()) return model.error();
+    if (model->expression_count() != seq->channels) {
+      return Error(Errc::kCorrupt, dir + ": " + std::to_string(seq->channels) +
+                                       " weights per frame, the face model has " +
+                                       std::to_string(model->expression_count()) + " shapes");
+    }
+    std::unique_ptr<SequenceSource> s(new SequenceSource(std::move(*seq), std::move(*model)));
+    s->face_.resize(std::size_t{s->model_.vertex_count()} * 3);
+    MT_RETURN_IF_ERROR(s->model_.identity_face(s->seq_.identity, s->face_));
+    return std::unique_ptr<render::FrameSource>(std::move(s));
+  }
+  std::size_t frame_count() const override { return seq_.frames; }
+  Status read(std::size_t index, render::MeshData* frame) override {
+    if (index >= seq_.frames) {
+      return Error(Errc::kInvalidArgument, describe() + ": no frame " + std::to_string(index));
+    }
+    frame->positions.resize(face_.size());
+    frame->triangles.assign(model_.triangles().begin(), model_.triangles().end());
+    return model_.apply_expression(
+        face_, std::span(seq_.weights).subspan(index * seq_.channels, seq_.channels),
+        frame->positions);
+  }
+  double frame_rate() const override { return 30.0; }
+  std::string audio_path() const override { return seq_.audio_path; }
+  std::string describe() const override { return "dataset sequence " + seq_.dir; }
+
+ private:
+  SequenceSource(talker::SequenceData seq, facekit::FaceModel model)
+      : seq_(std::move(seq)), model_(std::move(model)) {}
+  talker::SequenceData seq_;
+  facekit::FaceModel model_;
+  std::vector<float> face_;  // the identity's neutral face, composed once
+};
+
+Expected<std::unique_ptr<render::FrameSource>> open_source(const std::string& meshes,
+                                                            const std::string& sequence,
+                                                            const std::string& facekit_dir) {
+  if (!sequence.empty()) return SequenceSource::open(sequence, facekit_dir);
   auto dir = render::MeshDirectorySource::open(meshes);
   if (!dir) return dir.error();
   return std::unique_ptr<render::FrameSource>(std::move(*dir));
@@ -43,18 +90,22 @@ Expected<std::unique_ptr<render::FrameSource>> open_source(const std::string& me
 }  // namespace
 
 int cmd_render(std::span<const std::string> argv) {
-  std::string meshes, out, png, audio, camera = "front", up = "y", forward = "z";
+  std::string meshes, sequence, facekit_dir, out, png, audio, camera = "front", up = "y",
+                                                                  forward = "z";
   int fps = 0, size = 640, supersample = 2;
   uint64_t frame_index = 0;
   bool json = false, quiet = false;
   Args args(
-      "meshtalk render --meshes DIR (--out VIDEO.mp4 [--audio A.wav] [--fps N] | --png FILE "
+      "meshtalk render (--meshes DIR | --sequence DATASET_SEQ_DIR) (--out VIDEO.mp4 [--audio A.wav] [--fps N] | --png FILE "
       "[--frame N]) [--camera front|three-quarter|both] [--size N] [--json]",
       "Draw the meshes in DIR (*.ply, *.obj, in file-name order: frame_000000.ply, ...) with the\n"
       "software renderer: into an H.264 video, muxed with the WAV given (cut to the shorter of\n"
       "the two), or one frame into a PNG. The camera is framed on the first frame drawn and\n"
       "stays put. 'both' puts the front and three-quarter views side by side.");
-  args.option("--meshes", &meshes, "DIR", "folder of mesh files, one per frame", Args::kRequired)
+  args.option("--meshes", &meshes, "DIR", "folder of mesh files, one per frame")
+      .option("--sequence", &sequence, "DIR", "a dataset sequence (DATASET/train/seq_000000): "
+              "meshes from the face model, with its audio")
+      .option("--facekit", &facekit_dir, "DIR", "with --sequence: the face model folder")
       .option("--out", &out, "VIDEO", "video to write (.mp4, .mkv, .mov)")
       .option("--png", &png, "FILE", "write one frame as a PNG instead of a video")
       .option("--frame", &frame_index, "N", "with --png: the frame to draw (default 0)")
@@ -73,6 +124,8 @@ int cmd_render(std::span<const std::string> argv) {
     std::cerr << "meshtalk render: " << message << "\n";
     return kExitUsage;
   };
+  if (meshes.empty() == sequence.empty())
+    return usage("give exactly one of --meshes DIR and --sequence DIR");
   if (out.empty() == png.empty()) return usage("give exactly one of --out VIDEO and --png FILE");
   if (!png.empty() && (!audio.empty() || fps != 0))
     return usage("--audio and --fps are for videos (--out)");
@@ -88,7 +141,7 @@ int cmd_render(std::span<const std::string> argv) {
     return 1;
   };
 
-  auto source = open_source(meshes);
+  auto source = open_source(meshes, sequence, facekit_dir);
   if (!source) return fail(source.error().message());
   render::FrameSource& frames = **source;
   if (fps == 0) fps = frames.frame_rate() > 0 ? static_cast<int>(frames.frame_rate() + 0.5) : 30;

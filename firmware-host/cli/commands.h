@@ -13,5 +13,6 @@ int cmd_bench(std::span<const std::string> args);
 int cmd_feed(std::span<const std::string> args);
 int cmd_render(std::span<const std::string> args);
 int cmd_facekit(std::span<const std::string> args);
+int cmd_dataset(std::span<const std::string> args);
 
 }  // namespace mt::cli

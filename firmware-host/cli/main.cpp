@@ -21,6 +21,7 @@ constexpr Command kCommands[] = {
     {"watch", "attach to a segment and report frame rate, age, torn reads, gaps",
      mt::cli::cmd_watch},
     {"record", "write every received frame as a mesh file (PLY or OBJ)", mt::cli::cmd_record},
+    {"dataset", "generate synthetic talking faces (speech, lips, blinks) for training", mt::cli::cmd_dataset},
     {"facekit", "import an ICT-FaceKit checkout; validate and describe a face-model folder", mt::cli::cmd_facekit},
     {"render", "draw meshes into an MP4 (with audio) or a PNG (software renderer)", mt::cli::cmd_render},
     {"bench", "measure the transport (bench shm: publish and read time)", mt::cli::cmd_bench},

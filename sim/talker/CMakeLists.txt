@@ -15,3 +15,4 @@ target_include_directories(mt_talker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_talker PUBLIC mt::core mt::hal mt::sim
                       PRIVATE PkgConfig::ESPEAK_NG mt::build_flags)
 include(${CMAKE_CURRENT_SOURCE_DIR}/animation.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/dataset.cmake)
