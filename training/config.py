@@ -86,10 +86,18 @@ class TrainConfig:
     warmup: int = 200                 # linear lr warm-up iterations (Adam's first steps move
                                       # every output weight by ~lr: warm-up avoids a spike)
     gumbel_tau: float = 1.0
+    lr_wide: float = 0.05             # lr factor for layers with V*3 inputs (template and
+                                      # expression encoders' first layers): Adam moves each of
+                                      # their ~20k input weights by ~lr per step, so their
+                                      # outputs change ~V*3 times faster than other layers'
+    gumbel_noise: float = 1.0         # scale of the Gumbel noise in step-1 training
+    gumbel_anneal: float = 0.5        # noise ramps 0 -> gumbel_noise over this fraction of
+                                      # the step-1 iterations
     region_low: float = 0.1           # weight outside a region in the region losses
     w_xmod: float = 1.0
     w_eyelid: float = 1.0
     w_recon: float = 1.0
+    w_usage: float = 1.0              # code-usage (diversity) term, see train.Step1Loss
     val_every: int = 500
     ckpt_every: int = 500
     val_batches: int = 8
@@ -119,7 +127,7 @@ def tiny() -> Config:
                     audio_code=32, expr_hidden=[64, 32], expr_lstm=32, expr_code=32,
                     fusion_hidden=[64], dec_hidden=[64, 32, 32], ctx_hidden=8,
                     ctx_dilations=[1, 2, 4, 8], reg_code=32)
-    t = TrainConfig(batch=4, segment=16, lr=2e-3, step1_iters=100, step2_iters=120,
+    t = TrainConfig(batch=4, segment=16, lr=2e-3, step1_iters=200, step2_iters=120,
                     baseline_iters=60, val_every=40, ckpt_every=40, val_batches=2,
                     stats_frames=2000, ctx_segment=48, warmup=20)
     return Config(name="tiny", model=m, train=t)

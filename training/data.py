@@ -248,8 +248,10 @@ def sequence_mel(seq_mel: torch.Tensor, frames: int, cfg: Config) -> Tuple[torch
     return (padded_mel(seq_mel, 0, length, cfg.mel, audio_context_frames(cfg)), m + w - 1)
 
 
-def vertex_stats(ds: Dataset, max_frames: int, seed: int) -> Tuple[torch.Tensor, torch.Tensor]:
-    """Per-vertex, per-coordinate mean and std [V, 3] over (a sample of) training frames."""
+def vertex_stats(ds: Dataset, max_frames: int, seed: int, displacement: bool = False
+                 ) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Per-vertex, per-coordinate mean and std [V, 3] over (a sample of) training frames;
+    displacement: of mesh - the person's template (the expression encoder's input)."""
     rng = np.random.default_rng(seed)
     total = sum(s.frames for s in ds.sequences)
     keep = min(1.0, max_frames / max(total, 1))
@@ -261,10 +263,14 @@ def vertex_stats(ds: Dataset, max_frames: int, seed: int) -> Tuple[torch.Tensor,
         if sel.size == 0:
             continue
         x = ds.face.compose(ds.template(i), s.weights[torch.as_tensor(sel)]).double()
+        if displacement:
+            x = x - ds.template(i).double()
         s1 += x.sum(0)
         s2 += (x * x).sum(0)
         n += sel.size
     mean = s1 / max(n, 1)
     std = (s2 / max(n, 1) - mean * mean).clamp_min(0).sqrt()
-    std = std.clamp_min(max(1e-3, float(std.mean()) * 1e-2))
+    # Floor: 1 % of the mean std for meshes; 10 % for displacements, so that vertices
+    # that hardly move are not blown up to unit variance.
+    std = std.clamp_min(max(1e-3, float(std.mean()) * (0.1 if displacement else 1e-2)))
     return mean.float(), std.float()

@@ -131,7 +131,7 @@ def evaluate(model_path: str, data: str, baseline: Optional[str] = None, seeds: 
         gt, tm = ds.meshes(i), ds.template(i)
         truth.add(gt, gt, tm)
         a = model.audio_codes(s.mel, s.frames)
-        codes = model.encode(gt, a)
+        codes = model.encode(gt, a, tm)
         logits = model.context_logits(codes, a)
         nll += float(F.cross_entropy(logits.reshape(-1, c), codes.reshape(-1), reduction="sum"))
         ncodes += codes.numel()

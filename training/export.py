@@ -68,7 +68,7 @@ def method_table(kind: str, cfg: Config, model) -> Dict[str, str]:
         "audio_codes": f"(mel[M,{n}], frames:int) -> audio_codes[frames,{a}]",
         "sample": f"(audio_codes[T,{a}], gumbel[T,{h},{c}]) -> codes[T,{h}]",
         "context_logits": f"(codes[T,{h}], audio_codes[T,{a}]) -> logits[T,{h},{c}]",
-        "encode": f"(meshes[T,{v},3], audio_codes[T,{a}]) -> codes[T,{h}]",
+        "encode": f"(meshes[T,{v},3], audio_codes[T,{a}], template[{v},3]) -> codes[T,{h}]",
         "decode": f"(codes[T,{h}], template[{v},3]) -> meshes[T,{v},3]",
         "animate": f"(mel[M,{n}], template[{v},3], gumbel[T,{h},{c}]) -> meshes[T,{v},3]",
         "forward": "same as animate"})
@@ -106,7 +106,11 @@ def build_meta(kind: str, ck: Dict, cfg: Config, model, masks: Dict, quantized: 
         "topology": fp,
         "normalisation": {"storage": "buffers", "mean": "vertex_mean", "std": "vertex_std",
                           "shape": [m.vertex_count, 3], "units": "mm",
-                          "formula": "x_norm = (x - vertex_mean) / vertex_std"},
+                          "formula": "x_norm = (x - vertex_mean) / vertex_std",
+                          **({"expression_input": {
+                              "mean": "expr_mean", "std": "expr_std",
+                              "formula": "e_norm = (x - template - expr_mean) / expr_std"}}
+                             if hasattr(model, "expr_mean") else {})},
         "masks": {k: [round(float(x), 4) for x in masks[k].tolist()]
                   for k in ("mouth", "eyelids", "upper_face")},
         "lip_vertices": [int(i) for i in masks["lip_vertices"].tolist()],

@@ -180,10 +180,14 @@ class Decoder(nn.Module):
     each output added to the matching encoder activation, and finally to the normalised
     template itself plus a learned per-vertex bias. Works in normalised coordinates."""
 
-    def __init__(self, cfg: Config, code_in: int):
+    def __init__(self, cfg: Config, code_in: int, displacement: bool = False):
         super().__init__()
         m = cfg.model
         self.slope = m.leaky
+        # displacement: the output is the normalised displacement from the template (the
+        # caller adds template + expr_mean after scaling by expr_std) and the last skip (the
+        # normalised template itself) is not added.
+        self.displacement = displacement
         self.v3 = m.vertex_count * 3
         hid = list(m.dec_hidden)
         self.sizes: List[int] = [self.v3] + hid                 # template-code layout
@@ -194,6 +198,14 @@ class Decoder(nn.Module):
         ups = list(reversed(hid))
         self.up = _mlp(ups + [self.v3], m.leaky)
         self.bias = nn.Parameter(torch.zeros(self.v3))
+        # Signal propagation of the code path (measured on the real data: with PyTorch's
+        # default init and a plain LSTM the time-varying part reaching the last layer was
+        # ~1e-4 of the template skips, and the decoder learned to ignore the code): Kaiming
+        # init of the bottleneck and up layers, and a residual connection around the LSTMs.
+        self.lstm_residual = True
+        for lin in list(self.up) + [self.bottleneck]:
+            nn.init.kaiming_normal_(lin.weight, a=m.leaky, nonlinearity="leaky_relu")
+            nn.init.zeros_(lin.bias)
         # Start as the identity map on the template (output = template + 0).
         nn.init.zeros_(self.up[len(self.up) - 1].weight)
         nn.init.zeros_(self.up[len(self.up) - 1].bias)
@@ -216,13 +228,18 @@ class Decoder(nn.Module):
         t = code.shape[1]
         top = skips[-1].unsqueeze(1).expand(-1, t, -1)
         x = _lrelu(self.bottleneck(torch.cat([code, top], -1)), self.slope)
-        x, hx = self.lstm(x, hx)
+        if self.lstm_residual:
+            y, hx = self.lstm(x, hx)
+            x = x + y
+        else:
+            x, hx = self.lstm(x, hx)
         n = len(self.up)
         for i, lin in enumerate(self.up):
             x = lin(x)
             if i < n - 1:
                 x = _lrelu(x, self.slope)
-            x = x + skips[len(skips) - 2 - i].unsqueeze(1)
+            if i < n - 1 or not self.displacement:
+                x = x + skips[len(skips) - 2 - i].unsqueeze(1)
         return x + self.bias, hx
 
     def zero_state(self, like: Tensor) -> Tuple[Tensor, Tensor]:
@@ -360,18 +377,37 @@ class MeshTalk(nn.Module):
         self.audio = AudioEncoder(cfg)
         self.expr = ExpressionEncoder(cfg)
         self.fusion = Fusion(cfg)
-        self.decoder = Decoder(cfg, m.heads * m.classes)
+        self.decoder = Decoder(cfg, m.heads * m.classes, displacement=True)
         self.context = ContextModel(cfg)
         self.register_buffer("vertex_mean", torch.zeros(m.vertex_count, 3))
         self.register_buffer("vertex_std", torch.ones(m.vertex_count, 3))
+        # Expression-encoder input normalisation: per-vertex mean/std of the displacement
+        # (mesh - the person's template) over the training data. Normalising whole meshes
+        # (vertex_mean/std) lets identity dominate the input: on the narrow face the
+        # identity spread is ~7x the expression spread on the upper face, and the encoder's
+        # code stayed constant over time (the categorical latent then carried nothing).
+        self.register_buffer("expr_mean", torch.zeros(m.vertex_count, 3))
+        self.register_buffer("expr_std", torch.ones(m.vertex_count, 3))
 
     # -- helpers (batched) ----------------------------------------------------------------
     def normalise(self, meshes: Tensor) -> Tensor:
         return ((meshes - self.vertex_mean) / self.vertex_std).flatten(-2)
 
+    def expr_input(self, meshes: Tensor, template: Tensor) -> Tensor:
+        """meshes [..., T, V, 3], template [..., V, 3] -> normalised displacement
+        [..., T, V*3] (the expression encoder's input)."""
+        d = meshes - template.unsqueeze(-3)
+        return ((d - self.expr_mean) / self.expr_std).flatten(-2)
+
     def denormalise(self, x: Tensor) -> Tensor:
         x = x.view(x.shape[:-1] + (self.vertex_count, 3))
         return x * self.vertex_std + self.vertex_mean
+
+    def to_mesh(self, out: Tensor, template: Tensor) -> Tensor:
+        """Decoder output (normalised displacement) [..., T, V*3] and template [..., V, 3]
+        (mm) -> meshes [..., T, V, 3] = template + out * expr_std + expr_mean (mm)."""
+        d = out.view(out.shape[:-1] + (self.vertex_count, 3))
+        return template.unsqueeze(-3) + d * self.expr_std + self.expr_mean
 
     def one_hot(self, codes: Tensor) -> Tensor:
         return F.one_hot(codes, self.classes).to(torch.float32).flatten(-2)
@@ -380,7 +416,7 @@ class MeshTalk(nn.Module):
         """onehot [B, T, H*C], template [B, V, 3] -> meshes [B, T, V, 3]."""
         tcode = self.decoder.encode_template(self.normalise(template))
         out, _ = self.decoder(onehot, tcode, self.decoder.zero_state(onehot))
-        return self.denormalise(out)
+        return self.to_mesh(out, template)
 
     def mel_ends(self, frames: int) -> Tensor:
         t = torch.arange(frames)
@@ -406,10 +442,11 @@ class MeshTalk(nn.Module):
         return self.audio.codes(p, self.mel_ends(frames).unsqueeze(0))[0]
 
     @torch.jit.export
-    def encode(self, meshes: Tensor, audio_codes: Tensor) -> Tensor:
-        """Re-targeting / dubbing: meshes [T, V, 3], audio codes [T, A] -> codes [T, H]
-        (argmax of the fused categorical)."""
-        ex = self.expr(self.normalise(meshes).unsqueeze(0))
+    def encode(self, meshes: Tensor, audio_codes: Tensor, template: Tensor) -> Tensor:
+        """Re-targeting / dubbing: meshes [T, V, 3] of a person whose neutral face is
+        template [V, 3] (mm), audio codes [T, A] -> codes [T, H] (argmax of the fused
+        categorical). Decode with another template to re-target."""
+        ex = self.expr(self.expr_input(meshes, template).unsqueeze(0))
         return self.fusion(ex, audio_codes.unsqueeze(0))[0].argmax(-1)
 
     @torch.jit.export
@@ -481,7 +518,9 @@ class MeshTalk(nn.Module):
         oh = self.one_hot(codes).view(1, 1, -1)
         hx = (state[0].unsqueeze(1).contiguous(), state[1].unsqueeze(1).contiguous())
         out, hx = self.decoder(oh, template_code.unsqueeze(0), hx)
-        return self.denormalise(out[0, 0]), torch.stack([hx[0][:, 0], hx[1][:, 0]], 0)
+        template = self.denormalise(template_code[: self.vertex_count * 3])
+        mesh = template + out[0, 0].view(self.vertex_count, 3) * self.expr_std + self.expr_mean
+        return mesh, torch.stack([hx[0][:, 0], hx[1][:, 0]], 0)
 
 
 class RegressionBaseline(nn.Module):
@@ -558,13 +597,15 @@ class RegressionBaseline(nn.Module):
         return self.denormalise(out[0, 0]), torch.stack([hx[0][:, 0], hx[1][:, 0]], 0)
 
 
-def gumbel_softmax_st(logp: Tensor, tau: float, hard_only: bool) -> Tensor:
+def gumbel_softmax_st(logp: Tensor, tau: float, hard_only: bool, noise: float = 1.0) -> Tensor:
     """Straight-through Gumbel-softmax over the last axis (hard one-hot forward, soft
-    gradient); hard_only: plain argmax one-hot (evaluation)."""
+    gradient); hard_only: plain argmax one-hot (evaluation). `noise` scales the Gumbel
+    noise (1: the standard estimator; the forward code is argmax(logp + noise * g), so tau
+    only shapes the backward pass)."""
     if hard_only:
         return F.one_hot(logp.argmax(-1), logp.shape[-1]).to(logp.dtype)
     g = -torch.log(-torch.log(torch.rand_like(logp).clamp(1e-10, 1.0 - 1e-7)))
-    soft = F.softmax((logp + g) / tau, -1)
+    soft = F.softmax((logp + noise * g) / tau, -1)
     hard = F.one_hot(soft.argmax(-1), logp.shape[-1]).to(logp.dtype)
     return hard - soft.detach() + soft
 

@@ -24,7 +24,7 @@ from .config import apply_overrides, get_config
 from .facemodel import REPO_ROOT
 
 # Dataset sizes per config (identities train/val/test, sentences per identity).
-DATASET_SIZES = {"tiny": (6, 2, 2, 3), "default": (150, 20, 40, 30)}
+DATASET_SIZES = {"tiny": (6, 2, 2, 6), "default": (150, 20, 40, 30)}
 
 
 def main(argv=None):

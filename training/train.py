@@ -154,42 +154,78 @@ class Step1Loss(nn.Module):
                                                             model.fusion, model.decoder)
         self.register_buffer("mean", model.vertex_mean.clone())
         self.register_buffer("std", model.vertex_std.clone())
+        self.register_buffer("emean", model.expr_mean.clone())
+        self.register_buffer("estd", model.expr_std.clone())
         low = cfg.train.region_low
         self.register_buffer("w_mouth", region_weights(masks["mouth"], low))
         self.register_buffer("w_upper", region_weights(masks["upper_face"], low))
         self.register_buffer("w_eyelid", (masks["eyelids"] > 0.5).float())
         self.tau = cfg.train.gumbel_tau
+        self.noise = cfg.train.gumbel_noise
         self.tr = cfg.train
         self.v = cfg.model.vertex_count
+        self.heads, self.classes = cfg.model.heads, cfg.model.classes
+        # Code usage of the reconstruction branch's argmax codes: running histogram per head
+        # (decay 0.95 per iteration), for the progress bar and the log.
+        self.register_buffer("usage", torch.zeros(self.heads, self.classes), persistent=False)
+
+    def set_iter(self, it: int, iters: int) -> None:
+        ramp = self.tr.gumbel_anneal * iters
+        self.noise = self.tr.gumbel_noise * (min(1.0, it / ramp) if ramp > 0 else 1.0)
+
+    def usage_stats(self) -> Dict:
+        """Per head: codes with > 1 % of the recent argmax codes, and the perplexity
+        exp(entropy) of their distribution."""
+        p = self.usage / self.usage.sum(-1, keepdim=True).clamp_min(1e-12)
+        ent = -(p * p.clamp_min(1e-12).log()).sum(-1)
+        return {"codes_used": [int(x) for x in (p > 0.01).sum(-1)],
+                "code_perplexity": [round(float(x), 2) for x in ent.exp()]}
 
     def norm(self, x):
         return ((x - self.mean) / self.std).flatten(-2)
 
     def forward(self, mel, ends, meshes, template, hard: bool = False):
         b, t = meshes.shape[:2]
-        gt = self.norm(meshes)                                # [B, T, V*3]
         ea = self.audio.codes(mel, ends)                      # [B, T, A]   once
-        ex = self.expr(gt)                                    # [B, T, E]   once
+        # Expression input: normalised displacement from the person's template.
+        xin = (((meshes - template.unsqueeze(1)) - self.emean) / self.estd).flatten(-2)
+        ex = self.expr(xin)                                   # [B, T, E]   once
         perm = torch.roll(torch.arange(b, device=mel.device), 1)
         logp = torch.cat([self.fusion(ex, ea),                # reconstruction
                           self.fusion(ex[perm], ea),          # correct audio, other expr
                           self.fusion(ex, ea[perm])], 0)      # correct expr, other audio
-        code = gumbel_softmax_st(logp, self.tau, hard).flatten(-2)
+        if self.training:
+            with torch.no_grad():
+                c = logp[:b].argmax(-1).reshape(-1, self.heads)           # [B*T, H]
+                hist = F.one_hot(c, self.classes).sum(0).to(self.usage.dtype)
+                self.usage.mul_(0.95).add_(hist)
+        code = gumbel_softmax_st(logp, self.tau, hard, self.noise).flatten(-2)
         tcode = self.decoder.encode_template(self.norm(template))          # once per seq
         out, _ = self.decoder(code, tcode.repeat(3, 1), self.decoder.zero_state(code))
-        # Squared error in mm per vertex: (normalised difference * std)^2 summed over xyz.
-        diff = (out.view(3, b, t, -1) - gt.unsqueeze(0)) * self.std.flatten()
-        d = diff.square().view(3, b, t, self.v, 3).sum(-1)   # [3, B, T, V]
+        # The decoder outputs the normalised displacement from the template: mesh =
+        # template + out * expr_std + expr_mean. Squared error in mm per vertex.
+        pred = (template.unsqueeze(1) + out.view(3, b, t, self.v, 3) * self.estd
+                + self.emean)                                # [3, B, T, V, 3]
+        d = (pred - meshes.unsqueeze(0)).square().sum(-1)    # [3, B, T, V]
         l_rec = d[0].mean()
         l_mouth = (d[1] * self.w_mouth).sum(-1).mean() / self.w_mouth.sum()
         l_upper = (d[2] * self.w_upper).sum(-1).mean() / self.w_upper.sum()
         l_eye = (d[2] * self.w_eyelid).sum(-1).mean() / self.w_eyelid.sum().clamp_min(1)
         total = (self.tr.w_xmod * (l_mouth + l_upper) + self.tr.w_eyelid * l_eye
                  + self.tr.w_recon * l_rec)
-        return total, torch.stack([l_rec, l_mouth, l_upper, l_eye]).detach()
+        # Code usage (the diversity loss of wav2vec 2.0 for its Gumbel quantizer): per head,
+        # 1 - perplexity / C of the batch-mean soft distribution of the reconstruction
+        # branch. A code whose probability is ~0 everywhere gets no straight-through
+        # gradient and never comes back; this term keeps the marginal spread out.
+        pm = logp[:b].exp().mean((0, 1))                       # [H, C]
+        ppl = torch.exp(-(pm * pm.clamp_min(1e-12).log()).sum(-1))
+        l_use = (1.0 - ppl / self.classes).mean()
+        if self.tr.w_usage > 0:
+            total = total + self.tr.w_usage * l_use
+        return total, torch.stack([l_rec, l_mouth, l_upper, l_eye, l_use]).detach()
 
 
-STEP1_NAMES = ["rec", "mouth", "upper", "eyelid"]
+STEP1_NAMES = ["rec", "mouth", "upper", "eyelid", "usage"]
 
 
 class BaselineLoss(nn.Module):
@@ -221,6 +257,19 @@ class Step2Loss(nn.Module):
 
 # ---------------------------------------------------------------------------------------
 # The generic loop
+def param_groups(module: nn.Module, cfg: Config) -> List[Dict]:
+    """Adam groups: the weights of layers with V*3 inputs get lr x train.lr_wide."""
+    v3 = cfg.model.vertex_count * 3
+    wide_ids = {id(m.weight) for m in module.modules()
+                if isinstance(m, nn.Linear) and m.in_features == v3}
+    wide = [p for p in module.parameters() if p.requires_grad and id(p) in wide_ids]
+    rest = [p for p in module.parameters() if p.requires_grad and id(p) not in wide_ids]
+    groups = [{"params": rest, "lr_scale": 1.0}]
+    if wide:
+        groups.append({"params": wide, "lr_scale": cfg.train.lr_wide})
+    return groups
+
+
 def lr_at(cfg: Config, it: int, iters: int) -> float:
     warm = min(1.0, (it + 1) / max(1, cfg.train.warmup))
     return warm * cfg.train.lr * (0.1 if it >= int(cfg.train.lr_drop_at * iters) else 1.0)
@@ -262,7 +311,9 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
 
     for it in bar:
         for g in opt.param_groups:
-            g["lr"] = lr_at(cfg, it, iters)
+            g["lr"] = lr_at(cfg, it, iters) * g.get("lr_scale", 1.0)
+        if hasattr(loss_mod, "set_iter"):
+            loss_mod.set_iter(it, iters)
         batch = next_batch()
         loss, parts = wrapped(*batch)
         opt.zero_grad(set_to_none=True)
@@ -270,18 +321,28 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
         opt.step()
         vals = [float(loss)] + parts.tolist()
         running = vals if running is None else [0.9 * r + 0.1 * v for r, v in zip(running, vals)]
-        bar.set_postfix({k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)})
+        post = {k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)}
+        usage = loss_mod.usage_stats() if hasattr(loss_mod, "usage_stats") else None
+        if usage is not None:
+            post["ppl/head"] = "/".join(f"{x:.1f}" for x in usage["code_perplexity"])
+        bar.set_postfix(post)
         last = it + 1 == iters
         if (it + 1) % cfg.train.val_every == 0 or last:
             val = env.mean(val_fn())
             rec = {"iter": it + 1, "train": running[0],
                    **{f"train_{k}": v for k, v in zip(names, running[1:])},
                    "val": val, "seconds": time.time() - t0}
+            if usage is not None:
+                rec.update(usage)
             history.append(rec)
             if env.main:
                 with open(log_path, "a") as f:
                     f.write(json.dumps(rec) + "\n")
-                bar.write(f"{stage} iter {it + 1}: train {running[0]:.4g} val {val:.4g}")
+                extra_txt = "" if usage is None else (
+                    f" codes used/head {usage['codes_used']} perplexity/head "
+                    f"{usage['code_perplexity']}")
+                bar.write(f"{stage} iter {it + 1}: train {running[0]:.4g} val {val:.4g}"
+                          + extra_txt)
         if (it + 1) % cfg.train.ckpt_every == 0 or last:
             checkpoint(it + 1, last)
     bar.close()
@@ -352,6 +413,11 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         mean, std = vertex_stats(train_ds, cfg.train.stats_frames, cfg.train.seed)
         model.vertex_mean.copy_(mean)
         model.vertex_std.copy_(std)
+        if stage == "step1":
+            emean, estd = vertex_stats(train_ds, cfg.train.stats_frames, cfg.train.seed,
+                                       displacement=True)
+            model.expr_mean.copy_(emean)
+            model.expr_std.copy_(estd)
         mel = torch.cat([q.mel for q in train_ds.sequences])
         model.audio.mel_mean.copy_(mel.mean(0))
         model.audio.mel_std.copy_(mel.std(0).clamp_min(1e-3))
@@ -366,7 +432,7 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         iters = cfg.train.baseline_iters
     sampler = SegmentSampler(train_ds, cfg, cfg.train.seed, env.rank, env.world)
     val_sampler = SegmentSampler(val_ds, cfg, cfg.train.seed)
-    params = [p for p in loss_mod.parameters() if p.requires_grad]
+    params = param_groups(loss_mod, cfg)
 
     def extra():
         return {"model": {k: v.cpu() for k, v in model.state_dict().items()},
@@ -390,7 +456,7 @@ def encode_dataset(model: MeshTalk, ds: Dataset, cfg: Config, progress=True
                   leave=False):
         s = ds.sequences[i]
         a = model.audio_codes(s.mel, s.frames)
-        c = model.encode(ds.meshes(i), a)
+        c = model.encode(ds.meshes(i), a, ds.template(i))
         out.append((c, a))
     return out
 

@@ -39,7 +39,7 @@ def test_reload_gives_the_same_outputs(exported, trained_run, seq):
     with torch.no_grad():
         a_e, a_s = eager.audio_codes(mel, frames), sut.audio_codes(mel, frames)
         assert float((a_e - a_s).abs().max()) < 1e-5
-        assert torch.equal(eager.encode(gt, a_e), sut.encode(gt, a_s))
+        assert torch.equal(eager.encode(gt, a_e, tmpl), sut.encode(gt, a_s, tmpl))
         assert float((eager.animate(mel, tmpl, g) - sut.animate(mel, tmpl, g)).abs().max()) < 1e-3
     _, bcfg, beager, _ = load_trained(trained_run / "baseline.ckpt")
     bsut, bmeta = load_exported(exported["baseline"])
@@ -56,7 +56,7 @@ def test_int8_agrees_with_float_within_bound(exported, seq):
     with torch.no_grad():
         af, aq = f.audio_codes(mel, frames), q.audio_codes(mel, frames)
         rel = float((af - aq).abs().max() / (af.max() - af.min()).clamp_min(1e-6))
-        codes = f.encode(gt, af)
+        codes = f.encode(gt, af, tmpl)
         dist = (f.decode(codes, tmpl) - q.decode(codes, tmpl)).norm(dim=-1)
     print(f"int8 vs float: audio rel {rel:.4f}, decode mean {float(dist.mean()):.4f} mm, "
           f"max {float(dist.max()):.4f} mm")

@@ -35,7 +35,7 @@ def test_shapes(sut):
         tmpl = torch.randn(v, 3)
         meshes = sut.decode(codes, tmpl)
         assert meshes.shape == (t, v, 3)
-        assert sut.encode(meshes, au).shape == (t, h)
+        assert sut.encode(meshes, au, tmpl).shape == (t, h)
         assert sut.animate(mel, tmpl, torch.zeros(t, h, c)).shape == (t, v, 3)
 
 

@@ -1,0 +1,49 @@
+"""The real synthetic dataset generator (build*/bin/meshtalk dataset, docs/dataset-format.md)
+feeds the pipeline: the reader accepts it, step 1 runs on it and reports code usage. Skipped
+when the generator is not built."""
+import subprocess
+from pathlib import Path
+
+import pytest
+import torch
+
+from training.config import apply_overrides, tiny
+from training.data import Dataset, SegmentSampler, vertex_stats
+from training.model import MeshTalk
+from training.train import Step1Loss
+
+REPO = Path(__file__).resolve().parents[2]
+GENERATOR = REPO / "build" / "bin" / "meshtalk"
+
+
+@pytest.fixture(scope="module")
+def real_dataset(tmp_path_factory):
+    if not GENERATOR.is_file():
+        pytest.skip(f"{GENERATOR} not built")
+    out = tmp_path_factory.mktemp("real") / "dataset"
+    subprocess.run([str(GENERATOR), "dataset", "--out", str(out), "--train-identities", "2",
+                    "--val-identities", "1", "--test-identities", "1",
+                    "--sentences-per-identity", "2", "--seed", "5", "--jobs", "1"],
+                   check=True, capture_output=True, timeout=120)
+    return out
+
+
+def test_real_dataset_loads_and_step1_reports_usage(real_dataset, face):
+    cfg = apply_overrides(tiny(), ["train.threads=2"])
+    ds = Dataset(real_dataset, "train", cfg, face)
+    assert len(ds) == 4 and all(s.frames > cfg.train.segment for s in ds.sequences)
+    model = MeshTalk(cfg)
+    mean, std = vertex_stats(ds, 500, 0)
+    model.vertex_mean.copy_(mean)
+    model.vertex_std.copy_(std)
+    emean, estd = vertex_stats(ds, 500, 0, displacement=True)
+    model.expr_mean.copy_(emean)
+    model.expr_std.copy_(estd)
+    # Identity dominates whole-mesh spread; the expression input uses displacement stats.
+    assert float(estd.mean()) < float(std.mean())
+    sut = Step1Loss(model, ds.masks, cfg)
+    b = SegmentSampler(ds, cfg, 0).batch(2)
+    loss, parts = sut(b["mel"], b["mel_end"], b["meshes"], b["template"])
+    assert torch.isfinite(loss) and parts.shape == (5,)
+    u = sut.usage_stats()
+    assert len(u["codes_used"]) == cfg.model.heads and min(u["codes_used"]) >= 1
