@@ -24,11 +24,11 @@ filter=(-LE slow)
 
 run_suite() {  # build-dir, extra cmake args...
   local dir=$1; shift
-  echo "== configure $dir $*"
+  echo "== configure $dir $* ($(( $(date +%s) - start )) s)"
   cmake -S . -B "$dir" -G Ninja -DMT_WERROR=ON "$@" >/dev/null
-  echo "== build $dir"
+  echo "== build $dir ($(( $(date +%s) - start )) s)"
   cmake --build "$dir" -j "$jobs"
-  echo "== test $dir"
+  echo "== test $dir ($(( $(date +%s) - start )) s)"
   (cd "$dir" && ctest --output-on-failure -j "$jobs" "${filter[@]}" --timeout 300)
 }
 
@@ -38,7 +38,8 @@ run_suite build
 echo "== pytest training/tests"
 pytest_filter="not slow"
 [ $slow -eq 1 ] && pytest_filter="slow"
-/usr/bin/python3 -m pytest -q -m "$pytest_filter" training/tests
+# Exit status 5 is "no test selected" (e.g. --slow when none is slow).
+/usr/bin/python3 -m pytest -q -m "$pytest_filter" training/tests || [ $? -eq 5 ]
 if [ $sanitize -eq 1 ]; then
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   run_suite build-asan -DMT_SANITIZE=address,undefined -DCMAKE_BUILD_TYPE=Debug
