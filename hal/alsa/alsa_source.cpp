@@ -54,22 +54,31 @@ bool is_device_loss(long rc) {
          rc == -ESHUTDOWN;
 }
 
-int64_t timespec_ns(const snd_htimestamp_t& ts) {
-  return static_cast<int64_t>(ts.tv_sec) * kNsPerSec + ts.tv_nsec;
+// Device frames in `ns` nanoseconds (in double: an unplug may last days at 192 kHz).
+uint64_t frames_in_ns(int64_t ns, int rate) {
+  return ns <= 0 ? 0 : static_cast<uint64_t>(static_cast<double>(ns) * rate / 1e9);
 }
 
 void sleep_until_ns(int64_t t) { MonotonicClock::instance().sleep_until(t); }
 
 }  // namespace
 
-// RAII for the PCM handle and the configuration it was resolved in (STYLE.md §9).
+// RAII for the PCM handle and the configuration it was resolved in (STYLE.md §9). While the
+// device is gone the object stays, without a handle, to remember how far the stream was read.
 struct AlsaSource::Pcm {
   snd_pcm_t* pcm = nullptr;
   snd_config_t* config = nullptr;
-  ~Pcm() {
+  // CLOCK_MONOTONIC time up to which the device's frames have been read (the end of the last
+  // block read, or the start of the stream): everything after it is lost if the stream stops.
+  int64_t read_until_ns = 0;
+  AlsaDeviceFormat format;  // as negotiated when it opened
+  void release() {
     if (pcm) snd_pcm_close(pcm);
     if (config) snd_config_delete(config);
+    pcm = nullptr;
+    config = nullptr;
   }
+  ~Pcm() { release(); }
 };
 
 AlsaSource::AlsaSource(AlsaOptions options) : options_(std::move(options)) {
@@ -80,7 +89,7 @@ AlsaSource::~AlsaSource() { close(); }
 
 std::string AlsaSource::do_describe() const {
   std::string d = "alsa:" + options_.pcm;
-  if (pcm_) {
+  if (pcm_ && pcm_->pcm) {
     d += " (" + std::to_string(device_.rate) + " Hz " + sample_format_name(device_.format) + " " +
          std::to_string(device_.channels) + " ch -> " + std::to_string(config().sample_rate) +
          " Hz " + std::to_string(config().channels) + " ch)";
@@ -216,15 +225,31 @@ Status AlsaSource::open_device() {
                 "snd_pcm_sw_params_set_tstamp_type", who));
   MT_RETURN_IF_ERROR(alsa_call(snd_pcm_sw_params(p, sw), "snd_pcm_sw_params", who));
 
-  auto conv = CaptureConverter::create(device_.rate, device_.channels, cfg.sample_rate,
-                                       cfg.channels);
-  if (!conv.ok()) return conv.error().context(who);
+  // Reopened after a loss, with the same device format: keep the converter, so that positions
+  // go on from where they were (jumping over the time the device was away) instead of
+  // starting again from 0. A device that came back in another format gets a new converter,
+  // whose positions start from 0 again.
+  const bool reopened = pcm_ && converter_ && pcm_->format.rate == device_.rate &&
+                        pcm_->format.channels == device_.channels;
+  std::unique_ptr<CaptureConverter> fresh;
+  if (!reopened) {
+    auto conv = CaptureConverter::create(device_.rate, device_.channels, cfg.sample_rate,
+                                         cfg.channels);
+    if (!conv.ok()) return conv.error().context(who);
+    fresh = std::move(conv.value());
+  }
   MT_RETURN_IF_ERROR(alsa_call(snd_pcm_prepare(p), "snd_pcm_prepare", who));
   MT_RETURN_IF_ERROR(alsa_call(snd_pcm_start(p), "snd_pcm_start", who));
+  pcm->read_until_ns = monotonic_now_ns();
+  pcm->format = device_;
 
   raw_.resize(buffer * channels * sample_format_bytes(device_.format));
   floats_.resize(buffer * channels);
-  converter_ = std::move(conv.value());
+  if (reopened) {
+    converter_->discontinuity(frames_in_ns(pcm->read_until_ns - pcm_->read_until_ns, device_.rate));
+  } else {
+    converter_ = std::move(fresh);
+  }
   pcm_ = std::move(pcm);
   MT_LOG(kInfo) << "capturing from " << do_describe() << ", period " << period << " frames, buffer "
                 << buffer << " frames";
@@ -232,10 +257,12 @@ Status AlsaSource::open_device() {
 }
 
 Expected<AudioBlock> AlsaSource::device_gone(const std::string& why) {
-  if (pcm_) {
+  if (pcm_ && pcm_->pcm) {
     MT_LOG(kWarn) << "microphone unavailable: alsa:" << options_.pcm << ": " << why
                   << "; reopening with backoff";
-    close_device();
+    // Only the handle goes: pcm_ (how far the stream was read) and the converter (positions)
+    // stay for the reopen.
+    pcm_->release();
     reopen_backoff_ns_ = options_.reopen_initial_ns;
     next_reopen_ns_ = monotonic_now_ns() + reopen_backoff_ns_;
   }
@@ -245,18 +272,16 @@ Expected<AudioBlock> AlsaSource::device_gone(const std::string& why) {
 
 Status AlsaSource::recover_overrun(uint64_t* lost_out) {
   snd_pcm_t* p = pcm_->pcm;
-  snd_pcm_status_t* st = nullptr;
-  snd_pcm_status_alloca(&st);
-  uint64_t lost_device = device_.buffer_frames;
-  if (snd_pcm_status(p, st) == 0 && snd_pcm_status_get_state(st) == SND_PCM_STATE_XRUN) {
-    snd_htimestamp_t now{}, trigger{};
-    snd_pcm_status_get_htstamp(st, &now);
-    snd_pcm_status_get_trigger_htstamp(st, &trigger);
-    const int64_t dt = timespec_ns(now) - timespec_ns(trigger);
-    if (dt > 0) lost_device += static_cast<uint64_t>(dt * device_.rate / kNsPerSec);
-  }
   MT_RETURN_IF_ERROR(alsa_call(snd_pcm_prepare(p), "snd_pcm_prepare", options_.pcm));
   MT_RETURN_IF_ERROR(alsa_call(snd_pcm_start(p), "snd_pcm_start", options_.pcm));
+  // Lost: everything that entered the device after the last frame read, up to the restart
+  // (the unread buffer included). This used to be buffer_frames + (status time stamp − trigger
+  // time stamp), which holds for kernel PCMs, whose trigger time stamp is the xrun; alsa-lib's
+  // ioplug PCMs (pulse, pipewire, bluealsa, jack ...) keep the *start* time there, so every
+  // overrun counted the whole time since the stream started as lost.
+  const int64_t restart_ns = monotonic_now_ns();
+  const uint64_t lost_device = frames_in_ns(restart_ns - pcm_->read_until_ns, device_.rate);
+  pcm_->read_until_ns = restart_ns;
   *lost_out = converter_->discontinuity(lost_device);
   return Status::Ok();
 }
@@ -266,11 +291,15 @@ Status AlsaSource::resume_after_suspend() {
   int rc = -EAGAIN;
   for (int i = 0; i < options_.resume_retries && rc == -EAGAIN; ++i) {
     rc = snd_pcm_resume(p);
+    // alsa-lib's ioplug PCMs drop the plugin's answer and return 0 even when the PCM is still
+    // SUSPENDED: that is "not yet" too (otherwise read() spins through resume and wait).
+    if (rc == 0 && snd_pcm_state(p) == SND_PCM_STATE_SUSPENDED) rc = -EAGAIN;
     if (rc == -EAGAIN) sleep_until_ns(monotonic_now_ns() + 10 * kNsPerMs);
   }
   if (rc < 0) {
     MT_RETURN_IF_ERROR(alsa_call(snd_pcm_prepare(p), "snd_pcm_prepare", options_.pcm));
     MT_RETURN_IF_ERROR(alsa_call(snd_pcm_start(p), "snd_pcm_start", options_.pcm));
+    pcm_->read_until_ns = monotonic_now_ns();
   }
   converter_->discontinuity(0);
   return Status::Ok();
@@ -293,6 +322,7 @@ long AlsaSource::capture_available() {
   snd_pcm_sframes_t queued = snd_pcm_avail_update(p);
   if (queued < 0) queued = 0;
   const int64_t capture_ns = now - static_cast<int64_t>(n + queued) * kNsPerSec / device_.rate;
+  pcm_->read_until_ns = now - static_cast<int64_t>(queued) * kNsPerSec / device_.rate;
   const auto samples = static_cast<std::size_t>(n) * static_cast<std::size_t>(device_.channels);
   to_float(device_.format, raw_.data(), samples, floats_.data());
   Status s = converter_->push(floats_.data(), static_cast<std::size_t>(n), capture_ns);
@@ -307,7 +337,7 @@ Expected<AudioBlock> AlsaSource::do_read(std::span<float> out, int64_t timeout_n
   const int64_t deadline = monotonic_now_ns() + timeout_ns;
   for (;;) {
     int64_t now = monotonic_now_ns();
-    if (!pcm_) {
+    if (!pcm_ || !pcm_->pcm) {
       // Gone: reopen with exponential backoff, never waiting past the deadline.
       if (now >= next_reopen_ns_) {
         ++reopen_attempts_;

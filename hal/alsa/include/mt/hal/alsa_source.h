@@ -8,13 +8,16 @@
 // requested rate happen in hal's CaptureConverter.
 //
 // Recovery inside read():
-//   -EPIPE (overrun)      prepare + start, count the lost frames (from the xrun time stamp),
-//                         return kOverrun once.
-//   -ESTRPIPE (suspend)   snd_pcm_resume, at most resume_retries times 10 ms apart, then
-//                         prepare + start.
+//   -EPIPE (overrun)      prepare + start, count the lost frames (the time from the end of
+//                         the last frame read to the restart), return kOverrun once.
+//   -ESTRPIPE (suspend)   snd_pcm_resume, at most resume_retries times 10 ms apart (so at
+//                         most resume_retries × 10 ms past the read's timeout), then
+//                         prepare + start. Time spent suspended does not show in positions.
 //   -ENODEV / -EBADFD /   close the PCM, state kUnavailable, return kDeviceGone
 //   -ENOTTY / -EIO        ("microphone unavailable"); later reads reopen it with exponential
-//                         backoff (reopen_initial_ns doubling up to reopen_max_ns).
+//                         backoff (reopen_initial_ns doubling up to reopen_max_ns). A device
+//                         that returns in the same format continues the stream's positions,
+//                         jumping over the time it was away; in another format they restart.
 #pragma once
 
 #include <memory>
