@@ -7,15 +7,20 @@ include(GoogleTest)
 add_library(mt_test_flags INTERFACE)
 target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGUAGE:CXX>:-Wno-old-style-cast>)
 
-# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ...)
+# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [RUN_SERIAL])
+# RUN_SERIAL: for tests that pace themselves in real time, so that ctest -j does not starve them.
 function(mt_add_gtest name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "RUN_SERIAL" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                         mt::build_flags mt_test_flags)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60
-                       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set(serial FALSE)
+  if(ARG_RUN_SERIAL)
+    set(serial TRUE)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL ${serial}
+                       DISCOVERY_TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
 
 add_subdirectory(core)

@@ -11,7 +11,7 @@ mt_add_gtest(shm_client_test SOURCES shm_client_test.cpp LIBS mt::shm Meshtalk::
 mt_add_gtest(shm_multiprocess_test SOURCES shm_multiprocess_test.cpp
              LIBS mt::shm Meshtalk::client LABELS integration)
 mt_add_gtest(shm_cli_test SOURCES shm_cli_test.cpp
-             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration)
+             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration RUN_SERIAL)
 target_compile_definitions(shm_cli_test PRIVATE MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(shm_cli_test meshtalk)
 
