@@ -94,6 +94,13 @@ class TrainConfig:
     gumbel_anneal: float = 0.5        # noise ramps 0 -> gumbel_noise over this fraction of
                                       # the step-1 iterations
     region_low: float = 0.1           # weight outside a region in the region losses
+    upper_low: float = 0.02           # the same for the upper-face loss: the mouth's motion
+                                      # variance is ~15x the upper face's, so at 0.1 the
+                                      # mouth outside the mask still made ~70 % of it
+    region_norm: bool = True          # scale each region term by (rec baseline / its own
+                                      # static-mean baseline) so that every region counts as
+                                      # much as the whole-face reconstruction, see
+                                      # train.Step1Loss
     w_xmod: float = 1.0
     w_eyelid: float = 1.0
     w_recon: float = 1.0

@@ -158,8 +158,26 @@ class Step1Loss(nn.Module):
         self.register_buffer("estd", model.expr_std.clone())
         low = cfg.train.region_low
         self.register_buffer("w_mouth", region_weights(masks["mouth"], low))
-        self.register_buffer("w_upper", region_weights(masks["upper_face"], low))
+        self.register_buffer("w_upper", region_weights(masks["upper_face"],
+                                                       cfg.train.upper_low))
         self.register_buffer("w_eyelid", (masks["eyelids"] > 0.5).float())
+        # Region normalisation. Each term's value when predicting the static mean
+        # displacement is sum_v w_v |expr_std_v|^2 / sum_v w_v. On the narrow face the mouth
+        # holds ~96 % of the motion variance and the eyelids ~1 % (rec 2.24, eyelid 0.24
+        # mm^2 per vertex), so with plain mm^2 terms the eyelids' and brows' gradient is
+        # drowned by the mouth's and the upper face is never learnt. With region_norm each
+        # term is scaled by max(1, base(rec) / base(term)) (narrow face: mouth 1, upper face
+        # 4.86, eyelids 5.20), so the upper-face and eyelid terms start as large as rec.
+        var = self.estd.square().sum(-1)                     # [V] mm^2
+        base = lambda w: float((var * w).sum() / w.sum().clamp_min(1e-12))  # noqa: E731
+        b_rec = base(torch.ones_like(var))
+        scale = [1.0, 1.0, 1.0]
+        if cfg.train.region_norm:
+            # Only up-weights: the mouth term (base above rec's) keeps 1, else the lips
+            # get worse (measured, 600 it.: lip 3.2 -> 4.1 mm with the mouth at 0.67).
+            scale = [max(1.0, b_rec / max(base(w), 1e-12))
+                     for w in (self.w_mouth, self.w_upper, self.w_eyelid)]
+        self.register_buffer("region_scale", torch.tensor(scale), persistent=False)
         self.tau = cfg.train.gumbel_tau
         self.noise = cfg.train.gumbel_noise
         self.tr = cfg.train
@@ -211,8 +229,9 @@ class Step1Loss(nn.Module):
         l_mouth = (d[1] * self.w_mouth).sum(-1).mean() / self.w_mouth.sum()
         l_upper = (d[2] * self.w_upper).sum(-1).mean() / self.w_upper.sum()
         l_eye = (d[2] * self.w_eyelid).sum(-1).mean() / self.w_eyelid.sum().clamp_min(1)
-        total = (self.tr.w_xmod * (l_mouth + l_upper) + self.tr.w_eyelid * l_eye
-                 + self.tr.w_recon * l_rec)
+        sc = self.region_scale
+        total = (self.tr.w_xmod * (sc[0] * l_mouth + sc[1] * l_upper)
+                 + self.tr.w_eyelid * sc[2] * l_eye + self.tr.w_recon * l_rec)
         # Code usage (the diversity loss of wav2vec 2.0 for its Gumbel quantizer): per head,
         # 1 - perplexity / C of the batch-mean soft distribution of the reconstruction
         # branch. A code whose probability is ~0 everywhere gets no straight-through
