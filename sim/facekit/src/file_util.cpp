@@ -46,6 +46,22 @@ Expected<std::size_t> file_size(int fd, const std::string& path) {
   return static_cast<std::size_t>(st.st_size);
 }
 
+// Opens a float32 array file and checks that it holds exactly `count` values.
+Expected<UniqueFd> open_f32_file(const std::string& path, std::size_t count,
+                                 const std::string& shape_text) {
+  auto fd = open_for_reading(path);
+  if (!fd) return fd.error();
+  auto size = file_size(fd->get(), path);
+  if (!size) return size.error();
+  const std::size_t expected = count * sizeof(float);
+  if (*size != expected) {
+    return make_error(Errc::kCorrupt, path + ": " + std::to_string(*size) + " bytes, expected " +
+                                          std::to_string(expected) + " (shape " + shape_text +
+                                          " × 4 bytes)");
+  }
+  return fd;
+}
+
 }  // namespace
 
 Expected<std::string> read_text_file(const std::string& path) {
@@ -60,16 +76,9 @@ Expected<std::string> read_text_file(const std::string& path) {
 
 Expected<std::vector<float>> read_f32_file(const std::string& path, std::size_t count,
                                            const std::string& shape_text) {
-  auto fd = open_for_reading(path);
+  auto fd = open_f32_file(path, count, shape_text);
   if (!fd) return fd.error();
-  auto size = file_size(fd->get(), path);
-  if (!size) return size.error();
   const std::size_t expected = count * sizeof(float);
-  if (*size != expected) {
-    return make_error(Errc::kCorrupt, path + ": " + std::to_string(*size) + " bytes, expected " +
-                                          std::to_string(expected) + " (shape " + shape_text +
-                                          " × 4 bytes)");
-  }
   std::vector<float> values(count);
   MT_RETURN_IF_ERROR(
       read_exactly(fd->get(), path, reinterpret_cast<char*>(values.data()), expected));
@@ -93,16 +102,9 @@ Expected<std::shared_ptr<const float>> map_f32_file(const std::string& path, std
     return std::shared_ptr<const float>(owner, owner->data());  // aliasing: keeps the vector
   };
   if constexpr (std::endian::native != std::endian::little) return copy();
-  auto fd = open_for_reading(path);
+  auto fd = open_f32_file(path, count, shape_text);
   if (!fd) return fd.error();
-  auto size = file_size(fd->get(), path);
-  if (!size) return size.error();
   const std::size_t expected = count * sizeof(float);
-  if (*size != expected) {
-    return make_error(Errc::kCorrupt, path + ": " + std::to_string(*size) + " bytes, expected " +
-                                          std::to_string(expected) + " (shape " + shape_text +
-                                          " × 4 bytes)");
-  }
   if (expected == 0) return copy();
   void* map = ::mmap(nullptr, expected, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd->get(), 0);
   if (map == MAP_FAILED) return copy();
