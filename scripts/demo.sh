@@ -20,8 +20,7 @@ wav=/usr/share/sounds/alsa/Front_Center.wav
 build/bin/meshtalk feed --audio "sim:$wav" --loop --shm "$shm" --seconds "$seconds" &
 feeder=$!
 trap 'kill $feeder 2>/dev/null || true' EXIT
-for _ in $(seq 50); do [ -e "/dev/shm$shm" ] && break; sleep 0.1; done
 frames=$(( seconds * 30 - 30 ))
-build/bin/meshtalk watch --shm "$shm" --frames "$frames" --timeout-ms 5000
+build/bin/meshtalk watch --shm "$shm" --frames "$frames" --timeout-ms 5000 --wait-ms 10000
 wait $feeder
 trap - EXIT

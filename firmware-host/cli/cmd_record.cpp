@@ -42,8 +42,9 @@ int cmd_record(std::span<const std::string> argv) {
   std::string name, out_dir, format = "ply";
   uint64_t frames_wanted = 30;
   int timeout_ms = 2000;
+  int wait_ms = 0;
   bool json = false;
-  Args args("meshtalk record --shm NAME --out DIR [--frames N] [--format ply|obj] [--json]",
+  Args args("meshtalk record --shm NAME --out DIR [--frames N] [--format ply|obj] [--wait-ms W] [--json]",
             "Write every received frame as DIR/frame_<number>.<format> (OpenMesh), using the\n"
             "segment's topology. Creates DIR. Stops after N frames or on SIGINT/SIGTERM.");
   args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
@@ -52,6 +53,8 @@ int cmd_record(std::span<const std::string> argv) {
       .choice("--format", &format, {"ply", "obj"}, "mesh file format (default ply)")
       .option("--timeout-ms", &timeout_ms, "T",
               "fail when no frame arrives for T ms (default 2000)")
+      .option("--wait-ms", &wait_ms, "W",
+              "wait up to W ms for the segment to appear (default 0: fail at once)")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
 
@@ -68,7 +71,7 @@ int cmd_record(std::span<const std::string> argv) {
   }
 
   install_stop_signals();
-  auto stream = FrameStream::open(name);
+  auto stream = FrameStream::open(name, wait_ms);
   if (!stream) {
     std::cerr << "meshtalk record: " << stream.error().message() << "\n";
     return 1;

@@ -18,8 +18,9 @@ int cmd_watch(std::span<const std::string> argv) {
   std::string name;
   uint64_t frames_wanted = 0;
   int timeout_ms = 2000;
+  int wait_ms = 0;
   bool json = false;
-  Args args("meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--json]",
+  Args args("meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--wait-ms W] [--json]",
             "Attach to a mesh segment through libmeshtalk-client and report frame rate, frame\n"
             "age (now minus capture time), torn-read retries, missed frames and writer\n"
             "restarts (re-attaching automatically). Stops after N frames or on SIGINT/SIGTERM.");
@@ -27,11 +28,13 @@ int cmd_watch(std::span<const std::string> argv) {
       .option("--frames", &frames_wanted, "N", "stop after N frames (default 0: until a signal)")
       .option("--timeout-ms", &timeout_ms, "T",
               "fail when no frame arrives for T ms (default 2000; < 0: wait forever)")
+      .option("--wait-ms", &wait_ms, "W",
+              "wait up to W ms for the segment to appear (default 0: fail at once)")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
 
   install_stop_signals();
-  auto stream = FrameStream::open(name);
+  auto stream = FrameStream::open(name, wait_ms);
   if (!stream) {
     std::cerr << "meshtalk watch: " << stream.error().message() << "\n";
     return 1;

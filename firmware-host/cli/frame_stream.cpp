@@ -58,11 +58,26 @@ FrameStream::FrameStream(ClientPtr client)
       positions_(static_cast<std::size_t>(mt_client_vertex_count(client_.get())) * 3),
       generation_(mt_client_generation(client_.get())) {}
 
-Expected<std::unique_ptr<FrameStream>> FrameStream::open(const std::string& name) {
+Expected<std::unique_ptr<FrameStream>> FrameStream::open(const std::string& name, int wait_ms) {
   char err[512];
   mt_client* raw = nullptr;
-  const int rc = mt_client_open(name.c_str(), &raw, err, sizeof err);
-  if (rc != MT_CLIENT_OK) return make_error(errc_from_client(rc), err);
+  const int64_t deadline_ns = monotonic_now_ns() + int64_t{std::max(wait_ms, 0)} * kNsPerMs;
+  for (;;) {
+    const int rc = mt_client_open(name.c_str(), &raw, err, sizeof err);
+    if (rc == MT_CLIENT_OK) break;
+    // Absent, still being created, or closed by a writer that is about to be replaced: what a
+    // reader started before (or during a restart of) the daemon sees. Anything else is final.
+    const bool transient =
+        rc == MT_CLIENT_E_NOENT || rc == MT_CLIENT_E_NOT_READY || rc == MT_CLIENT_E_CLOSED;
+    if (!transient || monotonic_now_ns() >= deadline_ns) {
+      std::string message = err;
+      if (transient && wait_ms > 0)
+        message += " (waited " + std::to_string(wait_ms) + " ms)";
+      return make_error(errc_from_client(rc), message);
+    }
+    if (stop_requested()) return make_error(Errc::kEndOfStream, "stopped by a signal");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   return std::unique_ptr<FrameStream>(new FrameStream(ClientPtr(raw)));
 }
 

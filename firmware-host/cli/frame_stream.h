@@ -27,8 +27,9 @@ class FrameStream {
  public:
   // Attaches to `name`. Errors carry the client library's message ("no segment /x: is the
   // daemon running?"): kNotFound, kPermissionDenied, kCorrupt, kBadFormat (ABI), kBusy
-  // (still being created), kIo.
-  static Expected<std::unique_ptr<FrameStream>> open(const std::string& name);
+  // (still being created), kIo. With wait_ms > 0 a segment that is absent, not ready yet or
+  // closed is retried until it is there or wait_ms have passed; kEndOfStream on a stop signal.
+  static Expected<std::unique_ptr<FrameStream>> open(const std::string& name, int wait_ms = 0);
 
   // Waits up to timeout_ms (< 0: without limit) for a frame newer than the last one returned.
   // A restarted writer is re-attached to and counted; its frames start a new numbering.

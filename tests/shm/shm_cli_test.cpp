@@ -156,6 +156,26 @@ TEST(MeshtalkCli, WatchWithoutSegmentSaysSoAndFails) {
   EXPECT_EQ(sut.out, "");
 }
 
+TEST(MeshtalkCli, WatchWaitsForASegmentThatAppearsLaterAndGivesUpNamingTheWait) {
+  const std::string name = unique_name("cli-late");
+  const auto start = std::chrono::steady_clock::now();
+  const Outcome absent = meshtalk({"watch", "--shm", name, "--wait-ms", "300"});
+  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(300));
+  EXPECT_EQ(absent.exit_code, 1);
+  EXPECT_THAT(absent.err, HasSubstr("no segment " + name + ": is the daemon running? (waited 300 ms)"));
+
+  auto watcher = std::async(std::launch::async, [&] {
+    return meshtalk({"watch", "--shm", name, "--frames", "1", "--json", "--wait-ms", "20000"});
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok()) << writer.error().message();
+  Publisher publisher(**writer, std::chrono::milliseconds(20));
+  const Outcome sut = watcher.get();
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "frames"), 1);
+}
+
 TEST(MeshtalkCli, WatchFailsWhenNoFrameArrivesInTime) {
   const std::string name = unique_name("cli-quiet");
   auto writer = Writer::create(grid_options(name));
@@ -328,13 +348,9 @@ TEST(MeshtalkFeed, PublishesOneFramePerThirtiethOfASecondOfAudio) {
     return meshtalk({"feed", "--audio", "sim:babble:2", "--shm", name, "--mesh", ply,
                      "--seconds", "3", "--json"});
   });
-  // watch needs the segment to exist: retry until the feeder has created it.
-  Outcome sut;
-  for (int i = 0; i < 50; ++i) {
-    sut = meshtalk({"watch", "--shm", name, "--frames", "45", "--json", "--timeout-ms", "3000"});
-    if (sut.exit_code == 0 || sut.err.find("no segment") == std::string::npos) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  // watch waits for the feeder to create the segment (its start-up is slow on a loaded machine).
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "45", "--json", "--timeout-ms",
+                                "3000", "--wait-ms", "30000"});
   const Outcome fed = feeder.get();
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
@@ -365,12 +381,8 @@ TEST(MeshtalkFeed, LostAudioLeavesAGapAndFlagsTheNextFrameDegraded) {
     return meshtalk({"feed", "--audio", "sim:tone:300", "--shm", name, "--mesh", ply,
                      "--faults", "overrun@1+0.3", "--seconds", "2", "--json"});
   });
-  Outcome sut;
-  for (int i = 0; i < 50; ++i) {
-    sut = meshtalk({"watch", "--shm", name, "--frames", "40", "--json", "--timeout-ms", "3000"});
-    if (sut.exit_code == 0 || sut.err.find("no segment") == std::string::npos) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "40", "--json", "--timeout-ms",
+                                "3000", "--wait-ms", "30000"});
   const Outcome fed = feeder.get();
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
