@@ -18,6 +18,10 @@ PACKAGES=(
   # training/: Debian's PyTorch 1.13 for /usr/bin/python3 (the device's libtorch version),
   # with OpenBLAS (without it torch falls back to the slow reference BLAS)
   python3-torch python3-numpy python3-tqdm python3-pytest libopenblas0-pthread
+  # inference/: libtorch 1.13 (C++) for mt::runtime
+  libtorch-dev
+  # meshtalkd: TOML configuration, systemd notifications
+  libtomlplusplus-dev libsystemd-dev
 )
 
 missing=()
