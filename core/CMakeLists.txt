@@ -5,6 +5,7 @@ add_library(mt_core STATIC
   src/json.cpp
   src/log.cpp
   src/posix.cpp
+  src/sha256.cpp
   src/stats.cpp)
 add_library(mt::core ALIAS mt_core)
 target_include_directories(mt_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

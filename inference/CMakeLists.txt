@@ -10,4 +10,20 @@ add_library(mt::mel ALIAS mt_mel)
 target_include_directories(mt_mel PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_mel PUBLIC mt::core PRIVATE mt::build_flags)
 
-# mt::runtime (libtorch) goes below.
+# mt::runtime: the one target that includes libtorch (src/torch_model.cpp and
+# src/animator.cpp; each compiles slowly, keep them few). Model loading with the quantized
+# engine choice, meta.json validation, the whole-sequence path and the streaming Animator.
+find_package(Torch REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+# libtorch's headers are not warning-clean under -Wall -Wextra -Werror: mark them system.
+get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
+set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
+add_library(mt_runtime STATIC
+  src/gumbel.cpp
+  src/meta.cpp
+  src/torch_model.cpp
+  src/animator.cpp)
+add_library(mt::runtime ALIAS mt_runtime)
+target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE torch nlohmann_json::nlohmann_json
+                      mt::build_flags)

@@ -7,10 +7,11 @@ include(GoogleTest)
 add_library(mt_test_flags INTERFACE)
 target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGUAGE:CXX>:-Wno-old-style-cast>)
 
-# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [RUN_SERIAL])
+# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [FIXTURES ...] [RUN_SERIAL])
 # RUN_SERIAL: for tests that pace themselves in real time, so that ctest -j does not starve them.
+# FIXTURES: ctest fixtures the tests need (test_models: the tiny models, tests/runtime/).
 function(mt_add_gtest name)
-  cmake_parse_arguments(ARG "RUN_SERIAL" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "RUN_SERIAL" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                         mt::build_flags mt_test_flags)
@@ -19,7 +20,11 @@ function(mt_add_gtest name)
   if(ARG_RUN_SERIAL)
     set(serial TRUE)
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL ${serial}
+  set(fixtures "")
+  if(ARG_FIXTURES)
+    set(fixtures FIXTURES_REQUIRED "${ARG_FIXTURES}")
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL ${serial} ${fixtures}
                        DISCOVERY_TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
 
@@ -31,3 +36,4 @@ add_subdirectory(mel)
 add_subdirectory(facekit)
 add_subdirectory(render)
 add_subdirectory(talker)
+add_subdirectory(runtime)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import List, Tuple
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -610,8 +611,25 @@ def gumbel_softmax_st(logp: Tensor, tau: float, hard_only: bool, noise: float = 
     return hard - soft.detach() + soft
 
 
+def _splitmix64(z):
+    """splitmix64 over a numpy uint64 array (wrapping arithmetic)."""
+    z = z + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
 def gumbel_noise(shape, seed: int) -> Tensor:
-    """Gumbel(0, 1) noise from a seed: -ln(-ln(U)), U ~ uniform(0, 1) (torch CPU generator)."""
-    g = torch.Generator().manual_seed(int(seed))
-    u = torch.rand(shape, generator=g).clamp(1e-10, 1.0 - 1e-7)
-    return -torch.log(-torch.log(u))
+    """Gumbel(0, 1) noise [T, H, C] from a seed, counter-based: the transcription of the C++
+    runtime's inference/include/mt/inference/gumbel.h, so that the Python evaluation and the
+    device sample with the same numbers. Element (t, h, c) uses counter (t*H + h)*C + c:
+    k = splitmix64(seed), x = splitmix64(k + counter), u = ((x >> 11) + 0.5) * 2^-53,
+    g = -ln(-ln u) in float64, rounded to float32."""
+    t, h, c = (int(x) for x in shape)
+    with np.errstate(over="ignore"):
+        key = _splitmix64(np.array([int(seed) & 0xFFFFFFFFFFFFFFFF], dtype=np.uint64))[0]
+        idx = np.arange(t * h * c, dtype=np.uint64)
+        x = _splitmix64(idx + key)
+    u = ((x >> np.uint64(11)).astype(np.float64) + 0.5) * 2.0 ** -53
+    g = -np.log(-np.log(u))
+    return torch.from_numpy(g.astype(np.float32).reshape(t, h, c))

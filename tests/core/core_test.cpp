@@ -6,6 +6,7 @@
 #include "mt/core/error.h"
 #include "mt/core/json.h"
 #include "mt/core/posix.h"
+#include "mt/core/sha256.h"
 #include "mt/core/stats.h"
 
 namespace mt {
@@ -100,6 +101,37 @@ TEST(SlidingWindow, KeepsOnlyTheLastSamples) {
   for (double v : {100.0, 1.0, 2.0, 3.0}) sut.push(v);
   EXPECT_EQ(sut.size(), 3u);
   EXPECT_DOUBLE_EQ(sut.quantile(1.0), 3.0);
+}
+
+}  // namespace
+}  // namespace mt
+
+// ---- SHA-256 (FIPS 180-4 examples) -----------------------------------------------------------
+
+namespace mt {
+namespace {
+
+std::string sha_of(const std::string& s) {
+  return sha256_hex({reinterpret_cast<const uint8_t*>(s.data()), s.size()});
+}
+
+TEST(Sha256, MatchesTheStandardsExamples) {
+  EXPECT_EQ(sha_of(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(sha_of("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(sha_of("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+}
+
+TEST(Sha256, PiecewiseUpdatesGiveTheWholeMessagesDigest) {
+  const std::string msg(1000, 'a');
+  Sha256 sut;
+  for (size_t i = 0; i < msg.size(); i += 7) {
+    const size_t n = std::min<size_t>(7, msg.size() - i);
+    sut.update({reinterpret_cast<const uint8_t*>(msg.data() + i), n});
+  }
+  EXPECT_EQ(sut.finish_hex(), sha_of(msg));
+  EXPECT_EQ(sha_of(std::string(1000000, 'a')),
+            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
 }  // namespace

@@ -144,3 +144,17 @@ def test_dynamic_quantization_reaches_every_linear_and_lstm():
                       if type(m) in (nn.Linear, nn.LSTM, nn.Conv1d)]
         assert float_left == []
         assert not any(isinstance(m, nn.Conv1d) for m in model.modules())
+
+
+def test_gumbel_noise_matches_the_cpp_runtime():
+    # tests/runtime/runtime_test.cpp Gumbel.IsCounterBasedAndMatchesThePythonTranscription
+    # checks the same numbers in the C++ runtime.
+    g = gumbel_noise((4, 4, 16), 1)
+    assert abs(float(g[0, 0, 0]) - 0.0008429) < 1e-6
+    assert abs(float(g[0, 0, 1]) - 0.4445854) < 1e-6
+    assert abs(float(g[0, 3, 15]) - 1.6484616) < 1e-6
+    assert abs(float(g[3].reshape(-1)[5]) - 0.6283937) < 1e-6
+    # Counter-based: a prefix of a longer sequence is the shorter sequence.
+    assert torch.equal(gumbel_noise((2, 4, 16), 1), gumbel_noise((5, 4, 16), 1)[:2])
+    assert g.dtype == torch.float32
+    assert abs(float(gumbel_noise((200, 8, 64), 3).mean()) - 0.5772) < 0.01

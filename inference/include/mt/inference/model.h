@@ -1,0 +1,149 @@
+// mt::runtime: a MeshTalk TorchScript model file (training/export.py writes it; DESIGN.md
+// "Model file", training/README.md "Exported model file") loaded with libtorch.
+//
+// This header does not include libtorch: only inference/src/*.cpp do, so that the daemon and
+// the CLI compile quickly. Every libtorch exception (c10::Error, std::exception from a
+// TorchScript method) is caught inside mt::runtime and returned as an Error naming the file
+// and the method.
+//
+// Threads: a loaded Model is immutable. Its methods may be called from several threads at
+// once (TorchScript methods are re-entrant); each Animator keeps its own state. libtorch's
+// intra-op thread count is process-wide: load() sets it from LoadOptions::threads.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "mt/core/error.h"
+#include "mt/inference/mel.h"
+
+namespace mt::inference {
+
+inline constexpr int kModelFormatVersion = 1;
+
+enum class ModelKind { kMeshTalk, kRegressionBaseline };
+
+// What meta.json says, validated by load().
+struct ModelMeta {
+  int format_version = 0;
+  ModelKind kind = ModelKind::kMeshTalk;
+  int sample_rate = 16000;
+  int fps = 30;
+  MelSettings mel;
+  int lookahead_ms = 0;
+  int context_ms = 0;
+  int lookahead_frames = 0;     // mel frames after j(t) that frame t's code needs
+  int code_size = 0;            // audio code A
+  int visual_to_mel_num = 10;   // j(t) = floor((num·t + half) / den)
+  int visual_to_mel_half = 1;
+  int visual_to_mel_den = 3;
+  int heads = 0;                // H (0 for the baseline)
+  int classes = 0;              // C (0 for the baseline)
+  uint32_t vertex_count = 0;
+  uint32_t triangle_count = 0;
+  std::string triangles_sha256;  // topology fingerprint, see topology_sha256()
+  std::vector<float> mouth, eyelids, upper_face;  // per-vertex weights in [0, 1]
+  std::vector<uint32_t> lip_vertices;
+  bool quantized = false;
+  std::string engine;           // quantized engine the file was packed for ("" if float)
+  std::string config_name;      // "tiny", "default", ...
+  std::string json;             // meta.json as stored
+
+  // Mel frame of visual frame t (the frame's centre).
+  int64_t mel_of_frame(int64_t t) const {
+    return (visual_to_mel_num * t + visual_to_mel_half) / visual_to_mel_den;
+  }
+  // Visual frames whose mel frames j(t) + lookahead lie in [0, mel_frames).
+  int64_t frames_for_mel(int64_t mel_frames) const;
+  // Visual frames of n_samples of audio: floor(n · fps / sample_rate).
+  int64_t frames_for_samples(int64_t n_samples) const {
+    return n_samples * fps / sample_rate;
+  }
+};
+
+// Parses and validates meta.json text; errors name `origin` (the model file) and the key.
+Expected<ModelMeta> parse_model_meta(const std::string& json, const std::string& origin);
+
+// Hex SHA-256 of the triangles as uint32 little-endian, row-major (training/README.md
+// "Topology fingerprint").
+std::string topology_sha256(std::span<const uint32_t> triangles);
+
+// Quantized engines this libtorch has, e.g. {"onednn", "qnnpack"} (Debian amd64) or
+// {"onednn"} (arm64). "none" is left out.
+std::vector<std::string> quantized_engines();
+
+// The best of `available` for this CPU: onednn (several times faster than qnnpack on x86,
+// the only one on Debian's arm64), then x86, fbgemm, qnnpack. "" if none.
+std::string choose_engine(const std::vector<std::string>& available);
+
+struct LoadOptions {
+  int threads = 1;            // libtorch intra-op threads (process-wide); 0: leave as is
+  std::string engine;         // "" chooses (choose_engine); else this one or kNotSupported
+  // A quantized model on a libtorch without any quantized engine: load `float_fallback`
+  // instead (a float export of the same model) when set, else fail.
+  std::string float_fallback;
+};
+
+class Model {
+ public:
+  // Loads a TorchScript file. Errors name the file: kNotFound (missing), kCorrupt (not a
+  // TorchScript archive, no meta.json, a method missing), kBadFormat (meta.json unreadable
+  // or of another format_version, inconsistent sizes), kNotSupported (a quantized model and
+  // no quantized engine, or the requested engine absent).
+  static Expected<std::shared_ptr<const Model>> load(const std::string& path,
+                                                     const LoadOptions& options = {});
+  ~Model();
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+
+  const std::string& path() const { return path_; }
+  const ModelMeta& meta() const { return meta_; }
+  // Quantized engine set for this model ("" for a float model).
+  const std::string& engine() const { return engine_; }
+  // True when `float_fallback` was loaded in place of the quantized file.
+  bool fell_back() const { return fell_back_; }
+
+  // A template (neutral face, V×3 mm) with its triangles: kInvalidArgument naming `origin`
+  // when its vertex count or triangle fingerprint differ from the model's topology.
+  Status check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
+                        const std::string& origin) const;
+
+  // ---- whole-sequence path (offline commands, evaluation, parity checks) ----------------
+  // mel: M×n_mels log-mel of the utterance; frames visual frames → frames×A audio codes.
+  Expected<std::vector<float>> audio_codes(const MelFrames& mel, int64_t frames) const;
+  // Autoregressive sampling of T frames (frame by frame with the context model);
+  // gumbel: T×H×C noise (zeros: argmax) → T×H codes.
+  Expected<std::vector<int64_t>> sample(std::span<const float> audio_codes,
+                                        std::span<const float> gumbel) const;
+  // Teacher-forced context logits: T×H codes, T×A audio codes → T×H×C.
+  Expected<std::vector<float>> context_logits(std::span<const int64_t> codes,
+                                              std::span<const float> audio_codes) const;
+  // Re-targeting / dubbing: T meshes (T×V×3) of the person with `template_positions`, and
+  // their T×A audio codes → T×H codes.
+  Expected<std::vector<int64_t>> encode(std::span<const float> meshes,
+                                        std::span<const float> audio_codes,
+                                        std::span<const float> template_positions) const;
+  // T×H codes + template → T×V×3 meshes (mm).
+  Expected<std::vector<float>> decode(std::span<const int64_t> codes,
+                                      std::span<const float> template_positions) const;
+  // Regression baseline only: mel + template → frames×V×3 meshes.
+  Expected<std::vector<float>> baseline_animate(const MelFrames& mel,
+                                                std::span<const float> template_positions,
+                                                int64_t frames) const;
+
+  struct Impl;  // libtorch side, inference/src/torch_model.h
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  Model() = default;
+  std::string path_;
+  ModelMeta meta_;
+  std::string engine_;
+  bool fell_back_ = false;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mt::inference

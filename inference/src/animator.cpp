@@ -1,0 +1,213 @@
+// The streaming Animator (libtorch). Contract: include/mt/inference/animator.h.
+#include "mt/inference/animator.h"
+
+#include <cmath>
+
+#include "mt/inference/gumbel.h"
+#include "torch_model.h"
+
+namespace mt::inference {
+
+struct Animator::State {
+  explicit State(StreamingMel m) : mel(std::move(m)) {}
+  StreamingMel mel;
+  torch::Tensor audio, context, decoder, template_code;
+  torch::Tensor audio_initial, context_initial, decoder_initial;
+  std::vector<float> gumbel;     // H×C
+  std::vector<float> silence;    // n_mels × ln(log_offset)
+  std::vector<float> positions;  // V×3 of the last frame
+  std::vector<int64_t> codes;    // H of the last frame
+};
+
+namespace {
+
+constexpr int kWarmupFrames = 4;  // TorchScript's profiling executor optimises after a few runs
+
+Expected<torch::Tensor> tensor_of(Expected<c10::IValue> v) {
+  if (!v) return v.error();
+  return v->toTensor();
+}
+
+}  // namespace
+
+Animator::~Animator() = default;
+
+Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model> model,
+                                                     std::span<const float> template_positions,
+                                                     const AnimatorOptions& options) {
+  if (!model) return make_error(Errc::kInvalidArgument, "Animator: no model");
+  const ModelMeta& meta = model->meta();
+  auto mel = StreamingMel::create(meta.mel);
+  if (!mel) return mel.error();
+  std::unique_ptr<Animator> a(new Animator());
+  a->model_ = std::move(model);
+  a->options_ = options;
+  a->state_ = std::make_unique<State>(std::move(*mel));
+  State& s = *a->state_;
+  const Model::Impl& impl = a->model_->impl();
+  auto audio0 = tensor_of(impl.call(impl.audio_initial_state, "audio_initial_state", {}));
+  if (!audio0) return audio0.error();
+  auto dec0 = tensor_of(impl.call(impl.decoder_initial_state, "decoder_initial_state", {}));
+  if (!dec0) return dec0.error();
+  s.audio_initial = *audio0;
+  s.decoder_initial = *dec0;
+  if (meta.kind == ModelKind::kMeshTalk) {
+    auto ctx0 = tensor_of(impl.call(impl.context_initial_state, "context_initial_state", {}));
+    if (!ctx0) return ctx0.error();
+    s.context_initial = *ctx0;
+    s.gumbel.assign(static_cast<size_t>(meta.heads) * static_cast<size_t>(meta.classes), 0.0f);
+  }
+  s.silence.assign(static_cast<size_t>(meta.mel.n_mels),
+                   static_cast<float>(std::log(meta.mel.log_offset)));
+  MT_RETURN_IF_ERROR(a->set_template(template_positions));
+  a->reset();
+  // Warm-up on silence, so that the first real frames do not pay for graph optimisation.
+  const FrameCallback ignore = [](const AnimatedFrame&) {};
+  for (int64_t j = 0; a->next_frame_ < kWarmupFrames; ++j)
+    MT_RETURN_IF_ERROR(a->on_mel(s.silence, ignore));
+  a->reset();
+  return a;
+}
+
+Status Animator::set_template(std::span<const float> positions) {
+  const ModelMeta& meta = model_->meta();
+  if (positions.size() != static_cast<size_t>(meta.vertex_count) * 3)
+    return make_error(Errc::kInvalidArgument,
+                      "template has " + std::to_string(positions.size() / 3) +
+                          " vertices, the model " + model_->path() + " animates " +
+                          std::to_string(meta.vertex_count));
+  for (size_t i = 0; i < positions.size(); ++i)
+    if (!std::isfinite(positions[i]))
+      return make_error(Errc::kInvalidArgument,
+                        "template vertex " + std::to_string(i / 3) + " is not finite");
+  const Model::Impl& impl = model_->impl();
+  // clone(): the template code must not alias the caller's buffer.
+  auto code = tensor_of(impl.call(impl.encode_template, "encode_template",
+                                  {float_view(positions, {meta.vertex_count, 3}).clone()}));
+  if (!code) return code.error();
+  state_->template_code = *code;
+  state_->positions.assign(positions.begin(), positions.end());
+  return Status::Ok();
+}
+
+void Animator::reset() {
+  State& s = *state_;
+  s.mel.reset();
+  s.audio = s.audio_initial;
+  s.context = s.context_initial;
+  s.decoder = s.decoder_initial;
+  next_frame_ = 0;
+  next_mel_ = 0;
+  block_count_ = 0;
+}
+
+int64_t Animator::samples_pushed() const { return state_->mel.samples_pushed(); }
+
+int64_t Animator::latency_samples() const {
+  const ModelMeta& m = model_->meta();
+  return int64_t{m.lookahead_frames} * m.mel.hop + m.mel.lookahead_samples();
+}
+
+int64_t Animator::capture_ns_of(int64_t sample) const {
+  const int64_t n = std::min<int64_t>(block_count_, kBlocks);
+  if (n == 0) return 0;
+  const BlockTime* found = nullptr;
+  for (int64_t k = 0; k < n; ++k) {
+    const BlockTime& b = blocks_[static_cast<size_t>((block_count_ - 1 - k) % kBlocks)];
+    found = &b;
+    if (b.sample <= sample) break;
+  }
+  if (found->ns == 0) return 0;
+  const int64_t rate = model_->meta().sample_rate;
+  return found->ns + (sample - found->sample) * 1'000'000'000 / rate;
+}
+
+Status Animator::push(std::span<const float> samples, int64_t capture_ns,
+                      const FrameCallback& on_frame) {
+  for (size_t i = 0; i < samples.size(); ++i)
+    if (!std::isfinite(samples[i]))
+      return make_error(Errc::kInvalidArgument,
+                        "audio sample " + std::to_string(i) + " of the block is not finite");
+  if (samples.empty()) return Status::Ok();
+  blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {state_->mel.samples_pushed(),
+                                                         capture_ns};
+  ++block_count_;
+  Status failed;
+  state_->mel.push(samples, [&](int64_t, std::span<const float> mel) {
+    if (failed.ok()) failed = on_mel(mel, on_frame);
+  });
+  if (!failed.ok()) {
+    reset();
+    return failed;
+  }
+  return Status::Ok();
+}
+
+Status Animator::finish(const FrameCallback& on_frame) {
+  const int64_t owed = model_->meta().frames_for_samples(state_->mel.samples_pushed());
+  while (next_frame_ < owed) {
+    Status st = on_mel(state_->silence, on_frame);
+    if (!st.ok()) {
+      reset();
+      return st;
+    }
+  }
+  reset();
+  return Status::Ok();
+}
+
+Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_frame) {
+  State& s = *state_;
+  const ModelMeta& meta = model_->meta();
+  const Model::Impl& impl = model_->impl();
+  const int64_t j = next_mel_++;
+  auto pushed = impl.call(impl.audio_push, "audio_push",
+                          {float_view(mel, {meta.mel.n_mels}), s.audio});
+  if (!pushed) return pushed.error();
+  const auto& out = pushed->toTupleRef().elements();
+  s.audio = out[1].toTensor();
+  if (j != meta.mel_of_frame(next_frame_) + meta.lookahead_frames) return Status::Ok();
+
+  const int64_t t = next_frame_;
+  torch::Tensor audio_code = out[0].toTensor();
+  torch::Tensor mesh;
+  if (meta.kind == ModelKind::kMeshTalk) {
+    if (options_.argmax)
+      std::fill(s.gumbel.begin(), s.gumbel.end(), 0.0f);
+    else
+      gumbel_frame(options_.seed, t, meta.heads, meta.classes, s.gumbel);
+    auto step = impl.call(impl.context_step, "context_step",
+                          {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}),
+                           s.context});
+    if (!step) return step.error();
+    const auto& st = step->toTupleRef().elements();
+    torch::Tensor codes = st[0].toTensor();
+    s.context = st[2].toTensor();
+    auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
+    if (!dec) return dec.error();
+    const auto& d = dec->toTupleRef().elements();
+    mesh = d[0].toTensor();
+    s.decoder = d[1].toTensor();
+    s.codes = to_vector<int64_t>(codes);
+  } else {
+    auto dec = impl.call(impl.decode_step, "decode_step", {audio_code, s.template_code, s.decoder});
+    if (!dec) return dec.error();
+    const auto& d = dec->toTupleRef().elements();
+    mesh = d[0].toTensor();
+    s.decoder = d[1].toTensor();
+    s.codes.clear();
+  }
+  torch::Tensor m = mesh.contiguous();
+  const float* p = m.data_ptr<float>();
+  s.positions.assign(p, p + m.numel());
+  ++next_frame_;
+  AnimatedFrame f;
+  f.index = t;
+  f.capture_ns = capture_ns_of(t * meta.sample_rate / meta.fps);
+  f.positions = s.positions;
+  f.codes = s.codes;
+  on_frame(f);
+  return Status::Ok();
+}
+
+}  // namespace mt::inference

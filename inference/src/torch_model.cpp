@@ -1,0 +1,304 @@
+// Model loading and the whole-sequence path (libtorch).
+#include "torch_model.h"
+
+#include <ATen/Context.h>
+#include <ATen/Parallel.h>
+#include <caffe2/serialize/inline_container.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cctype>
+
+#include "mt/core/log.h"
+
+namespace mt::inference {
+namespace {
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::optional<at::QEngine> qengine_of(const std::string& name) {
+  for (at::QEngine e : at::globalContext().supportedQEngines())
+    if (e != at::QEngine::NoQEngine && lower(c10::toString(e)) == name) return e;
+  return std::nullopt;
+}
+
+// meta.json straight from the archive, before the module (and its packed int8 weights,
+// which need the engine set first) is loaded.
+Expected<std::string> read_meta(const std::string& path) {
+  try {
+    caffe2::serialize::PyTorchStreamReader reader(path);
+    if (!reader.hasRecord("extra/meta.json"))
+      return make_error(Errc::kCorrupt, path + ": no meta.json in the model file (not exported "
+                                               "by training/export.py?)");
+    auto [data, size] = reader.getRecord("extra/meta.json");
+    return std::string(static_cast<const char*>(data.get()), size);
+  } catch (const std::exception& e) {
+    return make_error(Errc::kCorrupt,
+                      path + ": not a TorchScript model file (" + torch_message(e) + ")");
+  }
+}
+
+}  // namespace
+
+std::string torch_message(const std::exception& e) {
+  std::string m;
+  if (const auto* ce = dynamic_cast<const c10::Error*>(&e))
+    m = ce->what_without_backtrace();
+  else
+    m = e.what();
+  // TorchScript errors carry the scripted source after the first lines: keep it short.
+  std::string out;
+  int lines = 0;
+  for (size_t i = 0; i < m.size() && lines < 3; ++i) {
+    if (m[i] == '\n') {
+      ++lines;
+      if (!out.empty() && out.back() != ' ') out += ' ';
+      continue;
+    }
+    out += m[i];
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  return out;
+}
+
+Expected<c10::IValue> Model::Impl::call(const std::optional<torch::jit::Method>& method,
+                                        const char* name, std::vector<c10::IValue> args) const {
+  if (!method) return make_error(Errc::kNotSupported, path + ": the model has no method " + name);
+  try {
+    c10::InferenceMode guard;
+    return (*method)(std::move(args));
+  } catch (const std::exception& e) {
+    return make_error(Errc::kInternal, path + ": " + name + ": " + torch_message(e));
+  }
+}
+
+std::vector<std::string> quantized_engines() {
+  std::vector<std::string> out;
+  for (at::QEngine e : at::globalContext().supportedQEngines())
+    if (e != at::QEngine::NoQEngine) out.push_back(lower(c10::toString(e)));
+  return out;
+}
+
+Model::~Model() = default;
+
+Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
+                                                   const LoadOptions& options) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0)
+    return make_error(Errc::kNotFound, path + ": model file missing");
+  if (!S_ISREG(st.st_mode)) return make_error(Errc::kInvalidArgument, path + ": not a file");
+  auto text = read_meta(path);
+  if (!text) return text.error();
+  auto meta = parse_model_meta(*text, path);
+  if (!meta) return meta.error();
+
+  std::string engine;
+  if (meta->quantized) {
+    const std::vector<std::string> available = quantized_engines();
+    std::string joined;
+    for (const auto& e : available) joined += (joined.empty() ? "" : ", ") + e;
+    engine = options.engine.empty() ? choose_engine(available) : options.engine;
+    if (engine.empty() || !qengine_of(engine)) {
+      const std::string why =
+          options.engine.empty()
+              ? "this libtorch has no quantized engine"
+              : "quantized engine " + options.engine + " is not in this libtorch";
+      if (!options.float_fallback.empty()) {
+        MT_LOG(kWarn) << path << ": " << why << " (has: " << (joined.empty() ? "none" : joined)
+                         << "); loading the float model " << options.float_fallback;
+        LoadOptions fallback = options;
+        fallback.float_fallback.clear();
+        auto m = load(options.float_fallback, fallback);
+        if (!m) return m.error();
+        if ((*m)->meta().quantized)
+          return make_error(Errc::kInvalidArgument,
+                            options.float_fallback + ": the float fallback is quantized too");
+        const_cast<Model&>(**m).fell_back_ = true;
+        return m;
+      }
+      return make_error(Errc::kNotSupported,
+                        path + ": an int8 model, but " + why + " (has: " +
+                            (joined.empty() ? "none" : joined) +
+                            "); use the float model or a libtorch built with onednn");
+    }
+    if (engine != meta->engine)
+      MT_LOG(kInfo) << path << ": packed for " << meta->engine << ", running on " << engine;
+    at::globalContext().setQEngine(*qengine_of(engine));
+  }
+  if (options.threads > 0) at::set_num_threads(options.threads);
+
+  auto impl = std::make_unique<Impl>();
+  impl->path = path;
+  try {
+    impl->module = torch::jit::load(path, torch::kCPU);
+    impl->module.eval();
+  } catch (const std::exception& e) {
+    return make_error(Errc::kCorrupt, path + ": libtorch cannot load it: " + torch_message(e));
+  }
+  auto find = [&](const char* name, std::optional<torch::jit::Method>* dst) {
+    if (auto m = impl->module.find_method(name)) *dst = *m;
+  };
+  find("audio_initial_state", &impl->audio_initial_state);
+  find("audio_push", &impl->audio_push);
+  find("context_initial_state", &impl->context_initial_state);
+  find("context_step", &impl->context_step);
+  find("encode_template", &impl->encode_template);
+  find("decoder_initial_state", &impl->decoder_initial_state);
+  find("decode_step", &impl->decode_step);
+  find("audio_codes", &impl->audio_codes);
+  find("sample", &impl->sample);
+  find("context_logits", &impl->context_logits);
+  find("encode", &impl->encode);
+  find("decode", &impl->decode);
+  find("animate", &impl->animate);
+  std::vector<const char*> missing;
+  auto need = [&](const std::optional<torch::jit::Method>& m, const char* name) {
+    if (!m) missing.push_back(name);
+  };
+  need(impl->audio_initial_state, "audio_initial_state");
+  need(impl->audio_push, "audio_push");
+  need(impl->encode_template, "encode_template");
+  need(impl->decoder_initial_state, "decoder_initial_state");
+  need(impl->decode_step, "decode_step");
+  need(impl->animate, "animate");
+  if (meta->kind == ModelKind::kMeshTalk) {
+    need(impl->context_initial_state, "context_initial_state");
+    need(impl->context_step, "context_step");
+    need(impl->audio_codes, "audio_codes");
+    need(impl->sample, "sample");
+    need(impl->context_logits, "context_logits");
+    need(impl->encode, "encode");
+    need(impl->decode, "decode");
+  }
+  if (!missing.empty()) {
+    std::string list;
+    for (const char* m : missing) list += (list.empty() ? "" : ", ") + std::string(m);
+    return make_error(Errc::kCorrupt, path + ": the model lacks the exported method(s) " + list);
+  }
+
+  std::shared_ptr<Model> model(new Model());
+  model->path_ = path;
+  model->meta_ = std::move(*meta);
+  model->engine_ = engine;
+  model->impl_ = std::move(impl);
+  return std::shared_ptr<const Model>(std::move(model));
+}
+
+Status Model::check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
+                             const std::string& origin) const {
+  const size_t v = positions.size() / 3;
+  if (positions.size() % 3 != 0 || v != meta_.vertex_count)
+    return make_error(Errc::kInvalidArgument,
+                      origin + ": " + std::to_string(v) + " vertices, but the model " + path_ +
+                          " animates a face of " + std::to_string(meta_.vertex_count));
+  const std::string sha = topology_sha256(triangles);
+  if (sha != meta_.triangles_sha256)
+    return make_error(Errc::kInvalidArgument,
+                      origin + ": another topology than the model's (" +
+                          std::to_string(triangles.size() / 3) + " triangles, sha256 " +
+                          sha.substr(0, 12) + "..., the model has " +
+                          std::to_string(meta_.triangle_count) + ", " +
+                          meta_.triangles_sha256.substr(0, 12) + "...)");
+  return Status::Ok();
+}
+
+// ---------------------------------------------------------------- whole-sequence path
+
+namespace {
+
+Status check_size(const std::string& path, const char* what, size_t got, size_t want) {
+  if (got == want) return Status::Ok();
+  return make_error(Errc::kInvalidArgument, path + ": " + what + " has " + std::to_string(got) +
+                                                " values, expected " + std::to_string(want));
+}
+
+}  // namespace
+
+Expected<std::vector<float>> Model::audio_codes(const MelFrames& mel, int64_t frames) const {
+  if (mel.n_mels != meta_.mel.n_mels && !mel.data.empty())
+    return make_error(Errc::kInvalidArgument, path_ + ": mel has " + std::to_string(mel.n_mels) +
+                                                  " bands, the model " +
+                                                  std::to_string(meta_.mel.n_mels));
+  if (frames <= 0) return std::vector<float>{};
+  const int64_t m = mel.n_frames();
+  torch::Tensor t = m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels})
+                          : torch::zeros({0, meta_.mel.n_mels});
+  auto r = impl_->call(impl_->audio_codes, "audio_codes", {t, frames});
+  if (!r) return r.error();
+  return to_vector<float>(r->toTensor());
+}
+
+Expected<std::vector<int64_t>> Model::sample(std::span<const float> codes,
+                                             std::span<const float> gumbel) const {
+  const int64_t a = meta_.code_size, h = meta_.heads, c = meta_.classes;
+  const int64_t t = static_cast<int64_t>(codes.size()) / a;
+  MT_RETURN_IF_ERROR(check_size(path_, "audio codes", codes.size(), static_cast<size_t>(t * a)));
+  MT_RETURN_IF_ERROR(check_size(path_, "gumbel", gumbel.size(), static_cast<size_t>(t * h * c)));
+  if (t == 0) return std::vector<int64_t>{};
+  auto r = impl_->call(impl_->sample, "sample",
+                       {float_view(codes, {t, a}), float_view(gumbel, {t, h, c})});
+  if (!r) return r.error();
+  return to_vector<int64_t>(r->toTensor());
+}
+
+Expected<std::vector<float>> Model::context_logits(std::span<const int64_t> codes,
+                                                   std::span<const float> audio) const {
+  const int64_t a = meta_.code_size, h = meta_.heads;
+  const int64_t t = static_cast<int64_t>(codes.size()) / h;
+  MT_RETURN_IF_ERROR(check_size(path_, "audio codes", audio.size(), static_cast<size_t>(t * a)));
+  if (t == 0) return std::vector<float>{};
+  auto r = impl_->call(impl_->context_logits, "context_logits",
+                       {long_view(codes, {t, h}), float_view(audio, {t, a})});
+  if (!r) return r.error();
+  return to_vector<float>(r->toTensor());
+}
+
+Expected<std::vector<int64_t>> Model::encode(std::span<const float> meshes,
+                                             std::span<const float> audio,
+                                             std::span<const float> templ) const {
+  const int64_t v = meta_.vertex_count, a = meta_.code_size;
+  const int64_t t = static_cast<int64_t>(meshes.size()) / (v * 3);
+  MT_RETURN_IF_ERROR(check_size(path_, "meshes", meshes.size(), static_cast<size_t>(t * v * 3)));
+  MT_RETURN_IF_ERROR(check_size(path_, "audio codes", audio.size(), static_cast<size_t>(t * a)));
+  MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
+  if (t == 0) return std::vector<int64_t>{};
+  auto r = impl_->call(impl_->encode, "encode",
+                       {float_view(meshes, {t, v, 3}), float_view(audio, {t, a}),
+                        float_view(templ, {v, 3})});
+  if (!r) return r.error();
+  return to_vector<int64_t>(r->toTensor());
+}
+
+Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
+                                           std::span<const float> templ) const {
+  const int64_t v = meta_.vertex_count, h = meta_.heads;
+  const int64_t t = static_cast<int64_t>(codes.size()) / h;
+  MT_RETURN_IF_ERROR(check_size(path_, "codes", codes.size(), static_cast<size_t>(t * h)));
+  MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
+  if (t == 0) return std::vector<float>{};
+  auto r = impl_->call(impl_->decode, "decode",
+                       {long_view(codes, {t, h}), float_view(templ, {v, 3})});
+  if (!r) return r.error();
+  return to_vector<float>(r->toTensor());
+}
+
+Expected<std::vector<float>> Model::baseline_animate(const MelFrames& mel,
+                                                     std::span<const float> templ,
+                                                     int64_t frames) const {
+  if (meta_.kind != ModelKind::kRegressionBaseline)
+    return make_error(Errc::kInvalidArgument, path_ + ": not a regression baseline");
+  const int64_t v = meta_.vertex_count;
+  MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
+  if (frames <= 0) return std::vector<float>{};
+  const int64_t m = mel.n_frames();
+  torch::Tensor t = m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels})
+                          : torch::zeros({0, meta_.mel.n_mels});
+  auto r = impl_->call(impl_->animate, "animate", {t, float_view(templ, {v, 3}), frames});
+  if (!r) return r.error();
+  return to_vector<float>(r->toTensor());
+}
+
+}  // namespace mt::inference

@@ -1,0 +1,53 @@
+// The libtorch side of mt::runtime, shared by torch_model.cpp and animator.cpp (the only
+// files that include libtorch; each one compiles slowly).
+#pragma once
+
+#include <torch/script.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "mt/inference/model.h"
+
+namespace mt::inference {
+
+struct Model::Impl {
+  torch::jit::Module module;
+  std::string path;
+  // Methods looked up once at load (each lookup is a hash map search).
+  std::optional<torch::jit::Method> audio_initial_state, audio_push, context_initial_state,
+      context_step, encode_template, decoder_initial_state, decode_step, audio_codes, sample,
+      context_logits, encode, decode, animate;
+
+  // Calls `method` (named `name`) with `args` in inference mode; libtorch's exceptions become
+  // kInternal errors naming the file and the method.
+  Expected<c10::IValue> call(const std::optional<torch::jit::Method>& method, const char* name,
+                             std::vector<c10::IValue> args) const;
+};
+
+// A message from a libtorch exception without its C++ backtrace, first line only.
+std::string torch_message(const std::exception& e);
+
+// Non-owning float tensor over data (the callee must not keep it).
+inline torch::Tensor float_view(std::span<const float> data, c10::IntArrayRef shape) {
+  return torch::from_blob(const_cast<float*>(data.data()), shape, torch::kFloat32);
+}
+inline torch::Tensor long_view(std::span<const int64_t> data, c10::IntArrayRef shape) {
+  return torch::from_blob(const_cast<int64_t*>(data.data()), shape, torch::kInt64);
+}
+
+// Copies a tensor's values (any shape) into a vector, converting to T.
+template <typename T>
+std::vector<T> to_vector(const torch::Tensor& t) {
+  torch::Tensor c = t.contiguous();
+  if constexpr (std::is_same_v<T, float>) {
+    c = c.to(torch::kFloat32);
+  } else {
+    c = c.to(torch::kInt64);
+  }
+  const T* p = c.data_ptr<T>();
+  return std::vector<T>(p, p + c.numel());
+}
+
+}  // namespace mt::inference

@@ -1,0 +1,16 @@
+# mt::runtime (libtorch): loading, meta validation, streaming versus whole-sequence parity,
+# quantization accuracy. The models come from the tiny training recipe, made once by the
+# test_models fixture into build-test-models/ beside the build folders (shared by the normal
+# and the sanitizer build; remade when training/ or the talker changes).
+set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
+add_test(NAME make_test_models
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.sh ${MT_TEST_MODELS} $<TARGET_FILE:meshtalk>)
+set_tests_properties(make_test_models PROPERTIES FIXTURES_SETUP test_models LABELS "unit;integration"
+                     TIMEOUT 900 RUN_SERIAL TRUE)
+
+mt_add_gtest(runtime_test
+  SOURCES runtime_test.cpp
+  LIBS mt::runtime mt::facekit mt::sim
+  LABELS unit
+  FIXTURES test_models)
+target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")

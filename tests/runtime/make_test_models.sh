@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Makes the tiny models the runtime, CLI and daemon tests load (ctest fixture test_models):
+# the tiny training recipe (dataset -> step 1 -> step 2 -> baseline -> float/int8 export),
+# about 2 minutes on 2 cores. Skipped when OUT already holds models made by the same
+# training code and dataset generator (OUT/stamp).
+#   tests/runtime/make_test_models.sh OUT MESHTALK_BINARY
+set -euo pipefail
+out=$1
+meshtalk=$2
+root="$(cd "$(dirname "$0")/../.." && pwd)"
+stamp=$(cat "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum | cut -c1-16)
+if [ -f "$out/stamp" ] && [ "$(cat "$out/stamp")" = "$stamp" ] &&
+   [ -f "$out/model.pt" ] && [ -f "$out/model_int8.pt" ] && [ -f "$out/baseline.pt" ]; then
+  echo "test models in $out are up to date"
+  exit 0
+fi
+rm -rf "$out"
+mkdir -p "$out"
+cd "$root"
+/usr/bin/python3 -m training.recipe --config tiny --out "$out/run" --meshtalk "$meshtalk" \
+  --no-progress
+for f in model.pt model_int8.pt baseline.pt eval.json; do cp "$out/run/$f" "$out/$f"; done
+ln -sfn run/dataset "$out/dataset"
+echo "$stamp" > "$out/stamp"

@@ -1,0 +1,464 @@
+// mt::runtime on the tiny models of the test_models fixture (tests/runtime/CMakeLists.txt).
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <nlohmann/json.hpp>
+
+#include "mt/facekit/face_model.h"
+#include "mt/inference/animator.h"
+#include "mt/inference/gumbel.h"
+#include "mt/inference/mel.h"
+#include "mt/inference/model.h"
+#include "mt/sim/signal.h"
+
+namespace mt::inference {
+namespace {
+
+using ::testing::HasSubstr;
+
+const std::string kModels = MT_TEST_MODELS;
+const std::string kFloat = kModels + "/model.pt";
+const std::string kInt8 = kModels + "/model_int8.pt";
+const std::string kBaseline = kModels + "/baseline.pt";
+
+std::shared_ptr<const Model> load_or_die(const std::string& path) {
+  auto m = Model::load(path);
+  EXPECT_TRUE(m.ok()) << m.error().message();
+  return m.ok() ? *m : nullptr;
+}
+
+const facekit::FaceModel& face() {
+  static const facekit::FaceModel f = [] {
+    auto dir = facekit::find_facekit_dir("");
+    EXPECT_TRUE(dir.ok());
+    auto m = facekit::FaceModel::load(*dir);
+    EXPECT_TRUE(m.ok()) << m.error().message();
+    return std::move(*m);
+  }();
+  return f;
+}
+
+std::vector<float> neutral() { return {face().neutral().begin(), face().neutral().end()}; }
+
+// Two seconds of speech-like babble: formant-filtered noise in syllables, with pauses.
+std::vector<float> babble(double seconds, uint64_t seed = 3) {
+  auto sig = sim::make_babble(seed);
+  std::vector<float> out(static_cast<size_t>(seconds * 16000));
+  sig->render(out.data(), out.size(), 16000, 1, 0);
+  return out;
+}
+
+// The whole-sequence path with the same noise as the Animator: mel → audio_codes → sample →
+// decode.
+std::vector<float> offline(const Model& m, std::span<const float> audio,
+                           std::span<const float> templ, uint64_t seed, bool argmax,
+                           std::vector<int64_t>* codes_out = nullptr) {
+  auto mel = MelSpectrogram::create(m.meta().mel);
+  EXPECT_TRUE(mel.ok());
+  auto frames = mel->compute(audio);
+  EXPECT_TRUE(frames.ok());
+  const int64_t t = m.meta().frames_for_samples(static_cast<int64_t>(audio.size()));
+  auto codes = m.audio_codes(*frames, t);
+  EXPECT_TRUE(codes.ok()) << codes.error().message();
+  const int h = m.meta().heads, c = m.meta().classes;
+  std::vector<float> g(static_cast<size_t>(t) * h * c, 0.0f);
+  if (!argmax)
+    for (int64_t i = 0; i < t; ++i)
+      gumbel_frame(seed, i, h, c, std::span<float>(g).subspan(static_cast<size_t>(i) * h * c));
+  auto sampled = m.sample(*codes, g);
+  EXPECT_TRUE(sampled.ok()) << sampled.error().message();
+  if (codes_out) *codes_out = *sampled;
+  auto meshes = m.decode(*sampled, templ);
+  EXPECT_TRUE(meshes.ok()) << meshes.error().message();
+  return *meshes;
+}
+
+struct Streamed {
+  std::vector<float> meshes;
+  std::vector<int64_t> codes;
+  std::vector<int64_t> index, capture_ns;
+};
+
+// Streams `audio` through an Animator in blocks of random sizes (1..max_block), then finish().
+Streamed stream(Animator& a, std::span<const float> audio, size_t max_block, int64_t t0_ns = 0) {
+  Streamed out;
+  auto sink = [&](const AnimatedFrame& f) {
+    out.meshes.insert(out.meshes.end(), f.positions.begin(), f.positions.end());
+    out.codes.insert(out.codes.end(), f.codes.begin(), f.codes.end());
+    out.index.push_back(f.index);
+    out.capture_ns.push_back(f.capture_ns);
+  };
+  std::mt19937 rng(7);
+  size_t i = 0;
+  while (i < audio.size()) {
+    const size_t n = std::min(audio.size() - i, 1 + rng() % max_block);
+    const int64_t ns = t0_ns == 0 ? 0 : t0_ns + static_cast<int64_t>(i) * 1'000'000'000 / 16000;
+    Status st = a.push(audio.subspan(i, n), ns, sink);
+    EXPECT_TRUE(st.ok()) << st.error().message();
+    i += n;
+  }
+  Status st = a.finish(sink);
+  EXPECT_TRUE(st.ok()) << st.error().message();
+  return out;
+}
+
+float max_abs_diff(std::span<const float> a, std::span<const float> b) {
+  EXPECT_EQ(a.size(), b.size());
+  float d = 0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) d = std::max(d, std::abs(a[i] - b[i]));
+  return d;
+}
+
+// ---- noise ------------------------------------------------------------------------------
+
+TEST(Gumbel, IsCounterBasedAndMatchesThePythonTranscription) {
+  // training/tests/test_model.py::test_gumbel_noise_matches_the_cpp_runtime holds the same
+  // numbers.
+  std::vector<float> g(4 * 16);
+  gumbel_frame(1, 0, 4, 16, g);
+  EXPECT_NEAR(g[0], 0.0008429f, 1e-6);
+  EXPECT_NEAR(g[1], 0.4445854f, 1e-6);
+  EXPECT_NEAR(g[63], 1.6484616f, 1e-6);
+  std::vector<float> g3(4 * 16);
+  gumbel_frame(1, 3, 4, 16, g3);
+  EXPECT_NEAR(g3[5], 0.6283937f, 1e-6);
+  EXPECT_EQ(splitmix64(0), 0xE220A8397B1DCDAFull);  // the reference implementation's first output
+}
+
+TEST(Gumbel, HasTheGumbelMeanAndVariance) {
+  std::vector<float> g(64 * 128);
+  double sum = 0, sq = 0;
+  const int n = 40;
+  for (int t = 0; t < n; ++t) {
+    gumbel_frame(9, t, 64, 128, g);
+    for (float x : g) {
+      sum += x;
+      sq += double{x} * x;
+    }
+  }
+  const double count = double{n} * g.size();
+  const double mean = sum / count;
+  EXPECT_NEAR(mean, 0.5772, 0.01);                         // Euler–Mascheroni
+  EXPECT_NEAR(sq / count - mean * mean, 1.6449, 0.02);     // π²/6
+}
+
+// ---- loading ----------------------------------------------------------------------------
+
+TEST(ModelLoad, FloatAndInt8ModelsLoadWithTheirMeta) {
+  auto f = load_or_die(kFloat);
+  auto q = load_or_die(kInt8);
+  ASSERT_TRUE(f && q);
+  EXPECT_FALSE(f->meta().quantized);
+  EXPECT_EQ(f->engine(), "");
+  EXPECT_TRUE(q->meta().quantized);
+  EXPECT_EQ(q->engine(), choose_engine(quantized_engines()));
+  EXPECT_EQ(f->meta().vertex_count, 6706u);
+  EXPECT_EQ(f->meta().heads, 4);
+  EXPECT_EQ(f->meta().classes, 16);
+  EXPECT_EQ(f->meta().lookahead_frames, 10);
+  EXPECT_EQ(f->meta().mel, MelSettings{});
+  EXPECT_EQ(f->meta().triangles_sha256,
+            "0afc8cdd697fd144414087ed8bdd156915d229a8af67eda64f2099f187b65f15");
+}
+
+TEST(ModelLoad, EngineChoicePrefersOnednnAndThisLibtorchHasOne) {
+  EXPECT_EQ(choose_engine({"qnnpack", "onednn"}), "onednn");
+  EXPECT_EQ(choose_engine({"qnnpack"}), "qnnpack");
+  EXPECT_EQ(choose_engine({}), "");
+  const auto engines = quantized_engines();
+  EXPECT_THAT(engines, ::testing::Contains("onednn"));  // Debian's amd64 and arm64 builds
+}
+
+TEST(ModelLoad, AnAbsentEngineIsRefusedUnlessAFloatFallbackIsGiven) {
+  LoadOptions o;
+  o.engine = "fbgemm";  // not in Debian's libtorch
+  auto sut = Model::load(kInt8, o);
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kNotSupported);
+  EXPECT_THAT(sut.error().message(), HasSubstr(kInt8));
+  EXPECT_THAT(sut.error().message(), HasSubstr("fbgemm is not in this libtorch"));
+  o.float_fallback = kFloat;
+  auto fell = Model::load(kInt8, o);
+  ASSERT_TRUE(fell.ok()) << fell.error().message();
+  EXPECT_TRUE((*fell)->fell_back());
+  EXPECT_FALSE((*fell)->meta().quantized);
+}
+
+TEST(ModelLoad, AMissingFileIsNotFoundNamingIt) {
+  auto sut = Model::load("/nonexistent/model.pt");
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kNotFound);
+  EXPECT_THAT(sut.error().message(), HasSubstr("/nonexistent/model.pt: model file missing"));
+}
+
+TEST(ModelLoad, AFileThatIsNotAModelIsCorrupt) {
+  const auto path = std::filesystem::temp_directory_path() / "mt-runtime-garbage.pt";
+  std::ofstream(path) << "this is not a zip archive";
+  auto sut = Model::load(path.string());
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr(path.string() + ": not a TorchScript model file"));
+  std::filesystem::remove(path);
+}
+
+TEST(ModelLoad, ATruncatedModelIsCorruptNotACrash) {
+  const auto path = std::filesystem::temp_directory_path() / "mt-runtime-truncated.pt";
+  std::filesystem::copy_file(kFloat, path, std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) / 2);
+  auto sut = Model::load(path.string());
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr(path.string()));
+  std::filesystem::remove(path);
+}
+
+// ---- meta.json --------------------------------------------------------------------------
+
+nlohmann::json tiny_meta() {
+  auto m = load_or_die(kFloat);
+  return nlohmann::json::parse(m->meta().json);
+}
+
+TEST(ModelMeta, AnotherFormatVersionIsRefusedSayingWhichOneIsRead) {
+  auto j = tiny_meta();
+  j["format_version"] = 2;
+  auto sut = parse_model_meta(j.dump(), "m.pt");
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kBadFormat);
+  EXPECT_THAT(sut.error().message(), HasSubstr("m.pt: meta.json: format_version 2, this runtime reads 1"));
+}
+
+TEST(ModelMeta, MissingOrMistypedKeysAreNamed) {
+  auto j = tiny_meta();
+  j.erase("heads");
+  EXPECT_THAT(parse_model_meta(j.dump(), "m.pt").error().message(), HasSubstr("missing key heads"));
+  j = tiny_meta();
+  j["topology"]["triangles_sha256"] = 5;
+  EXPECT_THAT(parse_model_meta(j.dump(), "m.pt").error().message(),
+              HasSubstr("topology.triangles_sha256 has the wrong type"));
+  EXPECT_THAT(parse_model_meta("{not json", "m.pt").error().message(),
+              HasSubstr("m.pt: meta.json is not JSON"));
+}
+
+TEST(ModelMeta, MelSettingsOtherThanTheRuntimesAreRefused) {
+  auto j = tiny_meta();
+  j["mel"]["window"] = "hamming";
+  auto sut = parse_model_meta(j.dump(), "m.pt");
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("differ from what this runtime computes"));
+}
+
+TEST(ModelMeta, InconsistentSizesAreRefused) {
+  auto j = tiny_meta();
+  j["masks"]["mouth"] = std::vector<float>(10, 0.5f);
+  EXPECT_THAT(parse_model_meta(j.dump(), "m.pt").error().message(),
+              HasSubstr("masks.mouth has 10 weights for 6706 vertices"));
+  j = tiny_meta();
+  j["lip_vertices"] = std::vector<int>{1, 7000};
+  EXPECT_THAT(parse_model_meta(j.dump(), "m.pt").error().message(),
+              HasSubstr("lip_vertices holds 7000"));
+}
+
+TEST(ModelMeta, FrameTimingFollowsTheTrainingConvention) {
+  auto m = load_or_die(kFloat);
+  const ModelMeta& meta = m->meta();
+  // j(t) = round(t·100/30): 0, 3, 7, 10, 13, 17, ...
+  EXPECT_EQ(meta.mel_of_frame(0), 0);
+  EXPECT_EQ(meta.mel_of_frame(1), 3);
+  EXPECT_EQ(meta.mel_of_frame(2), 7);
+  EXPECT_EQ(meta.mel_of_frame(5), 17);
+  EXPECT_EQ(meta.frames_for_samples(16000), 30);
+  EXPECT_EQ(meta.frames_for_mel(11), 1);  // frame 0 needs mel frame 10
+  EXPECT_EQ(meta.frames_for_mel(10), 0);
+}
+
+// ---- templates --------------------------------------------------------------------------
+
+TEST(Template, TheFaceModelsNeutralFaceFitsTheModel) {
+  auto m = load_or_die(kFloat);
+  EXPECT_TRUE(m->check_template(face().neutral(), face().triangles(), "neutral").ok());
+}
+
+TEST(Template, AnotherVertexCountOrTopologyIsRefusedNamingTheFile) {
+  auto m = load_or_die(kFloat);
+  std::vector<float> few(300, 0.0f);
+  Status st = m->check_template(few, face().triangles(), "small.obj");
+  ASSERT_FALSE(st.ok());
+  EXPECT_THAT(st.error().message(), HasSubstr("small.obj: 100 vertices, but the model"));
+  std::vector<uint32_t> tris(face().triangles().begin(), face().triangles().end());
+  std::swap(tris[0], tris[1]);  // one triangle turned over
+  st = m->check_template(face().neutral(), tris, "flipped.obj");
+  ASSERT_FALSE(st.ok());
+  EXPECT_THAT(st.error().message(), HasSubstr("flipped.obj: another topology than the model's"));
+}
+
+// ---- streaming ----------------------------------------------------------------------------
+
+TEST(Animator, StreamingEqualsTheWholeSequencePathForTheSameSeed) {
+  auto m = load_or_die(kFloat);
+  ASSERT_TRUE(m);
+  const auto audio = babble(2.0);
+  const auto templ = neutral();
+  std::vector<int64_t> want_codes;
+  const auto want = offline(*m, audio, templ, 11, false, &want_codes);
+  auto sut = Animator::create(m, templ, {11, false});
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  const Streamed got = stream(**sut, audio, 700);
+  EXPECT_EQ(got.index.size(), 60u);
+  EXPECT_EQ(got.codes, want_codes);
+  EXPECT_LE(max_abs_diff(got.meshes, want), 1e-3f);  // mm
+}
+
+TEST(Animator, BlockSizesDoNotChangeTheResult) {
+  auto m = load_or_die(kFloat);
+  const auto audio = babble(1.0, 5);
+  auto a = Animator::create(m, neutral(), {4, false});
+  ASSERT_TRUE(a.ok());
+  const Streamed small = stream(**a, audio, 17);
+  const Streamed big = stream(**a, audio, 4000);  // finish() reset the animator in between
+  EXPECT_EQ(small.codes, big.codes);
+  EXPECT_LE(max_abs_diff(small.meshes, big.meshes), 1e-5f);
+}
+
+TEST(Animator, ArgmaxIsDeterministicAndSeedsChangeTheSample) {
+  auto m = load_or_die(kFloat);
+  const auto audio = babble(2.0, 8);
+  auto a = Animator::create(m, neutral(), {1, true});
+  ASSERT_TRUE(a.ok());
+  const Streamed argmax1 = stream(**a, audio, 1000);
+  (*a)->set_options({2, true});
+  const Streamed argmax2 = stream(**a, audio, 1000);
+  EXPECT_EQ(argmax1.codes, argmax2.codes);
+  (*a)->set_options({1, false});
+  const Streamed s1 = stream(**a, audio, 1000);
+  (*a)->set_options({2, false});
+  const Streamed s2 = stream(**a, audio, 1000);
+  EXPECT_NE(s1.codes, s2.codes);
+}
+
+TEST(Animator, TheFirstFrameComesAfterTheLookAheadAndCarriesItsCaptureTime) {
+  auto m = load_or_die(kFloat);
+  auto a = Animator::create(m, neutral());
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ((*a)->latency_samples(), 2000);  // 100 ms look-ahead + 25 ms half window
+  std::vector<AnimatedFrame> got;
+  std::vector<int64_t> times;
+  auto sink = [&](const AnimatedFrame& f) {
+    got.push_back(f);
+    times.push_back(f.capture_ns);
+  };
+  const auto audio = babble(1.0);
+  const int64_t t0 = 5'000'000'000;
+  ASSERT_TRUE((*a)->push(std::span(audio).first(1999), t0, sink).ok());
+  EXPECT_TRUE(got.empty());
+  ASSERT_TRUE((*a)->push(std::span(audio).subspan(1999, 1), t0 + 1999 * 62500, sink).ok());
+  ASSERT_EQ(got.size(), 1u);
+  ASSERT_TRUE((*a)->push(std::span(audio).subspan(2000), t0 + 2000 * 62500, sink).ok());
+  // 16000 samples: frames 0 .. 26 are complete (frame 26 needs mel 87 + 10, whose window
+  // ends at sample 160 * 97 + 400 = 15920).
+  ASSERT_EQ(times.size(), 27u);
+  for (size_t t = 0; t < times.size(); ++t)
+    EXPECT_NEAR(times[t], t0 + static_cast<int64_t>(t) * 1'000'000'000 / 30, 62'500)  // 1 sample
+        << "frame " << t;
+}
+
+TEST(Animator, ResetStartsANewUtteranceAsAFreshAnimatorWould) {
+  auto m = load_or_die(kFloat);
+  const auto audio = babble(1.0, 2);
+  auto fresh = Animator::create(m, neutral(), {3, false});
+  auto used = Animator::create(m, neutral(), {3, false});
+  ASSERT_TRUE(fresh.ok() && used.ok());
+  const auto noise = babble(0.7, 9);
+  ASSERT_TRUE((*used)->push(noise, 0, [](const AnimatedFrame&) {}).ok());
+  (*used)->reset();
+  EXPECT_EQ((*used)->frames_emitted(), 0);
+  const Streamed a = stream(**fresh, audio, 500);
+  const Streamed b = stream(**used, audio, 500);
+  EXPECT_EQ(a.codes, b.codes);
+  EXPECT_LE(max_abs_diff(a.meshes, b.meshes), 1e-5f);
+}
+
+TEST(Animator, ANonFiniteSampleIsRefusedNamingItsIndex) {
+  auto m = load_or_die(kFloat);
+  auto a = Animator::create(m, neutral());
+  ASSERT_TRUE(a.ok());
+  std::vector<float> block(100, 0.0f);
+  block[42] = std::nanf("");
+  Status st = (*a)->push(block, 0, [](const AnimatedFrame&) {});
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.code(), Errc::kInvalidArgument);
+  EXPECT_THAT(st.error().message(), HasSubstr("audio sample 42"));
+  EXPECT_EQ((*a)->samples_pushed(), 0);
+}
+
+TEST(Animator, EmptyAndAllSilentAudioGiveSensibleOutput) {
+  auto m = load_or_die(kFloat);
+  auto a = Animator::create(m, neutral(), {1, true});
+  ASSERT_TRUE(a.ok());
+  const Streamed none = stream(**a, {}, 100);
+  EXPECT_TRUE(none.index.empty());
+  const std::vector<float> silence(16000, 0.0f);
+  const Streamed quiet = stream(**a, silence, 1600);
+  ASSERT_EQ(quiet.index.size(), 30u);
+  for (float x : quiet.meshes) ASSERT_TRUE(std::isfinite(x));
+  // The face stays a face: every vertex within 2 cm of the neutral one.
+  const auto n = neutral();
+  for (size_t f = 0; f < 30; ++f)
+    EXPECT_LE(max_abs_diff(std::span(quiet.meshes).subspan(f * n.size(), n.size()), n), 20.0f);
+}
+
+TEST(Animator, AWrongSizedTemplateIsRefused) {
+  auto m = load_or_die(kFloat);
+  std::vector<float> few(30, 0.0f);
+  auto sut = Animator::create(m, few);
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("template has 10 vertices"));
+}
+
+TEST(Animator, Int8StreamingStaysCloseToFloat) {
+  auto f = load_or_die(kFloat);
+  auto q = load_or_die(kInt8);
+  const auto audio = babble(2.0, 4);
+  // Same codes through both decoders (argmax codes of the float model), as quantcheck does.
+  std::vector<int64_t> codes;
+  (void)offline(*f, audio, neutral(), 1, true, &codes);
+  auto mf = f->decode(codes, neutral());
+  auto mq = q->decode(codes, neutral());
+  ASSERT_TRUE(mf.ok() && mq.ok());
+  double sum = 0;
+  for (size_t i = 0; i < mf->size(); i += 3) {
+    const float dx = (*mf)[i] - (*mq)[i], dy = (*mf)[i + 1] - (*mq)[i + 1],
+                dz = (*mf)[i + 2] - (*mq)[i + 2];
+    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+  EXPECT_LE(sum / (mf->size() / 3), 0.1);  // mean vertex difference, mm (issue 5)
+  // And the int8 model streams.
+  auto a = Animator::create(q, neutral(), {1, false});
+  ASSERT_TRUE(a.ok()) << a.error().message();
+  EXPECT_EQ(stream(**a, audio, 800).index.size(), 60u);
+}
+
+TEST(Animator, TheRegressionBaselineStreamsToo) {
+  auto b = load_or_die(kBaseline);
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->meta().kind, ModelKind::kRegressionBaseline);
+  const auto audio = babble(1.0);
+  auto a = Animator::create(b, neutral());
+  ASSERT_TRUE(a.ok()) << a.error().message();
+  const Streamed got = stream(**a, audio, 900);
+  EXPECT_EQ(got.index.size(), 30u);
+  EXPECT_TRUE(got.codes.empty());
+  auto mel = MelSpectrogram::create();
+  auto frames = mel->compute(audio);
+  auto want = b->baseline_animate(*frames, neutral(), 30);
+  ASSERT_TRUE(want.ok()) << want.error().message();
+  EXPECT_LE(max_abs_diff(got.meshes, *want), 1e-3f);
+}
+
+}  // namespace
+}  // namespace mt::inference
