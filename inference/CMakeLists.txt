@@ -10,6 +10,13 @@ add_library(mt::mel ALIAS mt_mel)
 target_include_directories(mt_mel PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_mel PUBLIC mt::core PRIVATE mt::build_flags)
 
+# mt::metrics: evaluation metrics (lip error, vertex error, upper-face motion, blinks), as
+# training/eval.py computes them. No libtorch: the daemon's tests use it too.
+add_library(mt_metrics STATIC src/metrics.cpp)
+add_library(mt::metrics ALIAS mt_metrics)
+target_include_directories(mt_metrics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_metrics PRIVATE mt::build_flags)
+
 # mt::runtime: the one target that includes libtorch (src/torch_model.cpp and
 # src/animator.cpp; each compiles slowly, keep them few). Model loading with the quantized
 # engine choice, meta.json validation, the whole-sequence path and the streaming Animator.

@@ -66,6 +66,8 @@ def method_table(kind: str, cfg: Config, model) -> Dict[str, str]:
                         f"(codes[{h}] int64, logits[{h},{c}], state)",
         "decode_step": f"(codes[{h}] int64, template_code, state) -> (mesh[{v},3] mm, state)",
         "audio_codes": f"(mel[M,{n}], frames:int) -> audio_codes[frames,{a}]",
+        "audio_window_code": f"(window[{model.audio.window},{n}]) -> audio_code[{a}] (reference "
+                             f"path, from scratch)",
         "sample": f"(audio_codes[T,{a}], gumbel[T,{h},{c}]) -> codes[T,{h}]",
         "context_logits": f"(codes[T,{h}], audio_codes[T,{a}]) -> logits[T,{h},{c}]",
         "encode": f"(meshes[T,{v},3], audio_codes[T,{a}], template[{v},3]) -> codes[T,{h}]",

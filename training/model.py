@@ -481,6 +481,15 @@ class MeshTalk(nn.Module):
     def animate(self, mel: Tensor, template: Tensor, gumbel: Tensor) -> Tensor:
         return self.forward(mel, template, gumbel)
 
+    @torch.jit.export
+    def audio_window_code(self, window: Tensor) -> Tensor:
+        """One visual frame's audio code from its whole mel window [window_frames, n_mels]
+        (mel frames j(t) - context .. j(t) + look-ahead), computed from scratch: the way the
+        original release runs the encoder. Only the benchmark's reference uses it; the device
+        streams with audio_push."""
+        end = torch.full((1, 1), window.shape[0] - 1, dtype=torch.long)
+        return self.audio.codes(window.unsqueeze(0), end)[0, 0]
+
     # -- exported streaming path ---------------------------------------------------------
     @torch.jit.export
     def audio_initial_state(self) -> Tensor:

@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include "mt/core/clock.h"
+
 #include "mt/inference/gumbel.h"
 #include "torch_model.h"
 
@@ -66,6 +68,7 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   for (int64_t j = 0; a->next_frame_ < kWarmupFrames; ++j)
     MT_RETURN_IF_ERROR(a->on_mel(s.silence, ignore));
   a->reset();
+  a->clear_timings();
   return a;
 }
 
@@ -133,9 +136,14 @@ Status Animator::push(std::span<const float> samples, int64_t capture_ns,
                                                          capture_ns};
   ++block_count_;
   Status failed;
+  int64_t inner_ns = 0;  // spent in on_mel, so not mel
+  const int64_t start = monotonic_now_ns();
   state_->mel.push(samples, [&](int64_t, std::span<const float> mel) {
+    const int64_t t0 = monotonic_now_ns();
     if (failed.ok()) failed = on_mel(mel, on_frame);
+    inner_ns += monotonic_now_ns() - t0;
   });
+  timings_.mel_ns += monotonic_now_ns() - start - inner_ns;
   if (!failed.ok()) {
     reset();
     return failed;
@@ -161,11 +169,15 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   const ModelMeta& meta = model_->meta();
   const Model::Impl& impl = model_->impl();
   const int64_t j = next_mel_++;
+  int64_t t0 = monotonic_now_ns();
   auto pushed = impl.call(impl.audio_push, "audio_push",
                           {float_view(mel, {meta.mel.n_mels}), s.audio});
   if (!pushed) return pushed.error();
   const auto& out = pushed->toTupleRef().elements();
   s.audio = out[1].toTensor();
+  int64_t t1 = monotonic_now_ns();
+  timings_.audio_ns += t1 - t0;
+  ++timings_.mel_frames;
   if (j != meta.mel_of_frame(next_frame_) + meta.lookahead_frames) return Status::Ok();
 
   const int64_t t = next_frame_;
@@ -183,6 +195,8 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
     const auto& st = step->toTupleRef().elements();
     torch::Tensor codes = st[0].toTensor();
     s.context = st[2].toTensor();
+    t0 = monotonic_now_ns();
+    timings_.context_ns += t0 - t1;
     auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
     if (!dec) return dec.error();
     const auto& d = dec->toTupleRef().elements();
@@ -190,6 +204,7 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
     s.decoder = d[1].toTensor();
     s.codes = to_vector<int64_t>(codes);
   } else {
+    t0 = t1;
     auto dec = impl.call(impl.decode_step, "decode_step", {audio_code, s.template_code, s.decoder});
     if (!dec) return dec.error();
     const auto& d = dec->toTupleRef().elements();
@@ -200,6 +215,8 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   torch::Tensor m = mesh.contiguous();
   const float* p = m.data_ptr<float>();
   s.positions.assign(p, p + m.numel());
+  timings_.decode_ns += monotonic_now_ns() - t0;
+  ++timings_.frames;
   ++next_frame_;
   AnimatedFrame f;
   f.index = t;

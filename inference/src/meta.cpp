@@ -152,6 +152,9 @@ Expected<ModelMeta> parse_model_meta(const std::string& text, const std::string&
                  std::to_string(la_ms));
   m.code_size = code;
   m.lookahead_frames = la;
+  MT_META_GET(window, int, *audio_it, "window_frames", "audio.");
+  if (window <= la) return r.bad("audio.window_frames " + std::to_string(window) + " too small");
+  m.window_frames = window;
   // j(t) = floor((2·sample_rate·t + hop·fps) / (2·hop·fps)): frame t's nearest mel frame.
   m.visual_to_mel_num = 2 * rate;
   m.visual_to_mel_half = mel.hop * fps;

@@ -154,6 +154,7 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   find("encode", &impl->encode);
   find("decode", &impl->decode);
   find("animate", &impl->animate);
+  find("audio_window_code", &impl->audio_window_code);
   std::vector<const char*> missing;
   auto need = [&](const std::optional<torch::jit::Method>& m, const char* name) {
     if (!m) missing.push_back(name);
@@ -281,6 +282,14 @@ Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
   if (t == 0) return std::vector<float>{};
   auto r = impl_->call(impl_->decode, "decode",
                        {long_view(codes, {t, h}), float_view(templ, {v, 3})});
+  if (!r) return r.error();
+  return to_vector<float>(r->toTensor());
+}
+
+Expected<std::vector<float>> Model::audio_window_code(std::span<const float> window) const {
+  const int64_t w = meta_.window_frames, n = meta_.mel.n_mels;
+  MT_RETURN_IF_ERROR(check_size(path_, "mel window", window.size(), static_cast<size_t>(w * n)));
+  auto r = impl_->call(impl_->audio_window_code, "audio_window_code", {float_view(window, {w, n})});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());
 }

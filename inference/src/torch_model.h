@@ -18,7 +18,7 @@ struct Model::Impl {
   // Methods looked up once at load (each lookup is a hash map search).
   std::optional<torch::jit::Method> audio_initial_state, audio_push, context_initial_state,
       context_step, encode_template, decoder_initial_state, decode_step, audio_codes, sample,
-      context_logits, encode, decode, animate;
+      context_logits, encode, decode, animate, audio_window_code;
 
   // Calls `method` (named `name`) with `args` in inference mode; libtorch's exceptions become
   // kInternal errors naming the file and the method.

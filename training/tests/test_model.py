@@ -158,3 +158,18 @@ def test_gumbel_noise_matches_the_cpp_runtime():
     assert torch.equal(gumbel_noise((2, 4, 16), 1), gumbel_noise((5, 4, 16), 1)[:2])
     assert g.dtype == torch.float32
     assert abs(float(gumbel_noise((200, 8, 64), 3).mean()) - 0.5772) < 0.01
+
+
+def test_audio_window_code_is_the_frames_code_from_its_window(sut):
+    torch.manual_seed(4)
+    mel = torch.randn(200, 80) * 3 - 6
+    t = 50
+    with torch.no_grad():
+        whole = sut.audio_codes(mel, t)
+        padded = sut.pad_mel(mel, t)
+        ends = sut.mel_ends(t)
+        w = sut.audio.window
+        for f in (0, 7, 49):
+            e = int(ends[f])
+            got = sut.audio_window_code(padded[e - w + 1: e + 1])
+            assert (got - whole[f]).abs().max() < 1e-5

@@ -47,6 +47,17 @@ struct AnimatedFrame {
 
 using FrameCallback = std::function<void(const AnimatedFrame&)>;
 
+// Where the compute time goes (CLOCK_MONOTONIC ns, cumulative since create() or
+// clear_timings()); the callback's own time is not counted.
+struct AnimatorTimings {
+  int64_t mel_ns = 0;      // log-mel front end
+  int64_t audio_ns = 0;    // audio_push, every mel frame
+  int64_t context_ns = 0;  // context_step (with the Gumbel noise), every visual frame
+  int64_t decode_ns = 0;   // decode_step, every visual frame
+  int64_t mel_frames = 0;
+  int64_t frames = 0;
+};
+
 class Animator {
  public:
   // template_positions: V×3 mm (checked against the model's vertex count; check the
@@ -81,6 +92,8 @@ class Animator {
   void set_options(const AnimatorOptions& options) { options_ = options; }
   int64_t samples_pushed() const;
   int64_t frames_emitted() const { return next_frame_; }
+  const AnimatorTimings& timings() const { return timings_; }
+  void clear_timings() { timings_ = {}; }
   // Samples between a frame's centre and the last sample it needs.
   int64_t latency_samples() const;
 
@@ -103,6 +116,7 @@ class Animator {
     int64_t ns = 0;
   };
   std::array<BlockTime, kBlocks> blocks_{};
+  AnimatorTimings timings_;
   int64_t block_count_ = 0;
 };
 

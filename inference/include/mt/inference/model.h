@@ -37,6 +37,7 @@ struct ModelMeta {
   int context_ms = 0;
   int lookahead_frames = 0;     // mel frames after j(t) that frame t's code needs
   int code_size = 0;            // audio code A
+  int window_frames = 0;        // mel frames of one audio window (context + 1 + look-ahead)
   int visual_to_mel_num = 10;   // j(t) = floor((num·t + half) / den)
   int visual_to_mel_half = 1;
   int visual_to_mel_den = 3;
@@ -129,6 +130,10 @@ class Model {
   // T×H codes + template → T×V×3 meshes (mm).
   Expected<std::vector<float>> decode(std::span<const int64_t> codes,
                                       std::span<const float> template_positions) const;
+  // One frame's audio code from its whole mel window (window_frames × n_mels), from scratch:
+  // the benchmark's reference, which samples the way the original release does.
+  // kNotSupported for model files exported before the method existed.
+  Expected<std::vector<float>> audio_window_code(std::span<const float> window) const;
   // Regression baseline only: mel + template → frames×V×3 meshes.
   Expected<std::vector<float>> baseline_animate(const MelFrames& mel,
                                                 std::span<const float> template_positions,

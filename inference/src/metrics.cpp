@@ -1,0 +1,142 @@
+#include "mt/inference/metrics.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mt::inference {
+namespace {
+
+constexpr std::array<std::pair<int, int>, 4> kEyePairs = {{{37, 41}, {38, 40}, {43, 47}, {44, 46}}};
+
+float dist(std::span<const float> m, uint32_t a, uint32_t b) {
+  const float dx = m[3 * a] - m[3 * b], dy = m[3 * a + 1] - m[3 * b + 1],
+              dz = m[3 * a + 2] - m[3 * b + 2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+}  // namespace
+
+double eyelid_aperture(std::span<const float> mesh, std::span<const uint32_t, 68> lm) {
+  double s = 0;
+  for (auto [a, b] : kEyePairs)
+    s += dist(mesh, lm[static_cast<size_t>(a)], lm[static_cast<size_t>(b)]);
+  return s / static_cast<double>(kEyePairs.size());
+}
+
+int count_blinks(std::span<const double> ratio, double close, double reopen) {
+  int n = 0;
+  bool armed = true;
+  for (double r : ratio) {
+    if (armed && r < close) {
+      ++n;
+      armed = false;
+    } else if (!armed && r > reopen) {
+      armed = true;
+    }
+  }
+  return n;
+}
+
+MetricAccumulator::MetricAccumulator(uint32_t vertex_count, std::vector<uint32_t> lip_vertices,
+                                     std::vector<float> upper_face_mask,
+                                     std::array<uint32_t, 68> landmarks)
+    : v_(vertex_count),
+      lips_(std::move(lip_vertices)),
+      upper_(std::move(upper_face_mask)),
+      landmarks_(landmarks),
+      sd_sum_(vertex_count, 0.0) {}
+
+void MetricAccumulator::add(std::span<const float> pred, std::span<const float> truth,
+                            std::span<const float> templ) {
+  const size_t stride = size_t{v_} * 3;
+  const size_t t = pred.size() / stride;
+  std::vector<double> mean(stride, 0.0), sq(stride, 0.0);
+  std::vector<double> ratio(t);
+  const double a0 = eyelid_aperture(templ, landmarks_);
+  for (size_t f = 0; f < t; ++f) {
+    const auto p = pred.subspan(f * stride, stride);
+    const auto g = truth.subspan(f * stride, stride);
+    double lip_max = 0, vsum = 0;
+    std::vector<float> err(v_);
+    for (uint32_t v = 0; v < v_; ++v) {
+      const float dx = p[3 * v] - g[3 * v], dy = p[3 * v + 1] - g[3 * v + 1],
+                  dz = p[3 * v + 2] - g[3 * v + 2];
+      err[v] = std::sqrt(dx * dx + dy * dy + dz * dz);
+      vsum += err[v];
+    }
+    for (uint32_t i : lips_) lip_max = std::max(lip_max, double{err[i]});
+    lip_sum_ += lip_max;
+    vertex_sum_ += vsum / v_;
+    for (size_t k = 0; k < stride; ++k) mean[k] += p[k];
+    ratio[f] = eyelid_aperture(p, landmarks_) / a0;
+  }
+  if (t > 0) {
+    for (double& m : mean) m /= static_cast<double>(t);
+    for (size_t f = 0; f < t; ++f) {
+      const auto p = pred.subspan(f * stride, stride);
+      for (size_t k = 0; k < stride; ++k) {
+        const double d = p[k] - mean[k];
+        sq[k] += d * d;
+      }
+    }
+    for (uint32_t v = 0; v < v_; ++v)
+      sd_sum_[v] += std::sqrt((sq[3 * v] + sq[3 * v + 1] + sq[3 * v + 2]) / static_cast<double>(t));
+  }
+  frames_ += static_cast<int64_t>(t);
+  blinks_ += count_blinks(ratio);
+  ++sequences_;
+}
+
+MetricResult MetricAccumulator::result(const MetricAccumulator& truth) const {
+  MetricResult r;
+  r.frames = frames_;
+  r.blinks = blinks_;
+  const double n = static_cast<double>(std::max<int64_t>(frames_, 1));
+  r.lip_error_mm = lip_sum_ / n;
+  r.vertex_error_mm = vertex_sum_ / n;
+  double sum = 0;
+  int64_t count = 0;
+  const double so = static_cast<double>(std::max<int64_t>(sequences_, 1));
+  const double st = static_cast<double>(std::max<int64_t>(truth.sequences_, 1));
+  for (uint32_t v = 0; v < v_; ++v) {
+    const double gt = truth.sd_sum_[v] / st;
+    if (upper_[v] > 0.5f && gt > 1e-3) {
+      sum += (sd_sum_[v] / so) / gt;
+      ++count;
+    }
+  }
+  if (count > 0) r.upper_face_std_ratio = sum / static_cast<double>(count);
+  if (truth.blinks_ > 0)
+    r.blink_rate_ratio = static_cast<double>(blinks_) / static_cast<double>(truth.blinks_);
+  return r;
+}
+
+MetricResult mean_results(std::span<const MetricResult> rs) {
+  MetricResult m;
+  if (rs.empty()) return m;
+  double std_sum = 0, blink_sum = 0;
+  int std_n = 0, blink_n = 0;
+  for (const MetricResult& r : rs) {
+    m.lip_error_mm += r.lip_error_mm;
+    m.vertex_error_mm += r.vertex_error_mm;
+    m.blinks += r.blinks;
+    m.frames = r.frames;
+    if (r.upper_face_std_ratio) {
+      std_sum += *r.upper_face_std_ratio;
+      ++std_n;
+    }
+    if (r.blink_rate_ratio) {
+      blink_sum += *r.blink_rate_ratio;
+      ++blink_n;
+    }
+  }
+  const double n = static_cast<double>(rs.size());
+  m.lip_error_mm /= n;
+  m.vertex_error_mm /= n;
+  m.blinks = static_cast<int64_t>(std::lround(static_cast<double>(m.blinks) / n));
+  if (std_n > 0) m.upper_face_std_ratio = std_sum / std_n;
+  if (blink_n > 0) m.blink_rate_ratio = blink_sum / blink_n;
+  return m;
+}
+
+}  // namespace mt::inference
