@@ -2,6 +2,8 @@
 #   mt::shm               the writer (C++), used by meshtalkd and the tools
 #   meshtalk-client       libmeshtalk-client, the public C reader API (shared library, installed)
 #   meshtalk              the command-line tool (cli/): watch, record, bench, ...
+#   mt::hostcommon        what the tool and the daemon share (common/): audio source specs
+#   meshtalkd, mt::daemon the on-device daemon (daemon/) and its systemd unit (systemd/)
 # Install rules: cmake/MtInstall.cmake.
 
 add_library(mt_shm STATIC src/shm/writer.cpp)
@@ -24,7 +26,10 @@ set_target_properties(meshtalk-client PROPERTIES
   EXPORT_NAME client
   PUBLIC_HEADER "${CMAKE_CURRENT_SOURCE_DIR}/include/meshtalk/client.h;${CMAKE_CURRENT_SOURCE_DIR}/include/meshtalk/shm_layout.h")
 
+add_subdirectory(common)
+
 find_package(OpenMesh REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 add_executable(meshtalk
   cli/main.cpp
   cli/args.cpp
@@ -36,11 +41,19 @@ add_executable(meshtalk
   cli/cmd_render.cpp
   cli/cmd_facekit.cpp
   cli/cmd_dataset.cpp
-  cli/audio_spec.cpp)
+  cli/model_io.cpp
+  cli/cmd_animate.cpp
+  cli/cmd_eval.cpp
+  cli/cmd_bench_model.cpp)
 target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
                       mt::sim mt::hal_alsa mt::facekit mt::render mt::talker
-                      mt::build_flags)
+                      mt::runtime mt::metrics mt::mel nlohmann_json::nlohmann_json
+                      mt::hostcommon mt::build_flags)
 set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 # GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
 # vectors (std::construct_at of VectorT); it is not in our code.
 set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/daemon/CMakeLists.txt)  # while meshtalkd is being written
+  add_subdirectory(daemon)
+endif()

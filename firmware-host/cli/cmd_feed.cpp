@@ -6,7 +6,6 @@
 #include <iostream>
 
 #include "args.h"
-#include "audio_spec.h"
 #include "commands.h"
 #include "frame_stream.h"
 #include "meshtalk/shm_layout.h"
@@ -16,6 +15,7 @@
 #include "mt/core/stats.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/mesh_io.h"
+#include "mt/hostcommon/audio_spec.h"
 #include "mt/shm/writer.h"
 
 namespace mt::cli {
@@ -52,7 +52,8 @@ int cmd_feed(std::span<const std::string> argv) {
             "the template mesh (unanimated), the capture time of the frame's audio, and flags\n"
             "(speech or silence by level; degraded after lost audio). A transport and timing\n"
             "exerciser: it runs no model.\n"
-            "SPEC: alsa:PCM_NAME | sim:FILE.wav | sim:tone:HZ | sim:babble:SEED | sim:noise:SEED");
+            "SPEC: alsa:PCM_NAME | sim:FILE.wav | sim:talker:SEED | sim:tone:HZ | sim:babble:SEED |\n"
+            "      sim:noise:SEED");
   args.option("--audio", &audio, "SPEC", "audio source", Args::kRequired)
       .option("--shm", &shm_name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
       .option("--mesh", &mesh_path, "FILE", "template mesh (OBJ or PLY); default: the face "
@@ -68,7 +69,7 @@ int cmd_feed(std::span<const std::string> argv) {
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
 
-  auto source = make_audio_source(audio, {.loop = loop, .faults = faults, .alsa_config = alsa_config});
+  auto source = hostcommon::make_audio_source(audio, {.loop = loop, .faults = faults, .alsa_config = alsa_config});
   if (!source.ok()) {
     std::cerr << "meshtalk feed: " << source.error().message() << "\n";
     return 1;

@@ -14,5 +14,11 @@ int cmd_feed(std::span<const std::string> args);
 int cmd_render(std::span<const std::string> args);
 int cmd_facekit(std::span<const std::string> args);
 int cmd_dataset(std::span<const std::string> args);
+int cmd_animate(std::span<const std::string> args);
+int cmd_retarget(std::span<const std::string> args);
+int cmd_dub(std::span<const std::string> args);
+int cmd_eval(std::span<const std::string> args);
+int cmd_quantcheck(std::span<const std::string> args);
+int cmd_bench_model(std::span<const std::string> args);
 
 }  // namespace mt::cli

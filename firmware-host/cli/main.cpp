@@ -24,7 +24,12 @@ constexpr Command kCommands[] = {
     {"dataset", "generate synthetic talking faces (speech, lips, blinks) for training", mt::cli::cmd_dataset},
     {"facekit", "import an ICT-FaceKit checkout; validate and describe a face-model folder", mt::cli::cmd_facekit},
     {"render", "draw meshes into an MP4 (with audio) or a PNG (software renderer)", mt::cli::cmd_render},
-    {"bench", "measure the transport (bench shm: publish and read time)", mt::cli::cmd_bench},
+    {"animate", "animate a face from a sound file with a model (meshes, optional video)", mt::cli::cmd_animate},
+    {"retarget", "carry a mesh sequence's motion over to another face (MeshTalk re-targeting)", mt::cli::cmd_retarget},
+    {"dub", "re-animate a mesh sequence's mouth for new speech, keeping its upper face", mt::cli::cmd_dub},
+    {"eval", "a model's metrics on a dataset split (lip error, upper-face motion, blinks, perplexity)", mt::cli::cmd_eval},
+    {"quantcheck", "how far an int8 model's meshes are from its float model's", mt::cli::cmd_quantcheck},
+    {"bench", "measure the transport (bench shm) or a model on one thread (bench --model M)", mt::cli::cmd_bench},
 };
 
 void print_help(std::ostream& out) {

@@ -2,6 +2,7 @@
 # quantization accuracy. The models come from the tiny training recipe, made once by the
 # test_models fixture into build-test-models/ beside the build folders (shared by the normal
 # and the sanitizer build; remade when training/ or the talker changes).
+find_package(nlohmann_json 3 REQUIRED)
 set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
 add_test(NAME make_test_models
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.sh ${MT_TEST_MODELS} $<TARGET_FILE:meshtalk>)
@@ -10,7 +11,18 @@ set_tests_properties(make_test_models PROPERTIES FIXTURES_SETUP test_models LABE
 
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
-  LIBS mt::runtime mt::facekit mt::sim
+  LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
   LABELS unit
   FIXTURES test_models)
 target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+
+# The model commands of the CLI (animate, retarget, dub, eval, quantcheck, bench).
+mt_add_gtest(runtime_cli_test
+  SOURCES runtime_cli_test.cpp
+  LIBS mt::runtime mt::facekit mt::sim mt::talker nlohmann_json::nlohmann_json
+  LABELS integration
+  FIXTURES test_models
+  RUN_SERIAL)
+target_compile_definitions(runtime_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+                           MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
+add_dependencies(runtime_cli_test meshtalk)

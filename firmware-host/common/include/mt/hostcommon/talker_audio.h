@@ -1,0 +1,40 @@
+// The synthetic talker as a microphone signal: `sim:talker:SEED` (audio_spec.h) is a person
+// with a held-out voice saying held-out sentences, for the daemon's integration tests and for
+// running meshtalkd without a microphone.
+//
+// What SEED selects, deterministically: the voice (talker::voices_for_split(kTest), the test
+// split's unseen voice variants) and the sentences (talker::SentenceGenerator with the test
+// split, so none of them was trained on). The clip is lead_in_s of silence, then the sentences,
+// each followed by pause_s of silence; 16 kHz mono, as the dataset's audio.wav.
+//
+// Cost: one espeak-ng child process per sentence (talker/speech.h), about 90x real time.
+// Threads: any thread (the synthesizer is process-wide and thread-safe).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "mt/core/error.h"
+#include "mt/sim/wav_file.h"
+#include "mt/talker/speech.h"
+
+namespace mt::hostcommon {
+
+struct TalkerAudioOptions {
+  int sentences = 4;       // 1 .. 100
+  double lead_in_s = 0.5;  // silence before the first sentence, 0 .. 10 s
+  double pause_s = 0.6;    // silence after each sentence, 0 .. 10 s
+};
+
+struct TalkerAudio {
+  sim::AudioClip audio;                       // 16 kHz mono, the whole clip
+  std::vector<talker::Utterance> utterances;  // what was said, with its phoneme timings
+  std::vector<std::size_t> starts;            // first sample of each utterance in `audio`
+  talker::Voice voice;
+};
+
+// Errors: kInvalidArgument for options out of range; the talker's errors otherwise (kNotFound
+// when espeak-ng's data or the word list is missing), naming what failed.
+Expected<TalkerAudio> make_talker_audio(uint64_t seed, const TalkerAudioOptions& options = {});
+
+}  // namespace mt::hostcommon
