@@ -32,5 +32,5 @@ add_library(mt_runtime STATIC
   src/animator.cpp)
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE torch nlohmann_json::nlohmann_json
+target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE torch ${CMAKE_DL_LIBS} nlohmann_json::nlohmann_json
                       mt::build_flags)

@@ -40,6 +40,7 @@ from .data import Dataset, DatasetError
 from .export import load_exported
 from .facemodel import FaceModel
 from .model import gumbel_noise
+from .train import set_threads
 
 EYE_PAIRS = [(37, 41), (38, 40), (43, 47), (44, 46)]
 
@@ -170,7 +171,7 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=0)
     args = p.parse_args(argv)
     if args.threads:
-        torch.set_num_threads(args.threads)
+        set_threads(args.threads)
     try:
         res = evaluate(args.model, args.data, args.baseline, args.seeds, args.max_sequences,
                        args.facekit, progress=not args.json)

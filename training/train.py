@@ -87,6 +87,21 @@ def load_state(module: nn.Module, state: Dict, path) -> None:
 
 # ---------------------------------------------------------------------------------------
 # Distributed / device
+def set_threads(n: int) -> None:
+    """torch's intra-op threads and OpenBLAS's: Debian's torch calls OpenBLAS (through
+    libblas.so.3), whose own thread pool torch.set_num_threads does not reach; left at one
+    thread per core it fights the other ranks and processes (a 256x20118x512 matmul: 209 ms
+    with one OpenBLAS thread, 282 ms with two, on a busy 2-core machine)."""
+    torch.set_num_threads(n)
+    import ctypes
+    for name in (None, "libopenblas.so.0"):
+        try:
+            ctypes.CDLL(name).openblas_set_num_threads(n)
+            return
+        except (OSError, AttributeError):
+            continue
+
+
 class Env:
     def __init__(self, device: Optional[str], threads: int):
         self.world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -100,7 +115,7 @@ class Env:
         if self.device.type == "cuda":
             torch.cuda.set_device(self.device)
         n = threads or max(1, (os.cpu_count() or 1) // self.world)
-        torch.set_num_threads(n)
+        set_threads(n)
 
     @property
     def main(self) -> bool:

@@ -4,6 +4,7 @@
 #include <ATen/Context.h>
 #include <ATen/Parallel.h>
 #include <caffe2/serialize/inline_container.h>
+#include <dlfcn.h>
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -39,6 +40,16 @@ Expected<std::string> read_meta(const std::string& path) {
     return make_error(Errc::kCorrupt,
                       path + ": not a TorchScript model file (" + torch_message(e) + ")");
   }
+}
+
+// libtorch's set_num_threads does not reach OpenBLAS (Debian's torch uses it through libblas),
+// whose own threads then fight the caller's for the cores: a 6,706-vertex decoder step took
+// 9.7 ms instead of 1.6 ms on 2 busy cores. Set OpenBLAS's thread count too, when it is the
+// BLAS in this process.
+void set_blas_threads(int n) {
+  using SetThreads = void (*)(int);
+  if (auto f = reinterpret_cast<SetThreads>(::dlsym(RTLD_DEFAULT, "openblas_set_num_threads")))
+    f(n);
 }
 
 }  // namespace
@@ -128,7 +139,10 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
       MT_LOG(kInfo) << path << ": packed for " << meta->engine << ", running on " << engine;
     at::globalContext().setQEngine(*qengine_of(engine));
   }
-  if (options.threads > 0) at::set_num_threads(options.threads);
+  if (options.threads > 0) {
+    at::set_num_threads(options.threads);
+    set_blas_threads(options.threads);
+  }
 
   auto impl = std::make_unique<Impl>();
   impl->path = path;
