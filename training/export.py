@@ -159,6 +159,8 @@ def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None) 
     root, _ = split_root(data_root)
     masks = load_masks(root, cfg.model.vertex_count)
     engine = None
+    if kind != "baseline":
+        model.context.pack_step()   # stacked per-head weights for context_step (float)
     if int8:
         engine = choose_engine()
         torch.backends.quantized.engine = engine

@@ -287,6 +287,30 @@ class ContextModel(nn.Module):
         self.n_layers = len(m.ctx_dilations)
         self.register_buffer("offsets", torch.arange(m.heads) * m.classes, persistent=False)
         self.state_size = self.n_layers * self.max_dilation * m.heads * m.ctx_hidden
+        # The per-head weights stacked into tensors for step() (pack_step(), at export): a
+        # TorchScript loop can index a tensor with the head number, but not a ModuleList, so
+        # without them step() finds head h's Linear by iterating the list (O(H^2) per frame).
+        # Plain attributes, not parameters or buffers: not in checkpoints.
+        self.step_cur_w = torch.zeros(0)   # [layers, H, D, H*D], head h uses columns < (h+1)*D
+        self.step_cur_b = torch.zeros(0)   # [layers, H, D]
+        self.step_out_w = torch.zeros(0)   # [H, C, D]
+        self.step_out_b = torch.zeros(0)   # [H, C]
+
+    @torch.jit.ignore
+    def pack_step(self) -> None:
+        """Copies the per-head `cur` and `out` Linear weights into the stacked tensors step()
+        uses. Call after the weights are final (export); float, whatever quantization follows."""
+        hh, d_ = self.heads, self.hidden
+        with torch.no_grad():
+            w = torch.zeros(self.n_layers, hh, d_, hh * d_)
+            b = torch.zeros(self.n_layers, hh, d_)
+            for li, layer in enumerate(self.layers):
+                for h, lin in enumerate(layer.cur):
+                    w[li, h, :, : (h + 1) * d_] = lin.weight
+                    b[li, h] = lin.bias
+            self.step_cur_w, self.step_cur_b = w.contiguous(), b
+            self.step_out_w = torch.stack([lin.weight for lin in self.out], 0).clone()
+            self.step_out_b = torch.stack([lin.bias for lin in self.out], 0).clone()
 
     def embed(self, codes: Tensor) -> Tensor:
         return self.emb(codes + self.offsets)
@@ -343,14 +367,25 @@ class ContextModel(nn.Module):
         xs = [torch.zeros(hh, d_) for _ in range(self.n_layers + 1)]
         codes = torch.zeros(hh, dtype=torch.long)
         logits = torch.zeros(hh, self.classes)
+        packed = self.step_cur_w.numel() > 0
         for h in range(hh):
             x = torch.zeros(d_)
-            for li, lay in enumerate(self.layers):
-                cin = e[: h + 1].reshape(-1) if lay.first else xs[li][: h + 1].reshape(-1)
-                y = _lrelu(bases[li][h] + lay.cur_head(h, cin.unsqueeze(0))[0], self.slope)
-                x = y if lay.first else xs[li][h] + y
-                xs[li + 1][h] = x
-            lg = self.out_head(h, x.unsqueeze(0))[0] + oa[h]
+            n = (h + 1) * d_
+            if packed:
+                for li in range(self.n_layers):   # layer 0 is the first (masked: heads < h)
+                    cin = e[: h + 1].reshape(-1) if li == 0 else xs[li][: h + 1].reshape(-1)
+                    y = torch.addmv(self.step_cur_b[li, h], self.step_cur_w[li, h, :, :n], cin)
+                    y = _lrelu(bases[li][h] + y, self.slope)
+                    x = y if li == 0 else xs[li][h] + y
+                    xs[li + 1][h] = x
+                lg = torch.addmv(self.step_out_b[h], self.step_out_w[h], x) + oa[h]
+            else:
+                for li, lay in enumerate(self.layers):
+                    cin = e[: h + 1].reshape(-1) if lay.first else xs[li][: h + 1].reshape(-1)
+                    y = _lrelu(bases[li][h] + lay.cur_head(h, cin.unsqueeze(0))[0], self.slope)
+                    x = y if lay.first else xs[li][h] + y
+                    xs[li + 1][h] = x
+                lg = self.out_head(h, x.unsqueeze(0))[0] + oa[h]
             c = torch.argmax(lg + gumbel[h])
             codes[h] = c
             logits[h] = lg

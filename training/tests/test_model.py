@@ -173,3 +173,27 @@ def test_audio_window_code_is_the_frames_code_from_its_window(sut):
             e = int(ends[f])
             got = sut.audio_window_code(padded[e - w + 1: e + 1])
             assert (got - whole[f]).abs().max() < 1e-5
+
+
+def test_packed_context_step_equals_the_module_list_step():
+    torch.manual_seed(5)
+    plain = MeshTalk(tiny()).eval()
+    packed = MeshTalk(tiny()).eval()
+    packed.load_state_dict(plain.state_dict())
+    packed.context.pack_step()
+    h, c = plain.heads, plain.context.classes
+    a = torch.randn(30, tiny().model.audio_code)
+    g = gumbel_noise((30, h, c), 3)
+    with torch.no_grad():
+        s1, s2 = plain.context_initial_state(), packed.context_initial_state()
+        for t in range(30):
+            c1, l1, s1 = plain.context_step(a[t], g[t], s1)
+            c2, l2, s2 = packed.context_step(a[t], g[t], s2)
+            assert torch.equal(c1, c2)
+            assert (l1 - l2).abs().max() < 1e-5
+            assert (s1 - s2).abs().max() < 1e-5
+    scripted = torch.jit.script(packed)
+    with torch.no_grad():
+        c3, l3, _ = scripted.context_step(a[0], g[0], scripted.context_initial_state())
+        c4, l4, _ = plain.context_step(a[0], g[0], plain.context_initial_state())
+    assert torch.equal(c3, c4) and (l3 - l4).abs().max() < 1e-5
