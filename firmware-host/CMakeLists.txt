@@ -54,6 +54,4 @@ set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INST
 # vectors (std::construct_at of VectorT); it is not in our code.
 set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/daemon/CMakeLists.txt)  # while meshtalkd is being written
-  add_subdirectory(daemon)
-endif()
+add_subdirectory(daemon)

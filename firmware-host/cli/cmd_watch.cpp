@@ -23,7 +23,9 @@ int cmd_watch(std::span<const std::string> argv) {
   Args args("meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--wait-ms W] [--json]",
             "Attach to a mesh segment through libmeshtalk-client and report frame rate, frame\n"
             "age (now minus capture time), torn-read retries, missed frames and writer\n"
-            "restarts (re-attaching automatically). Stops after N frames or on SIGINT/SIGTERM.");
+            "restarts (re-attaching automatically), then the writer's statistics from the\n"
+            "segment header (frames published and dropped, audio overruns, sound-to-mesh\n"
+            "latency p50/p99). Stops after N frames or on SIGINT/SIGTERM.");
   args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
       .option("--frames", &frames_wanted, "N", "stop after N frames (default 0: until a signal)")
       .option("--timeout-ms", &timeout_ms, "T",
@@ -78,6 +80,11 @@ int cmd_watch(std::span<const std::string> argv) {
   }
   if (tty && progress) std::fprintf(stderr, "\n");
 
+  // The writer's own statistics from the segment header (meshtalkd fills them in).
+  mt_client_stats header{};
+  const bool have_header = mt_client_stats_read(s.client(), &header) == MT_CLIENT_OK;
+  const double header_p50_ms = static_cast<double>(header.latency_p50_us) / 1000.0;
+  const double header_p99_ms = static_cast<double>(header.latency_p99_us) / 1000.0;
   const double seconds = static_cast<double>(last_ns - first_ns) / static_cast<double>(kNsPerSec);
   const double fps = frames > 1 && seconds > 0 ? static_cast<double>(frames - 1) / seconds : 0.0;
   uint32_t fps_num = 0, fps_den = 1;
@@ -100,14 +107,26 @@ int cmd_watch(std::span<const std::string> argv) {
         .add("vertex_count", mt_client_vertex_count(s.client()))
         .add("triangle_count", mt_client_triangle_count(s.client()))
         .add("writer_fps", static_cast<double>(fps_num) / static_cast<double>(fps_den))
-        .add("generation", mt_client_generation(s.client()))
-        .add("ok", failure.empty());
+        .add("generation", mt_client_generation(s.client()));
+    if (have_header) {
+      out.add("frames_published", header.frames_published)
+          .add("frames_dropped", header.frames_dropped)
+          .add("audio_overruns", header.audio_overruns)
+          .add("latency_ms_p50", header_p50_ms)
+          .add("latency_ms_p99", header_p99_ms);
+    }
+    out.add("ok", failure.empty());
     std::cout << out.str() << std::endl;
   } else {
     std::printf("%" PRIu64 " frames, %.2f fps, missed %" PRIu64 ", torn retries %" PRIu64
                 ", restarts %u, age p50 %.2f ms p99 %.2f ms\n",
                 frames, fps, missed, mt_client_torn_retries(s.client()), s.restarts(),
                 quantile(ages_ms, 0.5), quantile(ages_ms, 0.99));
+    if (have_header)
+      std::printf("writer: %" PRIu64 " frames published, %" PRIu64 " dropped, %" PRIu64
+                  " audio overruns, latency p50 %.1f ms p99 %.1f ms\n",
+                  header.frames_published, header.frames_dropped, header.audio_overruns,
+                  header_p50_ms, header_p99_ms);
   }
   return failure.empty() ? 0 : 1;
 }

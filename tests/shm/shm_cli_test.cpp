@@ -214,6 +214,30 @@ TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
   EXPECT_EQ(std::count(sut.out.begin(), sut.out.end(), '\n'), 1) << "exactly one JSON line";
 }
 
+TEST(MeshtalkCli, WatchJsonReportsTheWritersStatisticsFromTheHeader) {
+  const std::string name = unique_name("cli-stats");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  WriterStats stats;
+  stats.frames_dropped = 3;
+  stats.audio_overruns = 2;
+  stats.latency_p50_us = 140'500;
+  stats.latency_p99_us = 180'250;
+  (*writer)->set_stats(stats);
+  Publisher publisher(**writer, std::chrono::milliseconds(20));
+
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "5", "--json", "--timeout-ms", "5000"});
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_GE(json_number(sut.out, "frames_published"), 5);
+  EXPECT_EQ(json_number(sut.out, "frames_dropped"), 3);
+  EXPECT_EQ(json_number(sut.out, "audio_overruns"), 2);
+  EXPECT_DOUBLE_EQ(json_number(sut.out, "latency_ms_p50"), 140.5);
+  EXPECT_DOUBLE_EQ(json_number(sut.out, "latency_ms_p99"), 180.25);
+  const Outcome human = meshtalk({"watch", "--shm", name, "--frames", "3", "--timeout-ms", "5000"});
+  EXPECT_THAT(human.out, HasSubstr("3 dropped, 2 audio overruns, latency p50 140.5 ms p99 180.2 ms"));
+}
+
 TEST(MeshtalkCli, WatchFollowsARestartedWriter) {
   const std::string name = unique_name("cli-restart");
   auto writer = Writer::create(grid_options(name));
@@ -246,8 +270,10 @@ TEST(MeshtalkCli, WatchStopsOnSigintAndStillSummarises) {
   ASSERT_TRUE(writer.ok());
   Publisher publisher(**writer, std::chrono::milliseconds(10));
 
+  // The signal must come after watch has installed its handler: meshtalk loads libtorch (for
+  // its model commands) at start-up, which takes a second or more on a loaded machine.
   const Outcome sut = meshtalk({"watch", "--shm", name, "--json", "--timeout-ms", "-1"},
-                               std::chrono::milliseconds(400));
+                               std::chrono::milliseconds(3000));
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
   EXPECT_GT(json_number(sut.out, "frames"), 5);

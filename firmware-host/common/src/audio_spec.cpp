@@ -27,8 +27,8 @@ Expected<std::unique_ptr<hal::AudioSource>> make_talker_source(const std::string
   uint64_t seed = 0, sentences = static_cast<uint64_t>(to.sentences);
   const auto colon = args.find(':');
   if (!parse_u64(args.substr(0, colon), &seed) ||
-      (colon != std::string_view::npos && (!parse_u64(args.substr(colon + 1), &sentences) ||
-                                           sentences < 1 || sentences > 100)))
+      (colon != std::string_view::npos &&
+       (!parse_u64(args.substr(colon + 1), &sentences) || sentences < 1 || sentences > 100)))
     return Error(Errc::kInvalidArgument, "audio source '" + spec +
                                              "': expected sim:talker:SEED or "
                                              "sim:talker:SEED:SENTENCES (1..100)");
@@ -58,7 +58,8 @@ Expected<std::unique_ptr<hal::AudioSource>> make_audio_source(const std::string&
     if (!talker.ok()) return talker.error();
     source = std::move(talker.value());
   } else if (spec.rfind("sim:", 0) == 0 && spec.size() > 4) {
-    auto sim = sim::SimAudioSource::from_spec(spec.substr(4), {.clock = options.clock, .loop = options.loop});
+    auto sim = sim::SimAudioSource::from_spec(spec.substr(4),
+                                              {.clock = options.clock, .loop = options.loop});
     if (!sim.ok()) return sim.error();
     source = std::move(sim.value());
   } else {
@@ -67,8 +68,8 @@ Expected<std::unique_ptr<hal::AudioSource>> make_audio_source(const std::string&
   if (options.faults.empty()) return source;
   auto script = sim::FaultScript::parse(options.faults);
   if (!script.ok()) return script.error();
-  return std::unique_ptr<hal::AudioSource>(
-      std::make_unique<sim::FaultInjectingSource>(std::move(source), script.value(), options.clock));
+  return std::unique_ptr<hal::AudioSource>(std::make_unique<sim::FaultInjectingSource>(
+      std::move(source), script.value(), options.clock));
 }
 
 }  // namespace mt::hostcommon

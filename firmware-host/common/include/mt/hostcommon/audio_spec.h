@@ -21,10 +21,10 @@
 namespace mt::hostcommon {
 
 struct AudioSpecOptions {
-  bool loop = false;          // sim files and the talker: replay from the start when they end
-  std::string faults;         // fault script ("overrun@2+0.1; loss@5+1"), empty for none
-  std::string alsa_config;    // ALSA configuration file to resolve the PCM name in
-  Clock* clock = nullptr;     // sim: the clock that paces it (nullptr: real time)
+  bool loop = false;        // sim files and the talker: replay from the start when they end
+  std::string faults;       // fault script ("overrun@2+0.1; loss@5+1"), empty for none
+  std::string alsa_config;  // ALSA configuration file to resolve the PCM name in
+  Clock* clock = nullptr;   // sim: the clock that paces it (nullptr: real time)
 };
 
 // kInvalidArgument naming the spec when it has no known prefix, a bad talker seed or a bad

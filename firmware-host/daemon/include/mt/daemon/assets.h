@@ -1,0 +1,59 @@
+// What meshtalkd animates with: the model and the face template, loaded and checked together
+// from a Config, at start-up, by --check-config and on every SIGHUP.
+//
+// Model. Config::model_path is loaded with LoadOptions{threads, engine, float_fallback =
+// int8_fallback}. When the file itself cannot be loaded (missing, corrupt, unsupported) and an
+// int8_fallback is configured, the fallback is loaded instead and Assets::fell_back says so
+// (the daemon then flags its frames DEGRADED). A model is never loaded twice: when `previous`
+// holds the same file (same path, size, modification time and inode) with the same load
+// options, its Model is shared.
+//
+// Template. Config::template_path (OBJ or PLY), or the face model's neutral face
+// (facekit::FaceModel::load(find_facekit_dir(Config::facekit_dir))). Checked against the
+// model's topology fingerprint with Model::check_template.
+//
+// Errors name the file and what is wrong; nothing throws. Threads: any thread (loading a model
+// sets libtorch's process-wide intra-op thread count, see inference/model.h).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mt/core/error.h"
+#include "mt/daemon/config.h"
+#include "mt/inference/model.h"
+
+namespace mt::daemon {
+
+// Identifies one version of a file on disk.
+struct FileStamp {
+  std::string path;
+  uint64_t size = 0;
+  int64_t mtime_ns = 0;
+  uint64_t inode = 0;
+  bool operator==(const FileStamp&) const = default;
+};
+// kNotFound naming the path when it cannot be stat()ed.
+Expected<FileStamp> stamp_file(const std::string& path);
+
+struct Assets {
+  std::shared_ptr<const inference::Model> model;
+  FileStamp model_stamp;  // of the file actually loaded (the fallback, if it fell back)
+  inference::LoadOptions load_options;
+  std::string configured_model;           // Config::model_path
+  bool fell_back = false;                 // running a float fallback instead of the configured file
+  std::string fallback_reason;            // why, when fell_back
+  std::vector<float> template_positions;  // V×3 mm
+  std::vector<uint32_t> triangles;        // T×3
+  std::string template_origin;            // the file, or "neutral face of DIR"
+
+  uint32_t vertex_count() const { return static_cast<uint32_t>(template_positions.size() / 3); }
+  // "model.pt (int8, onednn), template neutral face of ../shared/facekit"
+  std::string describe() const;
+};
+
+Expected<Assets> load_assets(const Config& config, const Assets* previous = nullptr);
+
+}  // namespace mt::daemon

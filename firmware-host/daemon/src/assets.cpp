@@ -1,0 +1,115 @@
+#include "mt/daemon/assets.h"
+
+#include <sys/stat.h>
+
+#include "mt/core/clock.h"
+#include "mt/core/log.h"
+#include "mt/core/posix.h"
+#include "mt/facekit/face_model.h"
+#include "mt/facekit/mesh_io.h"
+
+namespace mt::daemon {
+namespace {
+
+struct Template {
+  std::vector<float> positions;
+  std::vector<uint32_t> triangles;
+  std::string origin;
+};
+
+Expected<Template> load_template(const Config& c) {
+  Template t;
+  if (!c.template_path.empty()) {
+    auto mesh = facekit::read_mesh(c.template_path);
+    if (!mesh.ok()) return mesh.error().context("template (model.template)");
+    t.positions = std::move(mesh->positions);
+    t.triangles = std::move(mesh->triangles);
+    t.origin = c.template_path;
+    return t;
+  }
+  auto dir = facekit::find_facekit_dir(c.facekit_dir);
+  if (!dir.ok()) return dir.error().context("default template (model.facekit)");
+  auto face = facekit::FaceModel::load(*dir);
+  if (!face.ok()) return face.error().context("default template (model.facekit)");
+  t.positions.assign(face->neutral().begin(), face->neutral().end());
+  t.triangles.assign(face->triangles().begin(), face->triangles().end());
+  t.origin = "neutral face of " + *dir;
+  return t;
+}
+
+bool same_options(const inference::LoadOptions& a, const inference::LoadOptions& b) {
+  return a.threads == b.threads && a.engine == b.engine && a.float_fallback == b.float_fallback;
+}
+
+}  // namespace
+
+Expected<FileStamp> stamp_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return errno_error("stat", path, errno);
+  FileStamp s;
+  s.path = path;
+  s.size = static_cast<uint64_t>(st.st_size);
+  s.mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * kNsPerSec + st.st_mtim.tv_nsec;
+  s.inode = static_cast<uint64_t>(st.st_ino);
+  return s;
+}
+
+std::string Assets::describe() const {
+  std::string d = model_stamp.path;
+  if (model) {
+    d += model->meta().quantized ? " (int8, " + model->engine() + ")" : " (float)";
+    if (fell_back) d += " [fallback for " + configured_model + "]";
+  }
+  return d + ", template " + template_origin;
+}
+
+Expected<Assets> load_assets(const Config& c, const Assets* previous) {
+  Assets a;
+  a.configured_model = c.model_path;
+  a.load_options.threads = c.threads;
+  a.load_options.engine = c.engine;
+  a.load_options.float_fallback = c.int8_fallback;
+
+  // Reuse the previous model when the same file is configured, unchanged, with the same options.
+  auto stamp = stamp_file(c.model_path);
+  if (previous != nullptr && previous->model && stamp.ok() && !previous->fell_back &&
+      previous->configured_model == c.model_path && previous->model_stamp == *stamp &&
+      same_options(previous->load_options, a.load_options)) {
+    a.model = previous->model;
+    a.model_stamp = *stamp;
+  } else {
+    auto model = inference::Model::load(c.model_path, a.load_options);
+    if (model.ok()) {
+      a.model = *model;
+      a.fell_back = (*model)->fell_back();
+      if (a.fell_back) a.fallback_reason = "no quantized engine in this libtorch";
+      auto s = stamp_file(a.fell_back ? c.int8_fallback : c.model_path);
+      if (s.ok()) a.model_stamp = *s;
+    } else if (!c.int8_fallback.empty()) {
+      const Error why = model.error();
+      auto fallback = inference::Model::load(c.int8_fallback, {c.threads, "", ""});
+      if (!fallback.ok())
+        return fallback.error().context("model " + c.model_path + " failed (" + why.message() +
+                                        ") and so did the fallback (model.int8_fallback)");
+      MT_LOG(kWarn) << "model " << c.model_path << " cannot be used (" << why.message()
+                    << "); running the fallback " << c.int8_fallback;
+      a.model = *fallback;
+      a.fell_back = true;
+      a.fallback_reason = why.message();
+      auto s = stamp_file(c.int8_fallback);
+      if (s.ok()) a.model_stamp = *s;
+    } else {
+      return model.error().context("model (model.path)");
+    }
+  }
+
+  auto t = load_template(c);
+  if (!t.ok()) return t.error();
+  MT_RETURN_IF_ERROR(a.model->check_template(t->positions, t->triangles, t->origin));
+  a.template_positions = std::move(t->positions);
+  a.triangles = std::move(t->triangles);
+  a.template_origin = std::move(t->origin);
+  return a;
+}
+
+}  // namespace mt::daemon

@@ -1,0 +1,202 @@
+// The Daemon's insides, shared by daemon.cpp (life cycle, control and gpio threads),
+// capture.cpp (capture thread) and inference.cpp (inference thread). Which thread owns which
+// member is written beside it; "atomic" members are the only ones crossed between threads
+// without a mutex.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include "mt/core/posix.h"
+#include "mt/core/stats.h"
+#include "mt/daemon/daemon.h"
+#include "mt/daemon/spsc_ring.h"
+#include "mt/inference/animator.h"
+#include "mt/shm/writer.h"
+
+namespace mt::daemon {
+
+// 10 ms of 16 kHz audio: what the ring carries. Blocks are split into chunks of at most this.
+inline constexpr std::size_t kChunkFrames = 160;
+
+struct AudioChunk {
+  int64_t capture_ns = 0;  // of the first sample (Devices::clock)
+  uint32_t frames = 0;
+  std::array<float, kChunkFrames> samples{};
+};
+
+// Wakes a thread that sleeps until "something changed". The waker bumps a sequence number;
+// a sleeper remembers the number it saw before looking for work and sleeps only while it is
+// unchanged, so that no ring is ever missed.
+class Doorbell {
+ public:
+  void ring() {
+    {
+      std::lock_guard lock(mu_);
+      ++seq_;
+    }
+    cv_.notify_all();
+  }
+  uint64_t seq() const {
+    std::lock_guard lock(mu_);
+    return seq_;
+  }
+  // Until the sequence differs from `seen`, or `timeout_ns` of real time (< 0: no limit).
+  void wait(uint64_t seen, int64_t timeout_ns) {
+    std::unique_lock lock(mu_);
+    if (timeout_ns < 0) {
+      cv_.wait(lock, [&] { return seq_ != seen; });
+    } else {
+      cv_.wait_for(lock, std::chrono::nanoseconds(timeout_ns), [&] { return seq_ != seen; });
+    }
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  uint64_t seq_ = 0;
+};
+
+// What the inference thread is asked to do.
+enum class InferenceMode { kLive, kMuted, kIdle };
+
+// Settings the inference thread reads; replaced as a whole by a reload.
+struct InferenceSettings {
+  int64_t budget_ns = 0;  // ring fill above which the oldest audio is dropped
+  int64_t stall_ns = 0;
+  double speech_rms = 0.01;
+  int64_t stats_interval_ns = kNsPerSec;
+  bool fell_back = false;  // running a fallback model: every frame DEGRADED
+};
+
+// A reload handed from the control thread to the inference thread.
+struct PendingSwap {
+  std::unique_ptr<inference::Animator> animator;  // null: keep the running one
+  std::vector<float> template_positions;          // with a new animator: its template
+  InferenceSettings settings;
+};
+
+struct Daemon::Impl {
+  Impl(Config c, Assets a, Devices d, DaemonOptions o);
+
+  // ---- fixed after create() -------------------------------------------------------------
+  Config config;  // guarded by state_mu (reload replaces it)
+  Assets assets;  // guarded by state_mu
+  Devices devices;
+  Clock& clock;
+  bool real_clock = true;
+  DaemonOptions options;
+  hal::AudioConfig audio_config;
+  MuteMode mute_mode = MuteMode::kClose;  // not reloadable: read without a lock
+  std::unique_ptr<shm::Writer> writer;    // the inference thread publishes; created in create()
+  std::string segment_name;
+  std::optional<hal::LineId> mute_line, wear_line, led_line;
+  int64_t model_delay_ns = 0;  // look-ahead + mel window: sound → frame, before any queueing
+
+  // ---- ring: capture → inference ---------------------------------------------------------
+  SpscRing<AudioChunk> ring;
+  std::atomic<uint64_t> ring_samples_in{0};   // producer: samples committed
+  std::atomic<uint64_t> ring_samples_out{0};  // consumer: samples popped
+  Doorbell work;                              // wakes the inference thread
+  Doorbell capture_bell;                      // wakes the capture thread
+  UniqueFd control_fd;                        // eventfd: wakes the control thread
+  void wake_control();
+  void wake_all();
+
+  // ---- control → capture -------------------------------------------------------------------
+  std::atomic<bool> capture_enabled{false};
+  std::atomic<bool> close_when_disabled{true};
+  std::atomic<int64_t> enabled_at_ns{0};  // audio captured before this is stale (kStop resume)
+  std::atomic<bool> led_lit{false};       // LED confirmed on (always true without an LED line)
+  // ---- capture → everyone --------------------------------------------------------------------
+  std::atomic<bool> capture_active{false};  // the source is open and being read
+  std::atomic<bool> source_gone{false};
+  std::atomic<bool> source_ended{false};
+  std::atomic<uint64_t> capture_heartbeat{0};
+  std::atomic<uint64_t> overruns{0};
+  std::atomic<uint64_t> device_losses{0};
+  std::atomic<uint64_t> ring_overflow_samples{0};
+  std::atomic<uint64_t> unlit_samples{0};
+
+  // ---- control → inference ---------------------------------------------------------------------
+  std::atomic<InferenceMode> inference_mode{InferenceMode::kLive};
+  std::mutex pending_mu;
+  std::unique_ptr<PendingSwap> pending;  // guarded by pending_mu
+  std::atomic<bool> has_pending{false};
+
+  // ---- inference → everyone ---------------------------------------------------------------------
+  std::atomic<uint64_t> inference_heartbeat{0};
+  std::atomic<bool> inference_stalled{false};  // filling with silence for a gone/stalled source
+  std::atomic<int64_t> timeline_ns{-1};        // capture time the model has heard up to (-1: none)
+  std::atomic<int64_t> inference_seen_ns{0};   // the clock when the inference thread last looked
+  std::atomic<uint64_t> frames_published{0}, frames_speech{0}, frames_silence{0}, frames_muted{0},
+      frames_degraded{0}, samples_dropped{0}, animator_resets{0};
+  std::atomic<double> latency_p50_ms{0}, latency_p99_ms{0}, fps{0};
+
+  // ---- control ----------------------------------------------------------------------------------
+  std::atomic<bool> led_on{false};
+  std::atomic<bool> muted{false}, worn{true};
+  std::atomic<DaemonState> state{DaemonState::kStarting};
+  std::atomic<uint64_t> reloads{0}, reloads_refused{0};
+  std::mutex events_mu;
+  std::deque<hal::GpioEvent> events;    // gpio thread → control, guarded by events_mu
+  UniqueFd signal_fd, signal_write_fd;  // the self-pipe of handle_signals
+
+  // ---- life cycle
+  // ---------------------------------------------------------------------------------
+  mutable std::mutex state_mu;  // config, assets
+  std::mutex reload_mu;         // serialises reload()
+  std::atomic<bool> stop_requested{false};
+  std::mutex fatal_mu;
+  std::optional<Error> fatal;  // guarded by fatal_mu
+  void fail(Error e);          // records the first fatal error and stops
+  std::mutex ready_mu;
+  std::condition_variable ready_cv;
+  bool ready = false;  // guarded by ready_mu: the control thread applied the initial state
+  bool started = false, joined = false;
+  std::thread capture_thread, inference_thread, control_thread, gpio_thread;
+  std::atomic<clockid_t> capture_cpu{0}, inference_cpu{0}, control_cpu{0};
+  std::atomic<bool> capture_cpu_set{false}, inference_cpu_set{false}, control_cpu_set{false};
+
+  // Threads.
+  void capture_main();
+  void inference_main();
+  void control_main();
+  void gpio_main();
+
+  // Control helpers (control thread).
+  void apply_policy();
+  Status set_led(bool on);
+  void start_capture();
+  void stop_capture(bool close);
+  void handle_signals();
+  void take_gpio_events();
+  void send_status(bool final);
+  bool healthy();
+  uint64_t last_capture_beat = 0, last_inference_beat = 0;  // control thread
+  Status reload(const Config& next);
+  std::thread reload_thread;  // control thread: a SIGHUP reload in progress
+  void reload_worker();
+  std::mutex reload_state_mu;
+  bool reload_running = false, reload_again = false;  // guarded by reload_state_mu
+
+  // Shared helpers.
+  InferenceSettings settings_from(const Config& c, bool fell_back) const;
+  std::unique_ptr<inference::Animator> initial_animator;  // create() → inference thread
+  InferenceSettings initial_settings;
+  uint64_t fill_samples() const {
+    return ring_samples_in.load(std::memory_order_acquire) -
+           ring_samples_out.load(std::memory_order_acquire);
+  }
+};
+
+// Sub-second thread CPU time of another thread of this process.
+int64_t thread_cpu_ns(clockid_t id);
+
+}  // namespace mt::daemon

@@ -1,0 +1,510 @@
+// The inference thread: ring → Animator → shm::Writer. It owns the Animator, the Writer and the
+// audio timeline (the capture time up to which the model has heard sound or silence), and it
+// applies the real-time policy (daemon.h, "Real time"). It never touches the Gpio.
+#include <pthread.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "daemon_impl.h"
+#include "meshtalk/shm_layout.h"
+#include "mt/core/log.h"
+
+namespace mt::daemon {
+namespace {
+
+// Where a sample pushed into the model came from.
+enum class Kind : uint8_t { kReal, kMuted, kGap };
+
+// Short gaps in the captured audio (an overrun) are filled with silence; longer ones end the
+// utterance. Within the tolerance a gap or an overlap is timestamp jitter and left alone.
+constexpr int64_t kMaxGapFillNs = 500 * kNsPerMs;
+constexpr int64_t kGapToleranceNs = 15 * kNsPerMs;
+constexpr int64_t kOverlapToleranceNs = 2 * kNsPerMs;
+// Audio kept to warm up a new Animator after a reload, so that frames continue seamlessly.
+constexpr std::size_t kHistoryChunks = 50;   // 0.5 s
+constexpr std::size_t kLevelBuckets = 64;    // per-frame audio levels, frames ahead of emission
+constexpr std::size_t kLatencyWindow = 300;  // frames (10 s) of latency for p50 / p99
+constexpr int kMaxChunksPerPass = 32;
+
+class Pipeline {
+ public:
+  explicit Pipeline(Daemon::Impl& d)
+      : d_(d),
+        rate_(d.audio_config.sample_rate),
+        chunk_ns_(static_cast<int64_t>(kChunkFrames) * kNsPerSec / rate_),
+        latency_(kLatencyWindow) {}
+
+  void run();
+
+ private:
+  struct Bucket {
+    int64_t frame = -1;
+    double sum_sq = 0;
+    uint32_t n = 0, n_muted = 0, n_gap = 0;
+  };
+  struct Range {
+    int64_t from = 0, to = 0;  // utterance samples [from, to)
+  };
+  struct HistoryChunk {
+    AudioChunk chunk;
+    Kind kind = Kind::kReal;
+  };
+
+  void apply_pending();
+  void enter_mode(InferenceMode m);
+  bool check_drop();
+  void process_real(const AudioChunk& c);
+  bool fill_if_due(int64_t now);
+  void push(std::span<const float> samples, int64_t capture_ns, Kind kind, bool record = true);
+  void push_silence(int64_t from_ns, int64_t duration_ns, Kind kind);
+  void on_frame(const inference::AnimatedFrame& f);
+  void publish(uint64_t frame_number, int64_t capture_ns, uint32_t flags,
+               std::span<const float> positions, bool counts_latency);
+  void publish_rest_frame();
+  void end_utterance(bool flush, const char* why);
+  void mark_degraded(int64_t from_sample, int64_t to_sample);
+  bool degraded_at(int64_t sample);
+  void maybe_write_stats(int64_t now, bool force = false);
+  void wait_for_work(uint64_t seen, int64_t fill_deadline_ns);
+  int64_t fill_lag_ns() const;
+  void set_timeline() { d_.timeline_ns.store(stream_ns_, std::memory_order_release); }
+  int64_t frame_centre(int64_t index) const { return index * rate_ / fps_; }
+
+  Daemon::Impl& d_;
+  const int rate_;
+  int fps_ = 30;
+  const int64_t chunk_ns_;
+  std::unique_ptr<inference::Animator> animator_;
+  std::vector<float> template_;
+  InferenceSettings settings_;
+  InferenceMode mode_ = InferenceMode::kLive;
+  inference::FrameCallback callback_;
+
+  // The timeline: capture time (Devices::clock) of the end of the audio pushed so far; < 0
+  // before the first audio of a new run.
+  int64_t stream_ns_ = -1;
+  Kind last_kind_ = Kind::kReal;
+  int64_t utt_samples_ = 0;  // samples pushed into the current utterance
+  std::array<Bucket, kLevelBuckets> buckets_{};
+  std::deque<Range> degraded_;
+  std::deque<HistoryChunk> history_;
+  int64_t suppress_until_ns_ = INT64_MIN;  // replaying history: frames up to here are old
+
+  uint64_t next_frame_ = 0;
+  int64_t last_capture_ns_ = INT64_MIN;
+  SlidingWindow latency_;
+  int64_t next_stats_ns_ = 0;
+  int64_t fps_mark_ns_ = 0;
+  uint64_t fps_mark_frames_ = 0;
+  uint64_t dropped_samples_ = 0;  // by this thread's policy; the ring's overflow is added
+  int internal_errors_ = 0;
+  std::vector<float> silence_;
+};
+
+void Pipeline::run() {
+  animator_ = std::move(d_.initial_animator);
+  settings_ = d_.initial_settings;
+  fps_ = animator_->model().meta().fps;
+  {
+    std::lock_guard lock(d_.state_mu);
+    template_ = d_.assets.template_positions;
+  }
+  silence_.assign(kChunkFrames, 0.0f);
+  callback_ = [this](const inference::AnimatedFrame& f) { on_frame(f); };
+  next_stats_ns_ = d_.clock.now_ns() + settings_.stats_interval_ns;
+  fps_mark_ns_ = d_.clock.now_ns();
+
+  while (!d_.stop_requested.load()) {
+    const uint64_t seen = d_.work.seq();
+    d_.inference_heartbeat.fetch_add(1, std::memory_order_relaxed);
+    if (d_.has_pending.load()) apply_pending();
+    const InferenceMode m = d_.inference_mode.load();
+    if (m != mode_) enter_mode(m);
+    if (mode_ == InferenceMode::kIdle) {
+      maybe_write_stats(d_.clock.now_ns(), true);
+      if (d_.inference_mode.load() == InferenceMode::kIdle && !d_.has_pending.load())
+        d_.work.wait(seen, -1);  // near-zero CPU until the headset is worn again
+      continue;
+    }
+
+    bool did = false;
+    for (int i = 0; i < kMaxChunksPerPass; ++i) {
+      if (mode_ != InferenceMode::kIdle) (void)check_drop();  // before every chunk: see there
+      AudioChunk* c = d_.ring.front();
+      if (c == nullptr) break;
+      process_real(*c);
+      const uint32_t n = c->frames;
+      d_.ring.pop();
+      d_.ring_samples_out.fetch_add(n, std::memory_order_release);
+      did = true;
+    }
+    if (did && d_.options.lossless_capture) d_.capture_bell.ring();
+    if (d_.stop_requested.load()) break;
+
+    if (d_.source_ended.load() && d_.ring.empty() && mode_ == InferenceMode::kLive) {
+      end_utterance(true, nullptr);  // the last frames of a finite source
+      maybe_write_stats(d_.clock.now_ns(), true);
+      MT_LOG(kInfo) << "the audio source ended after " << next_frame_ << " frames; stopping";
+      d_.stop_requested = true;
+      d_.wake_all();
+      break;
+    }
+    const int64_t now = d_.clock.now_ns();
+    const bool filled = fill_if_due(now);
+    did = did || filled;
+    if (d_.options.lossless_capture) {
+      d_.inference_seen_ns.store(now);
+      d_.capture_bell.ring();
+    }
+    maybe_write_stats(now);
+    if (did) continue;
+    // When does the next silence chunk fall due?
+    int64_t deadline = INT64_MAX;
+    if (stream_ns_ >= 0 && d_.ring.empty()) deadline = stream_ns_ + chunk_ns_ + fill_lag_ns();
+    wait_for_work(seen, deadline);
+  }
+  maybe_write_stats(d_.clock.now_ns(), true);
+}
+
+void Pipeline::wait_for_work(uint64_t seen, int64_t deadline) {
+  const int64_t now = d_.clock.now_ns();
+  if (d_.real_clock) {
+    const int64_t until_stats = next_stats_ns_ - now;
+    int64_t t = std::min<int64_t>(100 * kNsPerMs, until_stats);
+    if (deadline != INT64_MAX) t = std::min(t, deadline - now);
+    d_.work.wait(seen, std::max<int64_t>(t, 0));
+    return;
+  }
+  // Simulated time. When nobody else reads the clock forward (muted, the PCM closed or
+  // stopped), this thread paces the silence itself; otherwise it waits for the capture thread.
+  const bool i_pace = mode_ == InferenceMode::kMuted && !d_.capture_active.load();
+  if (i_pace && deadline != INT64_MAX) {
+    if (d_.work.seq() == seen) d_.clock.sleep_until(deadline);
+    return;
+  }
+  d_.work.wait(seen, 20 * kNsPerMs);
+}
+
+void Pipeline::apply_pending() {
+  std::unique_ptr<PendingSwap> p;
+  {
+    std::lock_guard lock(d_.pending_mu);
+    p = std::move(d_.pending);
+    d_.has_pending = false;
+  }
+  if (!p) return;
+  settings_ = p->settings;
+  if (!p->animator) return;
+  animator_ = std::move(p->animator);
+  template_ = std::move(p->template_positions);
+  fps_ = animator_->model().meta().fps;
+  // Warm the new model up on the recent audio, publishing only what is newer than the last
+  // frame out, so that the face continues without a hole.
+  utt_samples_ = 0;
+  buckets_ = {};
+  degraded_.clear();
+  suppress_until_ns_ = last_capture_ns_;
+  const std::deque<HistoryChunk> replay = std::move(history_);
+  history_.clear();
+  for (const HistoryChunk& h : replay) {
+    push(std::span<const float>(h.chunk.samples.data(), h.chunk.frames), h.chunk.capture_ns,
+         h.kind);
+  }
+  MT_LOG(kInfo) << "reload: the new model took over at frame " << next_frame_ << " (warmed up on "
+                << replay.size() * 10 << " ms of audio)";
+}
+
+void Pipeline::enter_mode(InferenceMode m) {
+  if (m == InferenceMode::kIdle) {
+    // The headset is off: nothing captured before is worth animating any more.
+    while (AudioChunk* c = d_.ring.front()) {
+      const uint32_t n = c->frames;
+      d_.ring.pop();
+      d_.ring_samples_out.fetch_add(n, std::memory_order_release);
+    }
+    if (d_.options.lossless_capture) d_.capture_bell.ring();
+    end_utterance(false, nullptr);
+    stream_ns_ = -1;
+    set_timeline();
+    publish_rest_frame();
+  } else if (mode_ == InferenceMode::kIdle) {
+    stream_ns_ = -1;  // a new run: its timeline starts with its first audio
+    set_timeline();
+  }
+  mode_ = m;
+  d_.inference_stalled = false;
+}
+
+int64_t Pipeline::fill_lag_ns() const {
+  const bool live_and_flowing = mode_ == InferenceMode::kLive && !d_.source_gone.load() &&
+                                d_.capture_enabled.load() && !d_.inference_stalled.load();
+  return live_and_flowing ? settings_.stall_ns : 0;
+}
+
+bool Pipeline::fill_if_due(int64_t now) {
+  if (mode_ == InferenceMode::kIdle || !d_.ring.empty()) return false;
+  const bool muted = mode_ == InferenceMode::kMuted;
+  const bool gone = d_.source_gone.load();
+  if (stream_ns_ < 0) {
+    if (!muted && !gone) return false;  // live: the timeline starts with the first audio
+    stream_ns_ = now;
+    set_timeline();
+  }
+  const int64_t lag = fill_lag_ns();
+  if (stream_ns_ + chunk_ns_ > now - lag) return false;
+  const Kind kind = muted ? Kind::kMuted : Kind::kGap;
+  if (kind == Kind::kGap && !d_.inference_stalled.exchange(true)) {
+    MT_LOG(kWarn) << (gone
+                          ? std::string("microphone gone")
+                          : "no audio for " + std::to_string(settings_.stall_ns / kNsPerMs) + " ms")
+                  << ": the face goes on on silence (frames flagged degraded)";
+    // The frames whose look-ahead reaches into the silence are not out yet: flag them too.
+    mark_degraded(utt_samples_ - animator_->latency_samples(), utt_samples_);
+    if (!gone) {
+      // A stall: its own time is lost (not dropped audio: there was none); silence from now.
+      stream_ns_ = std::max(stream_ns_, now - chunk_ns_);
+      set_timeline();
+    }
+  }
+  // Fell far behind (a starved thread)? Skip the silence it can no longer use in time.
+  const int64_t behind = now - stream_ns_;
+  if (behind > settings_.budget_ns + chunk_ns_) {
+    const int64_t skip = (behind - chunk_ns_) / chunk_ns_ * chunk_ns_;
+    dropped_samples_ += static_cast<uint64_t>(skip * rate_ / kNsPerSec);
+    mark_degraded(utt_samples_, utt_samples_ + animator_->latency_samples());
+    stream_ns_ += skip;
+    set_timeline();
+  }
+  int pushed = 0;
+  while (stream_ns_ + chunk_ns_ <= now && pushed < kMaxChunksPerPass) {
+    push(silence_, stream_ns_, kind);
+    ++pushed;
+  }
+  return pushed > 0;
+}
+
+bool Pipeline::check_drop() {
+  // Behind when the audio waiting would make its frames later than max_latency_ms: too much
+  // of it in the ring, or the oldest of it already too old (a thread starved of CPU between
+  // two chunks of a pass).
+  const auto budget = static_cast<uint64_t>(settings_.budget_ns * rate_ / kNsPerSec);
+  const int64_t now = d_.clock.now_ns();
+  auto too_old = [&](const AudioChunk* c, int64_t limit_ns) {
+    return c != nullptr && now - c->capture_ns > limit_ns;
+  };
+  const uint64_t fill = d_.fill_samples();
+  if (fill <= budget && !too_old(d_.ring.front(), settings_.budget_ns)) return false;
+  uint64_t dropped = 0;
+  while (AudioChunk* c = d_.ring.front()) {
+    if (d_.fill_samples() <= budget / 2 && !too_old(c, settings_.budget_ns / 2)) break;
+    const uint32_t n = c->frames;
+    d_.ring.pop();
+    d_.ring_samples_out.fetch_add(n, std::memory_order_release);
+    dropped += n;
+  }
+  if (d_.options.lossless_capture) d_.capture_bell.ring();
+  dropped_samples_ += dropped;
+  MT_LOG(kWarn) << "inference fell behind (" << fill * 1000 / static_cast<uint64_t>(rate_)
+                << " ms of audio waiting): dropped the oldest "
+                << dropped * 1000 / static_cast<uint64_t>(rate_) << " ms, restarting the utterance";
+  end_utterance(false, "fell behind");
+  stream_ns_ = -1;
+  set_timeline();
+  return true;
+}
+
+void Pipeline::end_utterance(bool flush, const char* why) {
+  if (flush) {
+    Status s = animator_->finish(callback_);
+    if (!s.ok()) MT_LOG(kError) << "finishing the utterance: " << s.error().message();
+  } else {
+    animator_->reset();
+  }
+  utt_samples_ = 0;
+  buckets_ = {};
+  degraded_.clear();
+  history_.clear();
+  suppress_until_ns_ = INT64_MIN;
+  if (why != nullptr) {
+    d_.animator_resets.fetch_add(1);
+    // The first frames of the new utterance have no history: flagged degraded.
+    mark_degraded(0, animator_->latency_samples());
+  }
+}
+
+void Pipeline::process_real(const AudioChunk& c) {
+  std::span<const float> samples(c.samples.data(), c.frames);
+  int64_t t0 = c.capture_ns;
+  const int64_t dur = static_cast<int64_t>(c.frames) * kNsPerSec / rate_;
+  if (stream_ns_ >= 0) {
+    if (t0 + dur <= stream_ns_ + kOverlapToleranceNs) {
+      dropped_samples_ += c.frames;  // covered by silence already (a stall that ended)
+      return;
+    }
+    if (t0 < stream_ns_ - kOverlapToleranceNs) {
+      const auto skip = static_cast<std::size_t>((stream_ns_ - t0) * rate_ / kNsPerSec);
+      dropped_samples_ += skip;
+      samples = samples.subspan(std::min(skip, samples.size()));
+      t0 += static_cast<int64_t>(skip) * kNsPerSec / rate_;
+    }
+    const int64_t gap = t0 - stream_ns_;
+    if (gap > kGapToleranceNs) {
+      if (gap <= kMaxGapFillNs) {
+        push_silence(stream_ns_, gap, last_kind_ == Kind::kMuted ? Kind::kMuted : Kind::kGap);
+      } else {
+        end_utterance(true, "a long gap in the audio");
+      }
+    }
+  }
+  if (d_.inference_stalled.exchange(false)) MT_LOG(kInfo) << "audio flows again";
+  push(samples, t0, Kind::kReal);
+}
+
+void Pipeline::push_silence(int64_t from_ns, int64_t duration_ns, Kind kind) {
+  const int64_t n = duration_ns * rate_ / kNsPerSec;
+  // Marked before pushing: the frames whose look-ahead reaches into the gap come out during
+  // the push.
+  if (kind == Kind::kGap)
+    mark_degraded(utt_samples_ - animator_->latency_samples(), utt_samples_ + n);
+  int64_t t = from_ns;
+  for (int64_t done = 0; done < n;) {
+    const int64_t k = std::min<int64_t>(n - done, static_cast<int64_t>(kChunkFrames));
+    push(std::span<const float>(silence_.data(), static_cast<std::size_t>(k)), t, kind);
+    done += k;
+    t += k * kNsPerSec / rate_;
+  }
+}
+
+void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kind, bool record) {
+  if (samples.empty()) return;
+  // Per-frame levels first: the frames these samples complete are emitted inside push().
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const int64_t k = (utt_samples_ + static_cast<int64_t>(i)) * fps_ / rate_;
+    Bucket& b = buckets_[static_cast<std::size_t>(k) % kLevelBuckets];
+    if (b.frame != k) b = Bucket{k};
+    b.sum_sq += static_cast<double>(samples[i]) * samples[i];
+    ++b.n;
+    b.n_muted += kind == Kind::kMuted;
+    b.n_gap += kind == Kind::kGap;
+  }
+  if (record) {
+    HistoryChunk h;
+    h.chunk.capture_ns = capture_ns;
+    h.chunk.frames = static_cast<uint32_t>(std::min(samples.size(), kChunkFrames));
+    std::copy_n(samples.data(), h.chunk.frames, h.chunk.samples.data());
+    h.kind = kind;
+    history_.push_back(h);
+    if (history_.size() > kHistoryChunks) history_.pop_front();
+  }
+  utt_samples_ += static_cast<int64_t>(samples.size());
+  stream_ns_ = capture_ns + static_cast<int64_t>(samples.size()) * kNsPerSec / rate_;
+  set_timeline();
+  last_kind_ = kind;
+  Status s = animator_->push(samples, capture_ns, callback_);
+  if (!s.ok()) {
+    // kInternal resets the utterance inside the Animator; a model that keeps failing is fatal.
+    MT_LOG(kError) << "model: " << s.error().message();
+    if (++internal_errors_ >= 10) {
+      Error e = s.error();
+      d_.fail(e.context("the model failed 10 times"));
+    }
+    utt_samples_ = 0;
+    buckets_ = {};
+    degraded_.clear();
+    mark_degraded(0, animator_->latency_samples());
+  }
+}
+
+void Pipeline::mark_degraded(int64_t from, int64_t to) {
+  if (to <= from) return;
+  degraded_.push_back({from, to});
+}
+
+bool Pipeline::degraded_at(int64_t sample) {
+  while (!degraded_.empty() && degraded_.front().to <= sample) degraded_.pop_front();
+  for (const Range& r : degraded_)
+    if (sample >= r.from && sample < r.to) return true;
+  return false;
+}
+
+void Pipeline::on_frame(const inference::AnimatedFrame& f) {
+  if (f.capture_ns <= suppress_until_ns_) return;  // already published by the previous model
+  suppress_until_ns_ = INT64_MIN;
+  const Bucket& b = buckets_[static_cast<std::size_t>(f.index) % kLevelBuckets];
+  const bool have = b.frame == f.index && b.n > 0;
+  const uint32_t n = have ? b.n : 0;
+  const uint32_t real = have ? n - b.n_muted - b.n_gap : 0;
+  uint32_t flags = 0;
+  const bool is_muted = have && b.n_muted * 2 > n;
+  if (is_muted) flags |= MT_SHM_FLAG_MUTED;
+  const double rms = have ? std::sqrt(b.sum_sq / n) : 0.0;
+  const bool speech = !is_muted && real * 2 >= n && n > 0 && rms > settings_.speech_rms;
+  flags |= speech ? MT_SHM_FLAG_SPEECH : MT_SHM_FLAG_SILENCE;
+  if ((have && b.n_gap > 0) || degraded_at(frame_centre(f.index)) || settings_.fell_back)
+    flags |= MT_SHM_FLAG_DEGRADED;
+  publish(next_frame_++, f.capture_ns, flags, f.positions, have && real * 2 >= n && n > 0);
+}
+
+void Pipeline::publish(uint64_t frame_number, int64_t capture_ns, uint32_t flags,
+                       std::span<const float> positions, bool counts_latency) {
+  Status s = d_.writer->publish({frame_number, capture_ns, flags}, positions);
+  if (!s.ok()) {
+    Error e = s.error();
+    d_.fail(e.context("publishing frame " + std::to_string(frame_number)));
+    return;
+  }
+  const int64_t now = d_.clock.now_ns();
+  last_capture_ns_ = std::max(last_capture_ns_, capture_ns);
+  if (counts_latency && capture_ns > 0)
+    latency_.push(static_cast<double>(now - capture_ns) / static_cast<double>(kNsPerMs));
+  d_.frames_published.fetch_add(1, std::memory_order_relaxed);
+  if (flags & MT_SHM_FLAG_SPEECH) d_.frames_speech.fetch_add(1, std::memory_order_relaxed);
+  if (flags & MT_SHM_FLAG_SILENCE) d_.frames_silence.fetch_add(1, std::memory_order_relaxed);
+  if (flags & MT_SHM_FLAG_MUTED) d_.frames_muted.fetch_add(1, std::memory_order_relaxed);
+  if (flags & MT_SHM_FLAG_DEGRADED) d_.frames_degraded.fetch_add(1, std::memory_order_relaxed);
+  if (d_.options.on_publish)
+    d_.options.on_publish({frame_number, capture_ns, now, flags, positions});
+}
+
+void Pipeline::publish_rest_frame() {
+  publish(next_frame_++, d_.clock.now_ns(), MT_SHM_FLAG_MUTED | MT_SHM_FLAG_SILENCE, template_,
+          false);
+}
+
+void Pipeline::maybe_write_stats(int64_t now, bool force) {
+  if (!force && now < next_stats_ns_) return;
+  next_stats_ns_ = now + settings_.stats_interval_ns;
+  const uint64_t dropped = dropped_samples_ + d_.ring_overflow_samples.load();
+  d_.samples_dropped.store(dropped);
+  const double p50 = latency_.quantile(0.5), p99 = latency_.quantile(0.99);
+  d_.latency_p50_ms.store(p50);
+  d_.latency_p99_ms.store(p99);
+  const uint64_t frames = d_.frames_published.load();
+  if (now > fps_mark_ns_) {
+    d_.fps.store(static_cast<double>(frames - fps_mark_frames_) * 1e9 /
+                 static_cast<double>(now - fps_mark_ns_));
+  }
+  fps_mark_ns_ = now;
+  fps_mark_frames_ = frames;
+  shm::WriterStats st;
+  st.frames_dropped = dropped * static_cast<uint64_t>(fps_) / static_cast<uint64_t>(rate_);
+  st.audio_overruns = d_.overruns.load();
+  st.latency_p50_us = static_cast<uint32_t>(std::lround(std::clamp(p50 * 1000, 0.0, 4e9)));
+  st.latency_p99_us = static_cast<uint32_t>(std::lround(std::clamp(p99 * 1000, 0.0, 4e9)));
+  d_.writer->set_stats(st);
+}
+
+}  // namespace
+
+void Daemon::Impl::inference_main() {
+  clockid_t cid{};
+  if (pthread_getcpuclockid(pthread_self(), &cid) == 0) {
+    inference_cpu = cid;
+    inference_cpu_set = true;
+  }
+  if (options.on_thread_start) options.on_thread_start("inference");
+  Pipeline(*this).run();
+}
+
+}  // namespace mt::daemon

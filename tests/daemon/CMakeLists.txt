@@ -1,0 +1,61 @@
+# meshtalkd (firmware-host/daemon/, docs/daemon.md):
+#   daemon_unit_test         the ring and the configuration (no model)                unit
+#   daemon_test              a Daemon on simulated devices in this process, on a
+#                            fast-forward clock: pipeline, faults, reloads, GPIO     sim
+#   daemon_integration_test  real time (latency, CPU, starvation, resume), the talker,
+#                            the soak, lip error against `meshtalk eval`             integration
+#   meshtalkd_test           the binary: signals, systemd, --check-config, a second
+#                            daemon, `meshtalk watch`                                integration
+#   meshtalkd_unit_verify    systemd-analyze verify of the unit                      unit
+set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
+
+# Every binary that links libtorch pays its start-up (a second or more on a loaded machine) once
+# per test case (gtest_discover_tests): the suites that do not run a model in-process do not
+# link it.
+mt_add_gtest(daemon_unit_test
+  SOURCES spsc_ring_test.cpp config_test.cpp
+  LIBS mt::daemon_config
+  LABELS unit)
+target_compile_definitions(daemon_unit_test PRIVATE MT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+mt_add_gtest(daemon_test
+  SOURCES daemon_test.cpp daemon_faults_test.cpp daemon_gpio_test.cpp daemon_test_util.cpp
+          process_util.cpp
+  LIBS mt::daemon mt::sim mt::runtime mt::facekit Meshtalk::client
+  LABELS sim
+  FIXTURES test_models)
+target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+
+mt_add_gtest(daemon_integration_test
+  SOURCES daemon_integration_test.cpp daemon_test_util.cpp process_util.cpp
+  LIBS mt::daemon mt::sim mt::hostcommon mt::talker mt::facekit mt::metrics mt::runtime
+       Meshtalk::client
+  LABELS integration
+  FIXTURES test_models
+  RUN_SERIAL)
+target_compile_definitions(daemon_integration_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+  MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
+add_dependencies(daemon_integration_test meshtalk)
+
+# The meshtalkd binary from outside (signals, systemd notifications, --check-config, a second
+# daemon, `meshtalk watch` on its segment): no libtorch in the test process itself.
+mt_add_gtest(meshtalkd_test
+  SOURCES meshtalkd_cli_test.cpp process_util.cpp
+  LIBS mt::core
+  LABELS integration
+  FIXTURES test_models
+  RUN_SERIAL)
+target_compile_definitions(meshtalkd_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+  MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
+add_dependencies(meshtalkd_test meshtalkd meshtalk)
+
+# The systemd unit as systemd reads it (skipped where systemd-analyze is absent). Its
+# ExecStart is pointed at the built binary, which verify requires to exist.
+find_program(MT_SYSTEMD_ANALYZE systemd-analyze)
+if(MT_SYSTEMD_ANALYZE)
+  set(unit_in ${CMAKE_BINARY_DIR}/firmware-host/daemon/meshtalkd.service)
+  set(unit_out ${CMAKE_CURRENT_BINARY_DIR}/unit-check/meshtalkd.service)
+  add_test(NAME meshtalkd_unit_verify
+           COMMAND sh -c "mkdir -p '${CMAKE_CURRENT_BINARY_DIR}/unit-check' && sed 's#^ExecStart=[^ ]*#ExecStart=$<TARGET_FILE:meshtalkd>#' '${unit_in}' > '${unit_out}' && '${MT_SYSTEMD_ANALYZE}' verify --man=no '${unit_out}'")
+  set_tests_properties(meshtalkd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
+endif()

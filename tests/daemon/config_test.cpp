@@ -1,0 +1,246 @@
+// meshtalkd's configuration: TOML file, command line, precedence, errors that name the place.
+#include "mt/daemon/config.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace mt::daemon {
+namespace {
+
+using ::testing::HasSubstr;
+
+const std::string kSource = MT_SOURCE_DIR;
+
+class TempFile {
+ public:
+  explicit TempFile(const std::string& text, const std::string& ext = ".toml") {
+    static int n = 0;
+    path_ = (std::filesystem::temp_directory_path() /
+             ("mt-config-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ext))
+                .string();
+    std::ofstream(path_) << text;
+  }
+  ~TempFile() { std::filesystem::remove(path_); }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+std::string read_all(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+Expected<Config> resolve_args(std::vector<std::string> args) {
+  auto cl = parse_command_line(args);
+  if (!cl.ok()) return cl.error();
+  return resolve(*cl);
+}
+
+TEST(Config, DefaultsAreThoseOfTheManual) {
+  const Config sut;
+  EXPECT_EQ(sut.period_ms, 10);
+  EXPECT_EQ(sut.shm_name, "/meshtalk");
+  EXPECT_EQ(sut.gpio, "none");
+  EXPECT_EQ(sut.mute_mode, MuteMode::kClose);
+  EXPECT_EQ(sut.slots, 4);
+  EXPECT_TRUE(sut.watchdog);
+}
+
+TEST(Config, AFileSetsKeysAndLeavesTheOthersAtTheirDefaults) {
+  TempFile f(R"(
+[audio]
+source = "alsa:hw:1,0"
+period_ms = 20
+[model]
+path = "/opt/model.pt"
+seed = 7
+argmax = true
+[gpio]
+chip = "gpiod:gpiochip0"
+mute_mode = "stop"
+[daemon]
+speech_threshold_dbfs = -35.5
+)");
+  Config sut;
+  ASSERT_TRUE(load_config_file(f.path(), &sut).ok());
+  EXPECT_EQ(sut.audio_source, "alsa:hw:1,0");
+  EXPECT_EQ(sut.period_ms, 20);
+  EXPECT_EQ(sut.model_path, "/opt/model.pt");
+  EXPECT_EQ(sut.seed, 7u);
+  EXPECT_TRUE(sut.argmax);
+  EXPECT_EQ(sut.gpio, "gpiod:gpiochip0");
+  EXPECT_EQ(sut.mute_mode, MuteMode::kStop);
+  EXPECT_DOUBLE_EQ(sut.speech_threshold_dbfs, -35.5);
+  EXPECT_EQ(sut.periods, 4);
+  EXPECT_EQ(sut.config_file, f.path());
+}
+
+TEST(Config, CommandLineOverridesTheFile) {
+  TempFile f("[audio]\nsource = \"sim:silence\"\n[model]\npath = \"a.pt\"\nthreads = 2\n");
+  auto sut = resolve_args({"--config", f.path(), "--threads", "3", "--model=b.pt", "--argmax"});
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_EQ(sut->threads, 3);
+  EXPECT_EQ(sut->model_path, "b.pt");
+  EXPECT_TRUE(sut->argmax);
+  EXPECT_EQ(sut->audio_source, "sim:silence");
+}
+
+TEST(Config, BooleanFlagsTakeTrueFalseAndNo) {
+  auto on = resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--watchdog=false"});
+  ASSERT_TRUE(on.ok()) << on.error().message();
+  EXPECT_FALSE(on->watchdog);
+  auto off = resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--loop", "--no-loop"});
+  ASSERT_TRUE(off.ok());
+  EXPECT_FALSE(off->loop);
+}
+
+TEST(Config, ATomlSyntaxErrorNamesFileAndLine) {
+  TempFile f("[audio]\nsource = \"x\"\nperiod_ms = = 3\n");
+  Config sut;
+  Status s = load_config_file(f.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), Errc::kBadFormat);
+  EXPECT_THAT(s.error().message(), HasSubstr(f.path() + ":3:"));
+}
+
+TEST(Config, AnUnknownKeyIsNamedWithItsLine) {
+  TempFile f("[audio]\nsource = \"x\"\n\n[model]\npaht = \"typo.pt\"\n");
+  Config sut;
+  Status s = load_config_file(f.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), Errc::kInvalidArgument);
+  EXPECT_THAT(s.error().message(), HasSubstr(f.path() + ":5: model.paht: unknown key"));
+}
+
+TEST(Config, AnUnknownSectionIsNamed) {
+  TempFile f("[microphone]\nsource = \"x\"\n");
+  Config sut;
+  Status s = load_config_file(f.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("microphone: unknown section"));
+}
+
+TEST(Config, AValueOfTheWrongTypeOrOutOfRangeNamesKeyAndValue) {
+  TempFile type("[audio]\nperiod_ms = \"ten\"\n");
+  TempFile range("[audio]\nperiod_ms = 5000\n");
+  TempFile choice("[gpio]\nmute_mode = \"pause\"\n");
+  Config sut;
+  Status t = load_config_file(type.path(), &sut);
+  Status r = load_config_file(range.path(), &sut);
+  Status c = load_config_file(choice.path(), &sut);
+  ASSERT_FALSE(t.ok());
+  ASSERT_FALSE(r.ok());
+  ASSERT_FALSE(c.ok());
+  EXPECT_THAT(t.error().message(), HasSubstr(":2: audio.period_ms: expected an integer"));
+  EXPECT_THAT(r.error().message(), HasSubstr("audio.period_ms: 5000 is out of range (5..1000)"));
+  EXPECT_THAT(c.error().message(), HasSubstr("gpio.mute_mode: 'pause' is not one of close, stop"));
+}
+
+TEST(Config, AMissingFileIsNotFoundNamingIt) {
+  Config sut;
+  Status s = load_config_file("/nonexistent/meshtalkd.toml", &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), Errc::kNotFound);
+  EXPECT_THAT(s.error().message(), HasSubstr("/nonexistent/meshtalkd.toml"));
+}
+
+TEST(Config, BadFlagsAreNamed) {
+  EXPECT_THAT(resolve_args({"--bogus"}).error().message(), HasSubstr("unknown flag --bogus"));
+  EXPECT_THAT(resolve_args({"--threads"}).error().message(), HasSubstr("--threads needs a value"));
+  EXPECT_THAT(resolve_args({"--threads", "two"}).error().message(),
+              HasSubstr("--threads: 'two' is not a whole number"));
+  EXPECT_THAT(resolve_args({"stray"}).error().message(), HasSubstr("unexpected argument 'stray'"));
+  EXPECT_THAT(resolve_args({"--argmax=maybe"}).error().message(),
+              HasSubstr("--argmax: 'maybe' is not true or false"));
+}
+
+TEST(Config, ValidationNamesTheMissingOrConflictingKey) {
+  EXPECT_THAT(resolve_args({"--model", "m.pt"}).error().message(), HasSubstr("no audio source"));
+  EXPECT_THAT(resolve_args({"--audio", "sim:silence"}).error().message(), HasSubstr("no model"));
+  EXPECT_THAT(resolve_args({"--audio", "sim:silence", "--model", "m", "--gpio", "gpiochip0"})
+                  .error()
+                  .message(),
+              HasSubstr("'gpiochip0' is not gpiod:CHIP, sim or none"));
+  EXPECT_THAT(
+      resolve_args({"--audio", "sim:silence", "--model", "m", "--gpio", "sim", "--led-line", "0"})
+          .error()
+          .message(),
+      HasSubstr("gpio.mute_line and gpio.led_line are both line 0"));
+  EXPECT_THAT(resolve_args({"--audio", "sim:silence", "--model", "m", "--shm", "meshtalk"})
+                  .error()
+                  .message(),
+              HasSubstr("must start with '/'"));
+  EXPECT_THAT(resolve_args({"--audio", "alsa:default", "--model", "m", "--faults", "loss@1+1"})
+                  .error()
+                  .message(),
+              HasSubstr("fault injection needs a sim: source"));
+}
+
+TEST(Config, ValidationErrorsOfAFileNameTheFile) {
+  TempFile f("[model]\npath = \"m.pt\"\n");
+  auto sut = resolve_args({"--config", f.path()});
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("(configuration " + f.path() + ")"));
+}
+
+TEST(Config, TomlOutputReadsBackToTheSameConfiguration) {
+  Config c;
+  c.audio_source = "sim:talker:3";
+  c.model_path = "/m \"quoted\".pt";
+  c.seed = 18446744073709551615ull >> 1;
+  c.mute_mode = MuteMode::kStop;
+  c.speech_threshold_dbfs = -37.25;
+  TempFile f(to_toml(c));
+  Config sut;
+  ASSERT_TRUE(load_config_file(f.path(), &sut).ok());
+  sut.config_file.clear();
+  EXPECT_EQ(sut, c);
+}
+
+TEST(Config, ChangedKeysListsExactlyTheKeysThatDiffer) {
+  Config a, b;
+  b.seed = 5;
+  b.slots = 8;
+  EXPECT_EQ(changed_keys(a, b), (std::vector<std::string>{"model.seed", "shm.slots"}));
+  EXPECT_TRUE(changed_keys(a, a).empty());
+}
+
+TEST(Config, EveryKeyHasAFlagAndTheExampleFileAndTheManualHaveEveryKey) {
+  const std::string example_path = kSource + "/firmware-host/daemon/meshtalkd.toml";
+  const std::string manual = read_all(kSource + "/docs/daemon.md");
+  const std::string example = read_all(example_path);
+  Config parsed;
+  ASSERT_TRUE(load_config_file(example_path, &parsed).ok());
+  for (const ConfigKey& k : config_keys()) {
+    EXPECT_EQ(find_key_by_flag(k.flag), &k) << k.dotted();
+    EXPECT_THAT(example, HasSubstr(std::string(k.name) + " = ")) << k.dotted();
+    EXPECT_THAT(manual, HasSubstr("`" + k.dotted() + "`")) << k.dotted();
+    EXPECT_THAT(manual, HasSubstr("`" + std::string(k.flag))) << k.flag;
+  }
+}
+
+TEST(Config, TheExampleFileHoldsTheDefaultsBesidesItsPaths) {
+  Config sut;
+  ASSERT_TRUE(load_config_file(kSource + "/firmware-host/daemon/meshtalkd.toml", &sut).ok());
+  const Config defaults;
+  for (const std::string& k : changed_keys(defaults, sut))
+    EXPECT_THAT(k, ::testing::AnyOf("audio.source", "model.path", "model.int8_fallback")) << k;
+}
+
+TEST(Config, UsageListsEveryFlag) {
+  const std::string sut = usage();
+  for (const ConfigKey& k : config_keys()) EXPECT_THAT(sut, HasSubstr(k.flag));
+  EXPECT_THAT(sut, HasSubstr("--check-config"));
+}
+
+}  // namespace
+}  // namespace mt::daemon

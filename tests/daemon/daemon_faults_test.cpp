@@ -1,0 +1,244 @@
+// Faults the daemon survives, on simulated devices with a fast-forward clock: a microphone
+// unplugged and back, overrun storms, a stalled device, bad models at reload, readers that
+// lag. (Real-time faults, CPU starvation and readers killed mid-read, which need other
+// processes, are in daemon_integration_test.cpp.)
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include "daemon_test_util.h"
+#include "mt/facekit/mesh_io.h"
+
+namespace mt::daemon {
+namespace {
+
+using testing::babble_clip;
+using testing::DaemonRig;
+using testing::FrameRecord;
+using ::testing::HasSubstr;
+using testing::RigOptions;
+
+constexpr auto kLong = std::chrono::milliseconds(60000);
+
+uint64_t count_flag(const std::vector<FrameRecord>& frames, uint32_t flag, std::size_t from = 0,
+                    std::size_t to = SIZE_MAX) {
+  uint64_t n = 0;
+  for (std::size_t i = from; i < std::min(to, frames.size()); ++i)
+    n += (frames[i].flags & flag) != 0;
+  return n;
+}
+
+void expect_contiguous(const std::vector<FrameRecord>& frames) {
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    ASSERT_EQ(frames[i].number, i) << "frame numbers must not skip or repeat";
+  }
+}
+
+// ---- the microphone ---------------------------------------------------------------------------
+
+TEST(DaemonFaults, AnUnpluggedMicrophoneIsBridgedWithSilenceAndComesBack) {
+  RigOptions o;
+  o.clip = babble_clip(4.0);
+  o.faults = "loss@1+1";
+  DaemonRig rig("unplug", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  const DaemonStats st = rig.sut().stats();
+  expect_contiguous(frames);
+  EXPECT_EQ(st.device_losses, 1u);
+  EXPECT_EQ(st.audio_overruns, 0u);
+  // The second without a microphone became ~30 frames of silence, flagged degraded: the
+  // timeline went on, so the clip still gives its 120 frames.
+  EXPECT_NEAR(static_cast<double>(frames.size()), 120.0, 4.0);
+  EXPECT_GE(st.frames_degraded, 25u);
+  EXPECT_LE(st.frames_degraded, 45u);
+  EXPECT_EQ(count_flag(frames, MT_SHM_FLAG_DEGRADED, 0, 25), 0u) << "before the unplug";
+  EXPECT_EQ(count_flag(frames, MT_SHM_FLAG_DEGRADED, frames.size() - 30), 0u) << "after it is back";
+  EXPECT_GT(count_flag(frames, MT_SHM_FLAG_SPEECH, frames.size() - 30), 0u);
+}
+
+TEST(DaemonFaults, AnOverrunStormIsCountedAndEveryGapFilled) {
+  std::string storm;
+  for (int i = 0; i < 10; ++i) storm += "overrun@" + std::to_string(0.5 + 0.25 * i) + "+0.05; ";
+  RigOptions o;
+  o.clip = babble_clip(4.0);
+  o.faults = storm;
+  DaemonRig rig("storm", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  const DaemonStats st = rig.sut().stats();
+  expect_contiguous(frames);
+  EXPECT_EQ(st.audio_overruns, 10u);
+  EXPECT_GE(st.frames_degraded, 10u);
+  EXPECT_NEAR(static_cast<double>(frames.size()), 120.0, 4.0);
+  EXPECT_EQ(st.animator_resets, 0u) << "short gaps are filled, not a new utterance";
+}
+
+TEST(DaemonFaults, AStalledDeviceIsBridgedWithSilenceAndLateAudioIsDropped) {
+  RigOptions o;
+  o.clip = babble_clip(5.0);
+  o.faults = "stall@1+1.5";
+  DaemonRig rig("stall", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  const DaemonStats st = rig.sut().stats();
+  expect_contiguous(frames);
+  // 1.5 s of stall: after stall_ms (200 ms) the face goes on on silence, ~39 frames.
+  EXPECT_GE(st.frames_degraded, 30u) << "the stall, after stall_ms, is silence flagged degraded";
+  EXPECT_LE(st.frames_degraded, 50u);
+  // A stall longer than the device buffer makes the device itself overrun when it resumes.
+  EXPECT_LE(st.audio_overruns, 1u);
+  EXPECT_GE(frames.size(), 100u);
+  EXPECT_EQ(count_flag(frames, MT_SHM_FLAG_DEGRADED, frames.size() - 30), 0u) << "after the stall";
+  std::size_t last_degraded = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    if (frames[i].flags & MT_SHM_FLAG_DEGRADED) last_degraded = i;
+  EXPECT_GT(count_flag(frames, MT_SHM_FLAG_SPEECH, last_degraded + 1), 5u)
+      << "speech after the stall";
+}
+
+// ---- reloads ------------------------------------------------------------------------------------
+
+class DaemonReload : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    RigOptions o;
+    o.loop = true;
+    rig_ = std::make_unique<DaemonRig>("reload", o);
+    ASSERT_TRUE(rig_->start().ok());
+    ASSERT_TRUE(rig_->log().wait_for(30, kLong));
+  }
+  // The daemon keeps publishing: `n` more frames arrive.
+  void expect_frames_keep_coming(std::size_t n = 30) {
+    EXPECT_TRUE(rig_->log().wait_for(rig_->log().size() + n, kLong));
+  }
+  std::unique_ptr<DaemonRig> rig_;
+};
+
+TEST_F(DaemonReload, AMissingModelIsRefusedAndTheOldOneKeepsRunning) {
+  Config next = rig_->config();
+  next.model_path = "/nonexistent/model.pt";
+  const std::string before = rig_->sut().stats().model;
+
+  const Status sut = rig_->sut().reload(next);
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.code(), Errc::kNotFound);
+  EXPECT_THAT(sut.error().message(), HasSubstr("/nonexistent/model.pt"));
+  EXPECT_EQ(rig_->sut().stats().reloads_refused, 1u);
+  EXPECT_EQ(rig_->sut().stats().model, before);
+  expect_frames_keep_coming();
+}
+
+TEST_F(DaemonReload, ACorruptModelIsRefusedAndTheOldOneKeepsRunning) {
+  const std::string garbage = "/tmp/mt-daemon-corrupt-" + std::to_string(::getpid()) + ".pt";
+  std::ofstream(garbage) << "this is not a TorchScript archive";
+  Config next = rig_->config();
+  next.model_path = garbage;
+
+  const Status sut = rig_->sut().reload(next);
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr(garbage));
+  expect_frames_keep_coming();
+  const auto frames = rig_->log().frames();
+  expect_contiguous(frames);
+  std::filesystem::remove(garbage);
+}
+
+TEST_F(DaemonReload, AFaceOfAnotherTopologyIsRefused) {
+  const std::string ply = "/tmp/mt-daemon-reload-grid-" + std::to_string(::getpid()) + ".ply";
+  ASSERT_TRUE(facekit::write_mesh(ply, std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0},
+                                  std::vector<uint32_t>{0, 1, 2})
+                  .ok());
+  Config next = rig_->config();
+  next.template_path = ply;
+
+  const Status sut = rig_->sut().reload(next);
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr(ply));
+  EXPECT_EQ(rig_->sut().stats().reloads_refused, 1u);
+  expect_frames_keep_coming();
+  std::filesystem::remove(ply);
+}
+
+TEST_F(DaemonReload, ANewSeedTakesOverWithoutAHoleInTheFrames) {
+  Config next = rig_->config();
+  next.seed = 9;
+
+  const Status sut = rig_->sut().reload(next);
+
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  expect_frames_keep_coming(60);
+  const auto frames = rig_->log().frames();
+  expect_contiguous(frames);
+  for (std::size_t i = 1; i < frames.size(); ++i) {
+    const int64_t step = frames[i].capture_ns - frames[i - 1].capture_ns;
+    EXPECT_GT(step, 0) << "frame " << i;
+    EXPECT_LT(step, 70 * kNsPerMs) << "frame " << i << ": a hole in the face's timeline";
+  }
+  EXPECT_EQ(count_flag(frames, MT_SHM_FLAG_DEGRADED), 0u);
+  EXPECT_EQ(rig_->sut().stats().reloads, 1u);
+}
+
+TEST_F(DaemonReload, AnotherModelFileIsLoadedAndTakesOver) {
+  Config next = rig_->config();
+  next.model_path = testing::kInt8Model;
+
+  const Status sut = rig_->sut().reload(next);
+
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_THAT(rig_->sut().stats().model, HasSubstr("model_int8.pt (int8"));
+  expect_frames_keep_coming();
+  expect_contiguous(rig_->log().frames());
+}
+
+// ---- readers ------------------------------------------------------------------------------------
+
+TEST(DaemonReaders, ASlowReaderMissesFramesButNeverGetsATornOneNorSlowsTheDaemon) {
+  RigOptions o;
+  o.loop = true;
+  DaemonRig rig("slow", o);
+  ASSERT_TRUE(rig.start().ok());
+  mt_client* c = nullptr;
+  ASSERT_EQ(mt_client_open(rig.segment().c_str(), &c, nullptr, 0), MT_CLIENT_OK);
+  std::vector<float> positions(std::size_t{mt_client_vertex_count(c)} * 3);
+  std::map<uint64_t, uint64_t> read;  // frame number → checksum of the copy
+  for (int i = 0; i < 15; ++i) {
+    mt_frame_info info{};
+    if (mt_client_wait_newer(c, MT_CLIENT_ANY_FRAME, 1000, positions.data(), positions.size(),
+                             &info) == MT_CLIENT_OK)
+      read[info.frame_number] = testing::checksum(positions);
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));  // far slower than the daemon
+  }
+  mt_client_close(c);
+  rig.sut().stop();
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  ASSERT_GE(read.size(), 10u);
+  for (const auto& [number, sum] : read) {
+    ASSERT_LT(number, frames.size());
+    EXPECT_EQ(sum, frames[number].checksum) << "frame " << number;
+  }
+  EXPECT_GT(frames.size(), read.size() * 2) << "the daemon did not wait for the reader";
+  expect_contiguous(frames);
+}
+
+}  // namespace
+}  // namespace mt::daemon

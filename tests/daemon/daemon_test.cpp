@@ -1,0 +1,207 @@
+// The daemon's pipeline on simulated devices, in this process, on a fast-forward clock:
+// microphone → ring → Animator → segment, what it publishes and how a reader sees it.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "daemon_test_util.h"
+#include "mt/facekit/mesh_io.h"
+#include "mt/inference/animator.h"
+
+namespace mt::daemon {
+namespace {
+
+using testing::babble_clip;
+using testing::DaemonRig;
+using testing::FrameRecord;
+using ::testing::HasSubstr;
+using testing::RigOptions;
+using testing::SegmentReader;
+
+// Frames a finite clip of n samples gives: the Animator's push + finish contract.
+uint64_t frames_for(std::size_t samples) { return samples * 30 / 16000; }
+
+TEST(DaemonPipeline, PublishesOneFramePerThirtiethOfASecondNumberedWithoutGaps) {
+  RigOptions o;
+  o.clip = babble_clip(3.0);
+  DaemonRig rig("rate", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  const Status result = rig.sut().wait();  // the clip ends: the daemon finishes and stops
+
+  EXPECT_TRUE(result.ok()) << result.error().message();
+  const std::vector<FrameRecord> frames = rig.log().frames();
+  ASSERT_EQ(frames.size(), frames_for(o.clip.samples.size()));
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    EXPECT_EQ(frames[i].number, i);
+    if (i > 0) {
+      const int64_t step = frames[i].capture_ns - frames[i - 1].capture_ns;
+      EXPECT_NEAR(static_cast<double>(step), 1e9 / 30, 1e5) << "frame " << i;
+    }
+  }
+  const DaemonStats st = rig.sut().stats();
+  EXPECT_EQ(st.frames_published, frames.size());
+  EXPECT_EQ(st.frames_dropped, 0u);
+  EXPECT_EQ(st.frames_degraded, 0u);
+  EXPECT_EQ(st.frames_muted, 0u);
+  EXPECT_GT(st.frames_speech, 10u);   // babble has phrases...
+  EXPECT_GT(st.frames_silence, 10u);  // ...and pauses
+  EXPECT_EQ(st.frames_speech + st.frames_silence, frames.size());
+}
+
+TEST(DaemonPipeline, FramesAreTheModelsOwnStreamingOutputForTheSameSeed) {
+  RigOptions o;
+  o.clip = babble_clip(2.0, 11);
+  o.keep_positions = true;
+  o.configure = [](Config& c) { c.seed = 5; };
+  DaemonRig rig("parity", o);
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.sut().wait().ok());
+  // The same audio through an Animator of our own, in one block.
+  const Assets& assets = testing::shared_assets();
+  auto reference = inference::Animator::create(assets.model, assets.template_positions, {5, false});
+  ASSERT_TRUE(reference.ok());
+  std::vector<std::vector<float>> expected;
+  auto keep = [&](const inference::AnimatedFrame& f) {
+    expected.emplace_back(f.positions.begin(), f.positions.end());
+  };
+  ASSERT_TRUE((*reference)->push(o.clip.samples, 0, keep).ok());
+  ASSERT_TRUE((*reference)->finish(keep).ok());
+
+  const auto got = rig.log().positions();
+
+  ASSERT_EQ(got.size(), expected.size());
+  float worst = 0;
+  for (std::size_t f = 0; f < got.size(); ++f)
+    for (std::size_t i = 0; i < got[f].size(); ++i)
+      worst = std::max(worst, std::abs(got[f][i] - expected[f][i]));
+  EXPECT_LT(worst, 1e-3f) << "mm";
+}
+
+TEST(DaemonPipeline, OnSilenceTheFaceStaysAliveNeverFrozen) {
+  RigOptions o;
+  o.clip = testing::silence_clip(3.0);
+  o.keep_positions = true;
+  DaemonRig rig("alive", o);
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  const auto positions = rig.log().positions();
+
+  ASSERT_GT(frames.size(), 60u);
+  for (const FrameRecord& f : frames) EXPECT_EQ(f.flags, MT_SHM_FLAG_SILENCE) << f.number;
+  // Sampling from silence moves the face a little: consecutive frames are never all equal.
+  float largest_motion = 0;
+  for (std::size_t f = 1; f < positions.size(); ++f)
+    for (std::size_t i = 0; i < positions[f].size(); ++i)
+      largest_motion = std::max(largest_motion, std::abs(positions[f][i] - positions[f - 1][i]));
+  EXPECT_GT(largest_motion, 0.01f) << "mm between frames";
+}
+
+TEST(DaemonPipeline, AReaderSeesEveryFrameWholeInOrderAndTheStatistics) {
+  RigOptions o;
+  o.clip = babble_clip(4.0);
+  o.configure = [](Config& c) {
+    c.slots = 512;  // a fast-forward daemon outpaces a descheduled reader by far
+    c.status_interval_ms = 500;
+  };
+  DaemonRig rig("reader", o);
+  SegmentReader reader(rig.segment());  // attaches as soon as the daemon creates the segment
+  // The client API hands out the latest frame: a reader descheduled while the fast-forward
+  // daemon publishes would skip some. Pace the daemon to the reader, as real time would.
+  rig.log().set_tap([&](const PublishedFrame& f) {
+    (void)reader.wait_seen(f.frame_number, std::chrono::milliseconds(2000));
+  });
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.sut().wait().ok());
+  ASSERT_TRUE(DaemonRig::eventually([&] { return reader.seen().size() >= rig.log().size(); }));
+  reader.stop();
+
+  const auto published = rig.log().frames();
+  const auto seen = reader.seen();
+  ASSERT_EQ(seen.size(), published.size());
+  for (std::size_t i = 0; i < seen.size(); ++i) {
+    EXPECT_EQ(seen[i].number, published[i].number);
+    EXPECT_EQ(seen[i].checksum, published[i].checksum) << "frame " << i << " torn";
+    EXPECT_EQ(seen[i].flags, published[i].flags);
+  }
+  const mt_client_stats st = reader.last_stats();
+  EXPECT_EQ(st.frames_published, published.size());
+  EXPECT_EQ(st.frames_dropped, 0u);
+  EXPECT_EQ(st.audio_overruns, 0u);
+  EXPECT_GT(st.latency_p50_us, 100'000u);  // the model's look-ahead alone is 125 ms
+  EXPECT_GE(st.latency_p99_us, st.latency_p50_us);
+}
+
+TEST(DaemonAssets, ATemplateOfAnotherTopologyIsRefusedNamingIt) {
+  const std::string ply = "/tmp/mt-daemon-grid-" + std::to_string(::getpid()) + ".ply";
+  const std::vector<float> grid = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0};
+  const std::vector<uint32_t> tris = {0, 1, 3, 0, 3, 2};
+  ASSERT_TRUE(facekit::write_mesh(ply, grid, tris).ok());
+  Config c = testing::base_config("topology");
+  c.template_path = ply;
+
+  auto sut = load_assets(c, &testing::shared_assets());
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kInvalidArgument);
+  EXPECT_THAT(sut.error().message(), HasSubstr(ply));
+  std::remove(ply.c_str());
+}
+
+TEST(DaemonAssets, TheSameModelFileIsNotLoadedTwice) {
+  const Assets& first = testing::shared_assets();
+  Config c = testing::base_config("reuse");
+
+  auto sut = load_assets(c, &first);
+
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_EQ(sut->model.get(), first.model.get());
+  EXPECT_EQ(sut->template_positions, first.template_positions);
+}
+
+TEST(DaemonAssets, AMissingModelWithAFallbackRunsTheFallbackDegraded) {
+  Config c = testing::base_config("fallback");
+  c.model_path = "/nonexistent/model_int8.pt";
+  c.int8_fallback = testing::kFloatModel;
+
+  auto sut = load_assets(c);
+
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_TRUE(sut->fell_back);
+  EXPECT_THAT(sut->fallback_reason, HasSubstr("/nonexistent/model_int8.pt"));
+  EXPECT_THAT(sut->describe(), HasSubstr("fallback"));
+}
+
+TEST(DaemonAssets, ErrorsNameTheModelOrTemplateFile) {
+  Config missing = testing::base_config("missing");
+  missing.model_path = "/nonexistent/model.pt";
+  Config bad_template = testing::base_config("template");
+  bad_template.template_path = "/nonexistent/face.obj";
+
+  auto m = load_assets(missing);
+  auto t = load_assets(bad_template, &testing::shared_assets());
+
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().code(), Errc::kNotFound);
+  EXPECT_THAT(m.error().message(), HasSubstr("/nonexistent/model.pt"));
+  ASSERT_FALSE(t.ok());
+  EXPECT_THAT(t.error().message(), HasSubstr("/nonexistent/face.obj"));
+}
+
+TEST(DaemonAssets, CheckEverythingSummarisesAGoodConfiguration) {
+  Config c = testing::base_config("check");
+  c.audio_source = "sim:tone:300";
+  c.gpio = "sim";
+
+  auto sut = check_everything(c);
+
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_THAT(*sut, HasSubstr("configuration OK"));
+  EXPECT_THAT(*sut, HasSubstr("6706 vertices"));
+}
+
+}  // namespace
+}  // namespace mt::daemon

@@ -1,0 +1,181 @@
+#include "process_util.h"
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <cstring>
+
+extern "C" char** environ;
+
+namespace mt::daemon::testing {
+namespace {
+
+// Writers never unlink their "<name>.lock" (mt/shm/writer.h): remove this process's at the end.
+class RemoveTestSegments : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    const std::string mine = "-" + std::to_string(::getpid()) + "-";
+    DIR* dir = ::opendir("/dev/shm");
+    if (dir == nullptr) return;
+    while (dirent* e = ::readdir(dir)) {
+      const std::string n = e->d_name;
+      if (n.rfind("mt-test-daemon-", 0) == 0 && n.find(mine) != std::string::npos)
+        ::shm_unlink(("/" + n).c_str());
+    }
+    ::closedir(dir);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveTestSegments =
+    ::testing::AddGlobalTestEnvironment(new RemoveTestSegments);
+
+}  // namespace
+
+std::string unique_segment(const std::string& tag) {
+  static std::atomic<int> counter{0};
+  return "/mt-test-daemon-" + tag + "-" + std::to_string(::getpid()) + "-" +
+         std::to_string(counter++);
+}
+
+double json_number(const std::string& text, const std::string& key, bool last) {
+  const std::string needle = "\"" + key + "\":";
+  const std::size_t at = last ? text.rfind(needle) : text.find(needle);
+  if (at == std::string::npos) return -1;
+  const char* p = text.c_str() + at + needle.size();
+  char* end = nullptr;
+  const double v = std::strtod(p, &end);
+  return end == p ? -1 : v;
+}
+
+bool eventually(const std::function<bool()>& pred, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!pred()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return true;
+}
+
+std::unique_ptr<Child> Child::spawn(const std::string& program,
+                                    const std::vector<std::string>& args,
+                                    const std::vector<std::string>& env) {
+  int out[2], err[2];
+  if (::pipe2(out, O_CLOEXEC) != 0 || ::pipe2(err, O_CLOEXEC) != 0) return nullptr;
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
+  posix_spawn_file_actions_adddup2(&fa, err[1], STDERR_FILENO);
+  std::vector<std::string> argv_s{program};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::vector<std::string> env_s;
+  for (char** e = environ; *e != nullptr; ++e) env_s.emplace_back(*e);
+  env_s.insert(env_s.end(), env.begin(), env.end());
+  std::vector<char*> envp;
+  for (auto& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  // The child must not inherit a blocked signal mask from a daemon test.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t none;
+  sigemptyset(&none);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
+  std::unique_ptr<Child> c(new Child());
+  const int rc = ::posix_spawn(&c->pid_, program.c_str(), &fa, &attr, argv.data(), envp.data());
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&attr);
+  ::close(out[1]);
+  ::close(err[1]);
+  if (rc != 0) {
+    ::close(out[0]);
+    ::close(err[0]);
+    ADD_FAILURE() << "posix_spawn " << program << ": " << std::strerror(rc);
+    return nullptr;
+  }
+  c->out_fd_ = out[0];
+  c->err_fd_ = err[0];
+  c->reader_ = std::thread([p = c.get()] { p->collect(); });
+  return c;
+}
+
+void Child::collect() {
+  pollfd fds[2] = {{out_fd_, POLLIN, 0}, {err_fd_, POLLIN, 0}};
+  int open_fds = 2;
+  while (open_fds > 0) {
+    if (::poll(fds, 2, 100) <= 0) continue;
+    for (int i = 0; i < 2; ++i) {
+      if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP | POLLERR)) == 0) continue;
+      char buf[4096];
+      const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
+      if (n <= 0) {
+        ::close(fds[i].fd);
+        fds[i].fd = -1;
+        --open_fds;
+      } else {
+        std::lock_guard lock(mu_);
+        (i == 0 ? out_ : err_).append(buf, static_cast<std::size_t>(n));
+      }
+    }
+  }
+  done_ = true;
+}
+
+Child::~Child() {
+  if (!reaped_ && pid_ > 0) {
+    ::kill(pid_, SIGKILL);
+    (void)wait(std::chrono::milliseconds(5000));
+  }
+  if (reader_.joinable()) reader_.join();
+}
+
+void Child::signal(int signo) const { ::kill(pid_, signo); }
+
+int Child::wait(std::chrono::milliseconds timeout) {
+  if (reaped_) return code_;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  int status = 0;
+  for (;;) {
+    const pid_t r = ::waitpid(pid_, &status, WNOHANG);
+    if (r == pid_) break;
+    if (std::chrono::steady_clock::now() > deadline) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, &status, 0);
+      reaped_ = true;
+      code_ = -1;
+      if (reader_.joinable()) reader_.join();
+      return code_;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  reaped_ = true;
+  code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  if (reader_.joinable()) reader_.join();
+  return code_;
+}
+
+std::string Child::out() const {
+  std::lock_guard lock(mu_);
+  return out_;
+}
+
+std::string Child::err() const {
+  std::lock_guard lock(mu_);
+  return err_;
+}
+
+bool Child::wait_for_output(const std::string& text, std::chrono::milliseconds timeout) const {
+  return eventually([&] { return out().find(text) != std::string::npos || done_.load(); },
+                    timeout) &&
+         out().find(text) != std::string::npos;
+}
+
+}  // namespace mt::daemon::testing
