@@ -3,13 +3,12 @@
 # recordings, at real-time pace) -> the model -> the shared-memory segment; `meshtalk watch`
 # reports what a renderer receives, `meshtalk record` keeps the frames and `meshtalk render`
 # turns them into demo.mp4 with the sound.
-#   scripts/demo.sh [SECONDS]
+#   scripts/demo.sh
 # Model: models/model_int8.pt when the shipped default model is there (issue 7: not yet),
 # otherwise the tiny test model (made once by tests/runtime/make_test_models.sh, about
 # 2 minutes; it moves the face, but is far from good lips).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-seconds=${1:-10}
 
 scripts/setup.sh
 if [ ! -f build/build.ninja ]; then
@@ -29,23 +28,27 @@ if [ ! -f "$model" ]; then
 fi
 
 shm=/meshtalk-demo-$$
-wav=/usr/share/sounds/alsa/Front_Center.wav
 out=${DEMO_OUT:-$PWD/demo}
 rm -rf "$out/frames"
 mkdir -p "$out"
-build/bin/meshtalkd --model "$model" --audio "sim:$wav" --loop --gpio none --shm "$shm" &
-daemon=$!
-trap 'kill $daemon 2>/dev/null || true' EXIT
-frames=$(( seconds * 30 ))
-build/bin/meshtalk record --shm "$shm" --out "$out/frames" --frames "$frames" --wait-ms 30000 \
-  --timeout-ms 5000 --json > "$out/record.json" &
+# Real speech no one here made: the alsa-utils recordings, one after another (about 8 s).
+sounds=/usr/share/sounds/alsa
+wav=$out/speech.wav
+ffmpeg -loglevel error -y -i $sounds/Front_Center.wav -i $sounds/Front_Left.wav \
+  -i $sounds/Front_Right.wav -i $sounds/Rear_Center.wav -i $sounds/Side_Left.wav \
+  -filter_complex concat=n=5:v=0:a=1 -ar 16000 -ac 1 "$wav"
+
+build/bin/meshtalk record --shm "$shm" --out "$out/frames" --frames 0 --wait-ms 60000 \
+  --timeout-ms -1 --json > "$out/record.json" &
 recorder=$!
-build/bin/meshtalk watch --shm "$shm" --frames "$frames" --timeout-ms 5000 --wait-ms 30000
-wait $recorder
-kill -TERM $daemon
-wait $daemon || true
+build/bin/meshtalk watch --shm "$shm" --timeout-ms -1 --wait-ms 60000 &
+watcher=$!
+trap 'kill $recorder $watcher 2>/dev/null || true' EXIT
+# The daemon stops by itself (exit 0) after the last frame of a sim: file.
+build/bin/meshtalkd --model "$model" --audio "sim:$wav" --gpio none --shm "$shm"
+kill -INT $recorder $watcher
+wait $recorder $watcher || true
 trap - EXIT
 echo "demo: rendering $out/demo.mp4..."
-# The sound of the recording, as long as the frames (the clip loops in the daemon).
 build/bin/meshtalk render --meshes "$out/frames" --out "$out/demo.mp4" --audio "$wav" --quiet
 echo "demo: the video is $out/demo.mp4 (model $model; frames in $out/frames)"
