@@ -95,6 +95,11 @@ double json_number(const std::string& json, const std::string& key) {
 
 // Publishes frames from another thread until stopped, every `period`, skipping the numbers
 // in [skip_from, skip_to).
+// Longer than `meshtalk` takes to start on a loaded machine under the sanitizers (it loads
+// libtorch for its model commands): tests that must see a reader attached before the first
+// frame start it with --wait-ms and create the segment after this.
+constexpr std::chrono::milliseconds kWatchStartup{4000};
+
 class Publisher {
  public:
   Publisher(Writer& w, std::chrono::milliseconds period, uint64_t skip_from = 0,
@@ -188,15 +193,20 @@ TEST(MeshtalkCli, WatchFailsWhenNoFrameArrivesInTime) {
 
 TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
   const std::string name = unique_name("cli-watch");
-  auto writer = Writer::create(grid_options(name));
-  ASSERT_TRUE(writer.ok());
   // Frames 0, 1, 2, ... every 50 ms with 40..44 left out: 60 frames seen means 5 missed.
   // The pace leaves a loaded CI machine (sanitizer builds, tests in parallel) time to keep up:
   // a reader that falls a frame behind reads the latest and counts the skipped ones as missed.
   auto run = std::async(std::launch::async, [&] {
-    return meshtalk({"watch", "--shm", name, "--frames", "60", "--json", "--timeout-ms", "5000"});
+    return meshtalk({"watch", "--shm", name, "--frames", "60", "--json", "--timeout-ms", "5000",
+                     "--wait-ms", "30000"});
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // let it attach before frame 0
+  // watch must be attached before frame 0. It starts slowly (meshtalk loads libtorch: seconds
+  // under the sanitizers), so create the segment only once it is surely waiting for it; it
+  // then attaches within its 20 ms polling interval.
+  std::this_thread::sleep_for(kWatchStartup);
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   Publisher publisher(**writer, std::chrono::milliseconds(50), 40, 45);
 
   const Outcome sut = run.get();
@@ -240,13 +250,16 @@ TEST(MeshtalkCli, WatchJsonReportsTheWritersStatisticsFromTheHeader) {
 
 TEST(MeshtalkCli, WatchFollowsARestartedWriter) {
   const std::string name = unique_name("cli-restart");
+  auto run = std::async(std::launch::async, [&] {
+    return meshtalk({"watch", "--shm", name, "--frames", "20", "--json", "--timeout-ms", "5000",
+                     "--wait-ms", "30000"});
+  });
+  // As in WatchJsonCountsFramesAndGaps: the segment appears once watch is waiting for it, and
+  // a pace slow enough for a loaded machine keeps missed at 0.
+  std::this_thread::sleep_for(kWatchStartup);
   auto writer = Writer::create(grid_options(name));
   ASSERT_TRUE(writer.ok());
-  auto run = std::async(std::launch::async, [&] {
-    return meshtalk({"watch", "--shm", name, "--frames", "20", "--json", "--timeout-ms", "5000"});
-  });
-  // A pace slow enough for a loaded machine: missed must stay 0 (see WatchJsonCountsFramesAndGaps).
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   for (uint64_t f = 0; f < 10; ++f) {
     ASSERT_TRUE((*writer)->publish({f, monotonic_now_ns(), 0}, frame_positions(f, 64)).ok());
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -273,7 +286,7 @@ TEST(MeshtalkCli, WatchStopsOnSigintAndStillSummarises) {
   // The signal must come after watch has installed its handler: meshtalk loads libtorch (for
   // its model commands) at start-up, which takes a second or more on a loaded machine.
   const Outcome sut = meshtalk({"watch", "--shm", name, "--json", "--timeout-ms", "-1"},
-                               std::chrono::milliseconds(3000));
+                               kWatchStartup);
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
   EXPECT_GT(json_number(sut.out, "frames"), 5);
