@@ -8,6 +8,7 @@
 #include "args.h"
 #include "commands.h"
 #include "frame_stream.h"
+#include "model_io.h"
 #include "meshtalk/shm_layout.h"
 #include "mt/core/clock.h"
 #include "mt/core/json.h"
@@ -25,18 +26,6 @@ constexpr int kRate = 16000;
 constexpr int kFps = 30;
 // A frame is speech when its RMS is above -40 dBFS.
 constexpr double kSpeechRms = 0.01;
-
-Expected<facekit::Mesh> load_template(const std::string& mesh_path, const std::string& facekit_dir) {
-  if (!mesh_path.empty()) return facekit::read_mesh(mesh_path);
-  auto dir = facekit::find_facekit_dir(facekit_dir);
-  if (!dir.ok()) return dir.error();
-  auto model = facekit::FaceModel::load(*dir);
-  if (!model.ok()) return model.error();
-  facekit::Mesh m;
-  m.positions.assign(model->neutral().begin(), model->neutral().end());
-  m.triangles.assign(model->triangles().begin(), model->triangles().end());
-  return m;
-}
 
 // First stream sample of frame k, the smallest p with p * 30 / 16000 == k.
 uint64_t frame_start(uint64_t k) { return (k * kRate + kFps - 1) / kFps; }
