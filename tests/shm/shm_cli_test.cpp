@@ -167,7 +167,8 @@ TEST(MeshtalkCli, WatchWaitsForASegmentThatAppearsLaterAndGivesUpNamingTheWait) 
   const Outcome absent = meshtalk({"watch", "--shm", name, "--wait-ms", "300"});
   EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(300));
   EXPECT_EQ(absent.exit_code, 1);
-  EXPECT_THAT(absent.err, HasSubstr("no segment " + name + ": is the daemon running? (waited 300 ms)"));
+  EXPECT_THAT(absent.err,
+              HasSubstr("no segment " + name + ": is the daemon running? (waited 300 ms)"));
 
   auto watcher = std::async(std::launch::async, [&] {
     return meshtalk({"watch", "--shm", name, "--frames", "1", "--json", "--wait-ms", "20000"});
@@ -236,7 +237,8 @@ TEST(MeshtalkCli, WatchJsonReportsTheWritersStatisticsFromTheHeader) {
   (*writer)->set_stats(stats);
   Publisher publisher(**writer, std::chrono::milliseconds(20));
 
-  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "5", "--json", "--timeout-ms", "5000"});
+  const Outcome sut =
+      meshtalk({"watch", "--shm", name, "--frames", "5", "--json", "--timeout-ms", "5000"});
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
   EXPECT_GE(json_number(sut.out, "frames_published"), 5);
@@ -245,7 +247,8 @@ TEST(MeshtalkCli, WatchJsonReportsTheWritersStatisticsFromTheHeader) {
   EXPECT_DOUBLE_EQ(json_number(sut.out, "latency_ms_p50"), 140.5);
   EXPECT_DOUBLE_EQ(json_number(sut.out, "latency_ms_p99"), 180.25);
   const Outcome human = meshtalk({"watch", "--shm", name, "--frames", "3", "--timeout-ms", "5000"});
-  EXPECT_THAT(human.out, HasSubstr("3 dropped, 2 audio overruns, latency p50 140.5 ms p99 180.2 ms"));
+  EXPECT_THAT(human.out,
+              HasSubstr("3 dropped, 2 audio overruns, latency p50 140.5 ms p99 180.2 ms"));
 }
 
 TEST(MeshtalkCli, WatchFollowsARestartedWriter) {
@@ -285,8 +288,8 @@ TEST(MeshtalkCli, WatchStopsOnSigintAndStillSummarises) {
 
   // The signal must come after watch has installed its handler: meshtalk loads libtorch (for
   // its model commands) at start-up, which takes a second or more on a loaded machine.
-  const Outcome sut = meshtalk({"watch", "--shm", name, "--json", "--timeout-ms", "-1"},
-                               kWatchStartup);
+  const Outcome sut =
+      meshtalk({"watch", "--shm", name, "--json", "--timeout-ms", "-1"}, kWatchStartup);
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
   EXPECT_GT(json_number(sut.out, "frames"), 5);
@@ -375,7 +378,8 @@ std::string write_grid_ply(const std::string& tag) {
   std::vector<OpenMesh::VertexHandle> v;
   for (int i = 0; i < 16; ++i) v.push_back(mesh.add_vertex({float(i % 4), float(i / 4), 0.0f}));
   const auto tris = testing::grid_triangles(4, 4);
-  for (std::size_t t = 0; t < tris.size(); t += 3) mesh.add_face(v[tris[t]], v[tris[t + 1]], v[tris[t + 2]]);
+  for (std::size_t t = 0; t < tris.size(); t += 3)
+    mesh.add_face(v[tris[t]], v[tris[t + 1]], v[tris[t + 2]]);
   EXPECT_TRUE(OpenMesh::IO::write_mesh(mesh, path.string()));
   return path.string();
 }
@@ -384,16 +388,19 @@ TEST(MeshtalkFeed, PublishesOneFramePerThirtiethOfASecondOfAudio) {
   const std::string name = unique_name("feed");
   const std::string ply = write_grid_ply("rate");
   auto feeder = std::async(std::launch::async, [&] {
-    return meshtalk({"feed", "--audio", "sim:babble:2", "--shm", name, "--mesh", ply,
-                     "--seconds", "3", "--json"});
+    return meshtalk({"feed", "--audio", "sim:babble:2", "--shm", name, "--mesh", ply, "--seconds",
+                     "8", "--json"});
   });
-  // watch waits for the feeder to create the segment (its start-up is slow on a loaded machine).
-  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "45", "--json", "--timeout-ms",
+  // watch waits for the feeder to create the segment (its start-up is slow on a loaded machine)
+  // and so attaches at an unknown point of the babble. Its phrases last at most 3 s and a pause
+  // of at least 0.3 s comes every 4 s, so any 4 s (120 frames) holds both speech and silence;
+  // 8 s of audio leave watch 4 s to attach.
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "120", "--json", "--timeout-ms",
                                 "3000", "--wait-ms", "30000"});
   const Outcome fed = feeder.get();
 
   EXPECT_EQ(sut.exit_code, 0) << sut.err;
-  EXPECT_EQ(json_number(sut.out, "frames"), 45);
+  EXPECT_EQ(json_number(sut.out, "frames"), 120);
   EXPECT_EQ(json_number(sut.out, "vertex_count"), 16);
   EXPECT_NEAR(json_number(sut.out, "fps"), 30, 3);
   EXPECT_GT(json_number(sut.out, "flags_speech"), 0);   // babble has phrases...
@@ -402,11 +409,11 @@ TEST(MeshtalkFeed, PublishesOneFramePerThirtiethOfASecondOfAudio) {
   EXPECT_LT(json_number(fed.out, "latency_ms_p50"), 100);
   // The microphone is paced in real time: a feeder starved of CPU for longer than the device
   // buffer (40 ms) overruns, as it would on a headset, and then frames are missing and
-  // flagged degraded. Without an overrun every frame of the 3 s must be there.
+  // flagged degraded. Without an overrun every frame of the 8 s must be there.
   if (json_number(fed.out, "overruns") == 0) {
     EXPECT_EQ(json_number(sut.out, "missed"), 0) << sut.out;
     EXPECT_EQ(json_number(sut.out, "flags_degraded"), 0);
-    EXPECT_NEAR(json_number(fed.out, "frames"), 90, 1);  // 3 s of audio
+    EXPECT_NEAR(json_number(fed.out, "frames"), 240, 1);  // 8 s of audio
   } else {
     EXPECT_GE(json_number(sut.out, "flags_degraded") + json_number(sut.out, "missed"), 1);
   }
@@ -417,8 +424,8 @@ TEST(MeshtalkFeed, LostAudioLeavesAGapAndFlagsTheNextFrameDegraded) {
   const std::string name = unique_name("feed-faults");
   const std::string ply = write_grid_ply("faults");
   auto feeder = std::async(std::launch::async, [&] {
-    return meshtalk({"feed", "--audio", "sim:tone:300", "--shm", name, "--mesh", ply,
-                     "--faults", "overrun@1+0.3", "--seconds", "2", "--json"});
+    return meshtalk({"feed", "--audio", "sim:tone:300", "--shm", name, "--mesh", ply, "--faults",
+                     "overrun@1+0.3", "--seconds", "2", "--json"});
   });
   const Outcome sut = meshtalk({"watch", "--shm", name, "--frames", "40", "--json", "--timeout-ms",
                                 "3000", "--wait-ms", "30000"});

@@ -2,6 +2,8 @@
 
 #include <espeak-ng/speak_lib.h>
 #include <fcntl.h>
+#include <signal.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -74,7 +76,16 @@ bool write_all(int fd, const void* data, std::size_t size) {
   return true;
 }
 
-[[noreturn]] void run_worker(int fd, const std::string& text, const Voice& voice) {
+// One request: this header, the espeak-ng voice name, the text; the worker's result pipe
+// travels with it as SCM_RIGHTS.
+struct Request {
+  int32_t rate_wpm, pitch, range, word_gap;
+  uint32_t name_chars, text_chars;
+};
+constexpr std::size_t kMaxRequest = 60 * 1024;  // below the socket's default send buffer
+
+[[noreturn]] void run_worker(int fd, const std::string& text, const std::string& espeak_name,
+                             const Request& voice) {
   WorkerOutput out;
   out.samples.reserve(static_cast<std::size_t>(kEspeakSampleRate) * 8);
   out.events.reserve(512);
@@ -83,7 +94,7 @@ bool write_all(int fd, const void* data, std::size_t size) {
   h.magic = kMagic;
   std::string phonemes;
   espeak_SetSynthCallback(synth_callback);
-  const espeak_ERROR vrc = espeak_SetVoiceByName(voice.espeak_name().c_str());
+  const espeak_ERROR vrc = espeak_SetVoiceByName(espeak_name.c_str());
   if (vrc != EE_OK) {
     h.status = kWorkerNoVoice;
     h.espeak_rc = vrc;
@@ -116,6 +127,75 @@ bool write_all(int fd, const void* data, std::size_t size) {
   ::_exit(ok ? 0 : 3);  // no atexit handlers, no static destructors, no leak check in the child
 }
 
+// ---- The helper ("zygote") process: forks one worker per request. ----
+//
+// fork() in a multi-threaded process copies only the calling thread; a lock another thread
+// held at that moment (the allocator's, under AddressSanitizer whose allocator has no fork
+// handlers in GCC 12) stays locked in the child for ever. So the process forks once, when
+// espeak-ng has been initialised (before the dataset generator starts its threads), and that
+// single-threaded helper forks the workers. The helper never synthesises, so every worker
+// starts from the same warm espeak-ng state.
+
+[[noreturn]] void run_zygote(int sock) {
+  // Ctrl-C, SIGTERM from systemd and the like are the parent's to handle: the helper ends
+  // when the parent's end of the socket closes, whatever way the parent ends.
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGPIPE}) ::signal(sig, SIG_IGN);
+  ::signal(SIGCHLD, SIG_IGN);  // workers are reaped by the kernel
+  sigset_t none;
+  sigemptyset(&none);
+  ::sigprocmask(SIG_SETMASK, &none, nullptr);
+  // Keep no descriptor of the parent's (pipes a caller waits to see closed, devices, segments).
+  if (sock != 3) {
+    ::dup2(sock, 3);
+    sock = 3;
+  }
+  ::close_range(4, ~0u, 0);
+  const int null_fd = ::open("/dev/null", O_RDWR);
+  if (null_fd >= 0) {
+    ::dup2(null_fd, 0);
+    ::dup2(null_fd, 1);
+    if (null_fd > 3) ::close(null_fd);
+  }
+  std::vector<char> buf(kMaxRequest);
+  for (;;) {
+    iovec iov{buf.data(), buf.size()};
+    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int))];
+    msghdr msg{};
+    msg.msg_iov = &iov;
+    msg.msg_iovlen = 1;
+    msg.msg_control = control;
+    msg.msg_controllen = sizeof(control);
+    const ssize_t n = ::recvmsg(sock, &msg, MSG_CMSG_CLOEXEC);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) ::_exit(0);  // the parent is gone
+    int fd = -1;
+    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+      if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_RIGHTS) {
+        std::memcpy(&fd, CMSG_DATA(c), sizeof(int));
+      }
+    }
+    Request r{};
+    if (fd < 0) continue;
+    if (static_cast<std::size_t>(n) < sizeof(r)) {
+      ::close(fd);  // the caller reads "ended early"
+      continue;
+    }
+    std::memcpy(&r, buf.data(), sizeof(r));
+    if (sizeof(r) + r.name_chars + r.text_chars != static_cast<std::size_t>(n)) {
+      ::close(fd);
+      continue;
+    }
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::close(sock);
+      const std::string name(buf.data() + sizeof(r), r.name_chars);
+      const std::string text(buf.data() + sizeof(r) + r.name_chars, r.text_chars);
+      run_worker(fd, text, name, r);
+    }
+    ::close(fd);  // fork failed: the caller reads "ended early"
+  }
+}
+
 // ---- The parent side. ----
 
 Status read_all(int fd, void* data, std::size_t size, const std::string& what) {
@@ -124,7 +204,10 @@ Status read_all(int fd, void* data, std::size_t size, const std::string& what) {
     const ssize_t n = ::read(fd, p, size);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) return errno_error("read", what, errno);
-    if (n == 0) return Error(Errc::kInternal, what + ": the espeak-ng worker ended early");
+    if (n == 0)
+      return Error(Errc::kInternal, what +
+                                        ": the espeak-ng worker ended before sending its result "
+                                        "(it crashed or could not be forked)");
     p += n;
     size -= static_cast<std::size_t>(n);
   }
@@ -336,8 +419,25 @@ Expected<Synthesizer*> Synthesizer::instance(const SpeechConfig& config) {
   if (espeak_SetVoiceByName("en-us") != EE_OK) {
     return Error(Errc::kNotFound, "espeak-ng data in " + where + " has no en-us voice");
   }
+  int sv[2];
+  if (::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0, sv) != 0) {
+    return errno_error("socketpair", "starting the espeak-ng helper process", errno);
+  }
+  const pid_t helper = ::fork();
+  if (helper < 0) {
+    const int e = errno;
+    ::close(sv[0]);
+    ::close(sv[1]);
+    return errno_error("fork", "starting the espeak-ng helper process", e);
+  }
+  if (helper == 0) {
+    ::close(sv[0]);
+    run_zygote(sv[1]);
+  }
+  ::close(sv[1]);
   auto* s = new Synthesizer();
   s->data_path_ = where;
+  s->helper_fd_ = sv[0];
   g_instance = s;
   g_init_request = config.data_path;
   std::atexit(terminate_espeak);
@@ -356,28 +456,50 @@ Expected<Utterance> Synthesizer::synthesize(const std::string& text, const Voice
                                       voice.variant + ")");
   }
   const std::string what = "synthesising with voice " + voice.describe();
+  const std::string name = voice.espeak_name();
+  if (sizeof(Request) + name.size() + text.size() > kMaxRequest) {
+    return Error(Errc::kInvalidArgument,
+                 what + ": the text is " + std::to_string(text.size()) + " bytes, more than the " +
+                     std::to_string(kMaxRequest / 1024) + " KiB one call takes; split it");
+  }
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return errno_error("pipe2", what, errno);
   UniqueFd rd(fds[0]), wr(fds[1]);
-  const pid_t pid = ::fork();
-  if (pid < 0) return errno_error("fork", what, errno);
-  if (pid == 0) {
-    ::close(fds[0]);
-    run_worker(fds[1], text, voice);
+  Request r{voice.rate_wpm,
+            voice.pitch,
+            voice.range,
+            voice.word_gap,
+            static_cast<uint32_t>(name.size()),
+            static_cast<uint32_t>(text.size())};
+  std::string payload(reinterpret_cast<const char*>(&r), sizeof(r));
+  payload += name;
+  payload += text;
+  iovec iov{payload.data(), payload.size()};
+  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int))] = {};
+  msghdr msg{};
+  msg.msg_iov = &iov;
+  msg.msg_iovlen = 1;
+  msg.msg_control = control;
+  msg.msg_controllen = sizeof(control);
+  cmsghdr* c = CMSG_FIRSTHDR(&msg);
+  c->cmsg_level = SOL_SOCKET;
+  c->cmsg_type = SCM_RIGHTS;
+  c->cmsg_len = CMSG_LEN(sizeof(int));
+  const int wfd = wr.get();
+  std::memcpy(CMSG_DATA(c), &wfd, sizeof(int));
+  ssize_t sent;
+  do {
+    sent = ::sendmsg(helper_fd_, &msg, MSG_NOSIGNAL);  // one datagram: atomic across threads
+  } while (sent < 0 && errno == EINTR);
+  if (sent < 0) {
+    if (errno == EPIPE || errno == ECONNRESET) {
+      return Error(Errc::kInternal, what + ": the espeak-ng helper process has ended");
+    }
+    return errno_error("sendmsg", what, errno);
   }
-  wr.reset();
+  wr.reset();  // the worker holds the only write end now: EOF when it ends
   RawResult raw;
-  const Status read_status = read_result(rd.get(), raw, what);
-  rd.reset();
-  int wstatus = 0;
-  while (::waitpid(pid, &wstatus, 0) < 0) {
-    if (errno != EINTR) return errno_error("waitpid", what, errno);
-  }
-  if (WIFSIGNALED(wstatus)) {
-    return Error(Errc::kInternal, what + ": the espeak-ng worker died of signal " +
-                                      std::to_string(WTERMSIG(wstatus)));
-  }
-  if (!read_status.ok()) return read_status.error();
+  MT_RETURN_IF_ERROR(read_result(rd.get(), raw, what));
   if (raw.header.status == kWorkerNoVoice) {
     return Error(Errc::kNotFound, "voice \"" + voice.name + "\": espeak-ng has no voice \"" +
                                       voice.espeak_name() + "\" (language \"" + voice.language +

@@ -86,10 +86,13 @@ class Synthesizer {
   // in one process). Thread-safe.
   static Expected<Synthesizer*> instance(const SpeechConfig& config = {});
 
-  // Synthesises `text` (plain UTF-8, no SSML) with `voice`. Thread-safe, runs in parallel.
-  // Errors: kInvalidArgument (empty text, voice out of range: validate_voice()), kNotFound
-  // naming the voice (espeak-ng has no such language, or no such variant file), kInternal
-  // (the worker process failed), kIo (fork/pipe).
+  // Synthesises `text` (plain UTF-8, no SSML) with `voice`. Thread-safe, runs in parallel:
+  // each call is a worker process forked from a single-threaded helper process that the first
+  // instance() call forks (so call instance() before starting threads where you can; the
+  // helper ends when this process does). Errors: kInvalidArgument (empty text, text over
+  // 60 KiB, voice out of range: validate_voice()), kNotFound naming the voice (espeak-ng has
+  // no such language, or no such variant file), kInternal (the worker or the helper process
+  // failed), kIo (pipe/socket).
   Expected<Utterance> synthesize(const std::string& text, const Voice& voice) const;
 
   // The espeak-ng-data folder in use.
@@ -98,6 +101,7 @@ class Synthesizer {
  private:
   Synthesizer() = default;
   std::string data_path_;
+  int helper_fd_ = -1;  // our end of the socket to the helper process
 };
 
 // Synthesizer::instance() with the default configuration, then synthesize().
