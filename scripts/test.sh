@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs every test: the normal build (warnings are
-# errors), then the same suite under AddressSanitizer + UndefinedBehaviorSanitizer.
-#   scripts/test.sh            everything except tests labelled `slow`
-#   scripts/test.sh --slow     only the `slow` tests
+# errors), then again under AddressSanitizer + UndefinedBehaviorSanitizer.
+#   scripts/test.sh            everything except tests labelled `slow`; sanitized: the tests
+#                              that run no libtorch (under the sanitizers the others are
+#                              labelled `slow`: libtorch runs many times slower there)
+#   scripts/test.sh --slow     only the `slow` tests: the normal build's, then the whole
+#                              sanitizer build and its `slow` tests (together with the default
+#                              run, the whole suite under the sanitizers)
 #   scripts/test.sh --no-sanitize   skip the sanitizer build
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,18 +26,22 @@ jobs=$(nproc)
 filter=(-LE slow)
 [ $slow -eq 1 ] && filter=(-L slow)
 
-run_suite() {  # build-dir, extra cmake args...
-  local dir=$1; shift
+run_suite() {  # build-dir, build target, extra cmake args...
+  local dir=$1 target=$2; shift 2
+  # A test binary that was not built (quick_tests leaves out the libtorch ones, all `slow`
+  # there) stands in ctest as one TARGET_NOT_BUILT test: skip those.
+  local skip=()
+  [ "$target" != all ] && skip=(-E '_NOT_BUILT$')
   echo "== configure $dir $* ($(( $(date +%s) - start )) s)"
   cmake -S . -B "$dir" -G Ninja -DMT_WERROR=ON "$@" >/dev/null
-  echo "== build $dir ($(( $(date +%s) - start )) s)"
-  cmake --build "$dir" -j "$jobs"
+  echo "== build $dir $target ($(( $(date +%s) - start )) s)"
+  cmake --build "$dir" -j "$jobs" --target "$target"
   echo "== test $dir ($(( $(date +%s) - start )) s)"
-  (cd "$dir" && ctest --output-on-failure -j "$jobs" "${filter[@]}" --timeout 300)
+  (cd "$dir" && ctest --output-on-failure -j "$jobs" "${filter[@]}" "${skip[@]}" --timeout 300)
 }
 
 start=$(date +%s)
-run_suite build
+run_suite build all
 # training/ (Python, Debian's torch at /usr/bin/python3; its mel test links build/lib).
 echo "== pytest training/tests"
 pytest_filter="not slow"
@@ -42,6 +50,8 @@ pytest_filter="not slow"
 /usr/bin/python3 -m pytest -q -m "$pytest_filter" training/tests || [ $? -eq 5 ]
 if [ $sanitize -eq 1 ]; then
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  run_suite build-asan -DMT_SANITIZE=address,undefined -DCMAKE_BUILD_TYPE=Debug
+  target=quick_tests
+  [ $slow -eq 1 ] && target=all
+  run_suite build-asan $target -DMT_SANITIZE=address,undefined -DCMAKE_BUILD_TYPE=Debug
 fi
 echo "== all tests passed in $(( $(date +%s) - start )) s"

@@ -7,11 +7,16 @@ include(GoogleTest)
 add_library(mt_test_flags INTERFACE)
 target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGUAGE:CXX>:-Wno-old-style-cast>)
 
-# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [FIXTURES ...] [RUN_SERIAL])
+# mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [FIXTURES ...] [RUN_SERIAL] [TORCH])
 # RUN_SERIAL: for tests that pace themselves in real time, so that ctest -j does not starve them.
 # FIXTURES: ctest fixtures the tests need (test_models: the tiny models, tests/runtime/).
+# TORCH: the tests run libtorch, in this process or through meshtalk/meshtalkd. Under the
+# sanitizers libtorch starts several seconds per process and runs many times slower, so there
+# these tests are also labelled `slow`: scripts/test.sh's sanitizer pass builds and runs the
+# others (target quick_tests), `scripts/test.sh --slow` runs the whole suite sanitized.
+set(MT_QUICK_TEST_TARGETS "" CACHE INTERNAL "")
 function(mt_add_gtest name)
-  cmake_parse_arguments(ARG "RUN_SERIAL" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
+  cmake_parse_arguments(ARG "RUN_SERIAL;TORCH" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                         mt::build_flags mt_test_flags)
@@ -24,8 +29,32 @@ function(mt_add_gtest name)
   if(ARG_FIXTURES)
     set(fixtures FIXTURES_REQUIRED "${ARG_FIXTURES}")
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL ${serial} ${fixtures}
+  set(labels ${ARG_LABELS})
+  if(ARG_TORCH AND MT_SANITIZE)
+    list(APPEND labels slow)
+  endif()
+  if(NOT ARG_TORCH)
+    set(MT_QUICK_TEST_TARGETS ${MT_QUICK_TEST_TARGETS} ${name} CACHE INTERNAL "")
+  endif()
+  # gtest_discover_tests() flattens list values: pass the labels with escaped separators.
+  string(REPLACE ";" "\\;" labels "${labels}")
+  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" RUN_SERIAL ${serial} ${fixtures}
                        DISCOVERY_TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+endfunction()
+
+# mt_slow_when_sanitized(TEST...): add_test() tests that need the whole build (install checks)
+# or libtorch: `slow` under the sanitizers, like TORCH above.
+function(mt_slow_when_sanitized)
+  if(MT_SANITIZE)
+    foreach(t ${ARGN})
+      get_test_property(${t} LABELS labels)
+      if(NOT labels)
+        set(labels "")
+      endif()
+      list(APPEND labels slow)
+      set_tests_properties(${t} PROPERTIES LABELS "${labels}")
+    endforeach()
+  endif()
 endfunction()
 
 add_subdirectory(core)
@@ -38,3 +67,6 @@ add_subdirectory(render)
 add_subdirectory(talker)
 add_subdirectory(runtime)
 add_subdirectory(daemon)
+
+# Every test binary that runs no libtorch: what the sanitizer pass of scripts/test.sh builds.
+add_custom_target(quick_tests DEPENDS ${MT_QUICK_TEST_TARGETS})

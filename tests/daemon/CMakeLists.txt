@@ -23,7 +23,7 @@ mt_add_gtest(daemon_test
           process_util.cpp
   LIBS mt::daemon mt::sim mt::runtime mt::facekit Meshtalk::client
   LABELS sim
-  FIXTURES test_models)
+  FIXTURES test_models TORCH)
 target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
 mt_add_gtest(daemon_integration_test
@@ -32,7 +32,7 @@ mt_add_gtest(daemon_integration_test
        Meshtalk::client
   LABELS integration
   FIXTURES test_models
-  RUN_SERIAL)
+  RUN_SERIAL TORCH)
 target_compile_definitions(daemon_integration_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
   MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(daemon_integration_test meshtalk)
@@ -44,7 +44,7 @@ mt_add_gtest(meshtalkd_test
   LIBS mt::core
   LABELS integration
   FIXTURES test_models
-  RUN_SERIAL)
+  RUN_SERIAL TORCH)
 target_compile_definitions(meshtalkd_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
   MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(meshtalkd_test meshtalkd meshtalk)
@@ -58,4 +58,5 @@ if(MT_SYSTEMD_ANALYZE)
   add_test(NAME meshtalkd_unit_verify
            COMMAND sh -c "mkdir -p '${CMAKE_CURRENT_BINARY_DIR}/unit-check' && sed 's#^ExecStart=[^ ]*#ExecStart=$<TARGET_FILE:meshtalkd>#' '${unit_in}' > '${unit_out}' && '${MT_SYSTEMD_ANALYZE}' verify --man=no '${unit_out}'")
   set_tests_properties(meshtalkd_unit_verify PROPERTIES LABELS unit TIMEOUT 60)
+  mt_slow_when_sanitized(meshtalkd_unit_verify)  # needs meshtalkd built
 endif()

@@ -13,7 +13,7 @@ mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
   LABELS unit
-  FIXTURES test_models)
+  FIXTURES test_models TORCH)
 target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
 # The model commands of the CLI (animate, retarget, dub, eval, quantcheck, bench).
@@ -22,7 +22,8 @@ mt_add_gtest(runtime_cli_test
   LIBS mt::runtime mt::facekit mt::sim mt::talker nlohmann_json::nlohmann_json
   LABELS integration
   FIXTURES test_models
-  RUN_SERIAL)
+  RUN_SERIAL TORCH)
 target_compile_definitions(runtime_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
                            MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(runtime_cli_test meshtalk)
+mt_slow_when_sanitized(make_test_models)

@@ -11,7 +11,7 @@ mt_add_gtest(shm_client_test SOURCES shm_client_test.cpp LIBS mt::shm Meshtalk::
 mt_add_gtest(shm_multiprocess_test SOURCES shm_multiprocess_test.cpp
              LIBS mt::shm Meshtalk::client LABELS integration)
 mt_add_gtest(shm_cli_test SOURCES shm_cli_test.cpp
-             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration RUN_SERIAL)
+             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration RUN_SERIAL TORCH)
 target_compile_definitions(shm_cli_test PRIVATE MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(shm_cli_test meshtalk)
 
@@ -24,3 +24,4 @@ add_test(NAME shm_install
 set_tests_properties(shm_install PROPERTIES LABELS integration TIMEOUT 120)
 # See firmware-host/CMakeLists.txt: a GCC 12 false positive inside OpenMesh under -fsanitize.
 set_source_files_properties(shm_cli_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+mt_slow_when_sanitized(shm_install)
