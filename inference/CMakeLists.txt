@@ -26,6 +26,7 @@ find_package(nlohmann_json 3 REQUIRED)
 get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
 set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
 add_library(mt_runtime STATIC
+  src/context_heads.cpp
   src/gumbel.cpp
   src/meta.cpp
   src/torch_model.cpp
@@ -34,3 +35,5 @@ add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE torch ${CMAKE_DL_LIBS} nlohmann_json::nlohmann_json
                       mt::build_flags)
+# The native context step's inner loop wants the vectoriser at full strength.
+set_source_files_properties(src/context_heads.cpp PROPERTIES COMPILE_OPTIONS -O3)

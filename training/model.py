@@ -351,10 +351,11 @@ class ContextModel(nn.Module):
         logits = torch.stack([lin(x[:, :, h]) for h, lin in enumerate(self.out)], 2)
         return logits + self.out_audio(audio).view(b, t, hh, self.classes)
 
-    def step(self, audio: Tensor, gumbel: Tensor, state: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
-        """One frame of sampling, head by head. audio [A], gumbel [H, C] (zeros: argmax),
-        state [n_layers * max_dilation * H * D] (history of every layer's input; zeros at
-        the start) -> (codes [H] long, logits [H, C], new state)."""
+    def step_bases(self, audio: Tensor, state: Tensor) -> Tuple[Tensor, Tensor]:
+        """The part of a frame's step that does not depend on this frame's codes: each layer's
+        past tap and audio term, bases [n_layers, H, D], and the output layer's audio term
+        oa [H, C]. The head-by-head rest of step() is what the C++ runtime runs natively on
+        the pack_step() weights (inference/src/context_heads.cpp)."""
         hh, d_, dm = self.heads, self.hidden, self.max_dilation
         hist = state.view(self.n_layers, dm, hh * d_)
         bases: List[Tensor] = []
@@ -363,6 +364,16 @@ class ContextModel(nn.Module):
             pin = pe if layer.first else torch.cat([hist[li, dm - layer.dilation], pe], -1)
             bases.append((layer.past(pin.unsqueeze(0)) + layer.audio(audio.unsqueeze(0))).view(hh, d_))
         oa = self.out_audio(audio.unsqueeze(0)).view(hh, self.classes)
+        return torch.stack(bases, 0), oa
+
+    def step(self, audio: Tensor, gumbel: Tensor, state: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+        """One frame of sampling, head by head. audio [A], gumbel [H, C] (zeros: argmax),
+        state [n_layers * max_dilation * H * D] (history of every layer's input; zeros at
+        the start) -> (codes [H] long, logits [H, C], new state)."""
+        hh, d_, dm = self.heads, self.hidden, self.max_dilation
+        hist = state.view(self.n_layers, dm, hh * d_)
+        bases_t, oa = self.step_bases(audio, state)
+        bases = bases_t.unbind(0)
         e = torch.zeros(hh + 1, d_)        # row 0: the zero "head -1"; row h+1: head h
         xs = [torch.zeros(hh, d_) for _ in range(self.n_layers + 1)]
         codes = torch.zeros(hh, dtype=torch.long)
@@ -546,6 +557,12 @@ class MeshTalk(nn.Module):
                      ) -> Tuple[Tensor, Tensor, Tensor]:
         """audio code [A], gumbel [H, C] -> (codes [H] long, logits [H, C], new state)."""
         return self.context.step(audio_code, gumbel, state)
+
+    @torch.jit.export
+    def context_bases(self, audio_code: Tensor, state: Tensor) -> Tuple[Tensor, Tensor]:
+        """audio code [A], state -> (bases [layers, H, D], oa [H, C]): the part of context_step
+        that does not depend on this frame's codes (ContextModel.step_bases)."""
+        return self.context.step_bases(audio_code, state)
 
     @torch.jit.export
     def encode_template(self, template: Tensor) -> Tensor:

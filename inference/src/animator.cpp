@@ -2,6 +2,7 @@
 #include "mt/inference/animator.h"
 
 #include <cmath>
+#include <cstring>
 
 #include "mt/core/clock.h"
 
@@ -19,6 +20,11 @@ struct Animator::State {
   std::vector<float> silence;    // n_mels × ln(log_offset)
   std::vector<float> positions;  // V×3 of the last frame
   std::vector<int64_t> codes;    // H of the last frame
+  // The native context step (Model::native_context()): the head loop, its outputs, and the
+  // history's depth (frames kept per layer).
+  std::unique_ptr<ContextHeads> heads;
+  std::vector<float> logits, now;
+  int64_t history = 0;
 };
 
 namespace {
@@ -56,7 +62,21 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   if (meta.kind == ModelKind::kMeshTalk) {
     auto ctx0 = tensor_of(impl.call(impl.context_initial_state, "context_initial_state", {}));
     if (!ctx0) return ctx0.error();
-    s.context_initial = *ctx0;
+    s.context_initial = ctx0->to(torch::kFloat32).contiguous();
+    if (impl.native_context) {
+      const ContextHeadWeights& w = *impl.native_context;
+      const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
+      if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0)
+        return make_error(Errc::kCorrupt,
+                          a->model_->path() + ": context state of " +
+                              std::to_string(s.context_initial.numel()) +
+                              " values is not a history of " + std::to_string(per_frame));
+      s.history = s.context_initial.numel() / per_frame;
+      s.heads = std::make_unique<ContextHeads>(w);
+      s.logits.resize(static_cast<size_t>(w.heads) * w.classes);
+      s.now.resize(static_cast<size_t>(per_frame));
+      s.codes.resize(static_cast<size_t>(w.heads));
+    }
     s.gumbel.assign(static_cast<size_t>(meta.heads) * static_cast<size_t>(meta.classes), 0.0f);
   }
   s.silence.assign(static_cast<size_t>(meta.mel.n_mels),
@@ -97,7 +117,8 @@ void Animator::reset() {
   State& s = *state_;
   s.mel.reset();
   s.audio = s.audio_initial;
-  s.context = s.context_initial;
+  // The native step writes the history in place: its own copy.
+  s.context = s.heads ? s.context_initial.clone() : s.context_initial;
   s.decoder = s.decoder_initial;
   next_frame_ = 0;
   next_mel_ = 0;
@@ -188,13 +209,35 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
       std::fill(s.gumbel.begin(), s.gumbel.end(), 0.0f);
     else
       gumbel_frame(options_.seed, t, meta.heads, meta.classes, s.gumbel);
-    auto step = impl.call(impl.context_step, "context_step",
-                          {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}),
-                           s.context});
-    if (!step) return step.error();
-    const auto& st = step->toTupleRef().elements();
-    torch::Tensor codes = st[0].toTensor();
-    s.context = st[2].toTensor();
+    torch::Tensor codes;
+    if (s.heads) {
+      auto b = impl.call(impl.context_bases, "context_bases", {audio_code, s.context});
+      if (!b) return b.error();
+      const auto& bo = b->toTupleRef().elements();
+      const torch::Tensor bases = bo[0].toTensor().contiguous();
+      const torch::Tensor oa = bo[1].toTensor().contiguous();
+      s.heads->step({bases.data_ptr<float>(), static_cast<size_t>(bases.numel())},
+                    {oa.data_ptr<float>(), static_cast<size_t>(oa.numel())}, s.gumbel, s.codes,
+                    s.logits, s.now);
+      // The history [layers, frames, H*D]: drop each layer's oldest frame, append this one.
+      float* hist = s.context.data_ptr<float>();
+      const size_t row = s.now.size() / static_cast<size_t>(s.heads->weights().layers);
+      const size_t frames = static_cast<size_t>(s.history);
+      for (size_t l = 0; l < static_cast<size_t>(s.heads->weights().layers); ++l) {
+        float* layer = hist + l * frames * row;
+        std::memmove(layer, layer + row, sizeof(float) * row * (frames - 1));
+        std::memcpy(layer + row * (frames - 1), s.now.data() + l * row, sizeof(float) * row);
+      }
+      codes = long_view(s.codes, {meta.heads});
+    } else {
+      auto step = impl.call(impl.context_step, "context_step",
+                            {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}),
+                             s.context});
+      if (!step) return step.error();
+      const auto& st = step->toTupleRef().elements();
+      codes = st[0].toTensor();
+      s.context = st[2].toTensor();
+    }
     t0 = monotonic_now_ns();
     timings_.context_ns += t0 - t1;
     auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
@@ -202,7 +245,7 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
     const auto& d = dec->toTupleRef().elements();
     mesh = d[0].toTensor();
     s.decoder = d[1].toTensor();
-    s.codes = to_vector<int64_t>(codes);
+    if (!s.heads) s.codes = to_vector<int64_t>(codes);
   } else {
     t0 = t1;
     auto dec = impl.call(impl.decode_step, "decode_step", {audio_code, s.template_code, s.decoder});

@@ -52,6 +52,63 @@ void set_blas_threads(int n) {
     f(n);
 }
 
+
+// The native head loop's weights: the ContextModel's pack_step() attributes and its code
+// embedding, float32 (quantize_dynamic leaves plain tensor attributes and nn.Embedding
+// alone). nullopt when the file was exported without pack_step (TorchScript runs the step).
+Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& impl,
+                                                                 const ModelMeta& meta) {
+  const std::string& path = impl.path;
+  try {
+    if (!impl.module.hasattr("context"))
+      return make_error(Errc::kCorrupt, path + ": exports context_bases but has no context model");
+    torch::jit::Module ctx = impl.module.attr("context").toModule();
+    for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b", "slope", "emb"})
+      if (!ctx.hasattr(a))
+        return make_error(Errc::kCorrupt, path + ": the context model lacks " + std::string(a));
+    auto tensor = [&](const torch::IValue& v) {
+      torch::Tensor t = v.toTensor().to(torch::kFloat32).contiguous();
+      impl.native_tensors.push_back(t);
+      return t;
+    };
+    const torch::Tensor cur_w = tensor(ctx.attr("step_cur_w"));
+    if (cur_w.numel() == 0) return std::optional<ContextHeadWeights>{};
+    const torch::Tensor cur_b = tensor(ctx.attr("step_cur_b"));
+    const torch::Tensor out_w = tensor(ctx.attr("step_out_w"));
+    const torch::Tensor out_b = tensor(ctx.attr("step_out_b"));
+    const torch::Tensor emb = tensor(ctx.attr("emb").toModule().attr("weight"));
+    ContextHeadWeights w;
+    const int64_t h = meta.heads, c = meta.classes;
+    const bool shaped = cur_w.dim() == 4 && cur_w.size(1) == h && cur_w.size(3) == h * cur_w.size(2);
+    const int64_t l = shaped ? cur_w.size(0) : 0, d = shaped ? cur_w.size(2) : 0;
+    auto is = [](const torch::Tensor& t, std::vector<int64_t> shape) {
+      return t.sizes() == c10::IntArrayRef(shape);
+    };
+    if (!shaped || d < 1 || d > 1024 || !is(cur_b, {l, h, d}) || !is(out_w, {h, c, d}) ||
+        !is(out_b, {h, c}) || !is(emb, {h * c, d}))
+      return make_error(Errc::kCorrupt,
+                        path + ": the context model's packed step weights have unexpected "
+                               "shapes (step_cur_w " +
+                            c10::str(cur_w.sizes()) + ", step_out_w " + c10::str(out_w.sizes()) +
+                            ", emb " + c10::str(emb.sizes()) + " for H=" + std::to_string(h) +
+                            ", C=" + std::to_string(c) + ")");
+    w.layers = static_cast<int>(l);
+    w.heads = static_cast<int>(h);
+    w.hidden = static_cast<int>(d);
+    w.classes = static_cast<int>(c);
+    w.slope = static_cast<float>(ctx.attr("slope").toDouble());
+    w.cur_w = cur_w.data_ptr<float>();
+    w.cur_b = cur_b.data_ptr<float>();
+    w.out_w = out_w.data_ptr<float>();
+    w.out_b = out_b.data_ptr<float>();
+    w.embedding = emb.data_ptr<float>();
+    return std::optional<ContextHeadWeights>{w};
+  } catch (const std::exception& e) {
+    return make_error(Errc::kCorrupt,
+                      path + ": cannot read the context model's step weights: " + torch_message(e));
+  }
+}
+
 }  // namespace
 
 std::string torch_message(const std::exception& e) {
@@ -169,6 +226,7 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   find("decode", &impl->decode);
   find("animate", &impl->animate);
   find("audio_window_code", &impl->audio_window_code);
+  find("context_bases", &impl->context_bases);
   std::vector<const char*> missing;
   auto need = [&](const std::optional<torch::jit::Method>& m, const char* name) {
     if (!m) missing.push_back(name);
@@ -194,6 +252,13 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     return make_error(Errc::kCorrupt, path + ": the model lacks the exported method(s) " + list);
   }
 
+  if (meta->kind == ModelKind::kMeshTalk && options.native_context && impl->context_bases) {
+    auto native = native_context_weights(*impl, *meta);
+    if (!native) return native.error();
+    impl->native_context = *native;
+    if (!impl->native_context) impl->native_tensors.clear();
+  }
+
   std::shared_ptr<Model> model(new Model());
   model->path_ = path;
   model->meta_ = std::move(*meta);
@@ -201,6 +266,8 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   model->impl_ = std::move(impl);
   return std::shared_ptr<const Model>(std::move(model));
 }
+
+bool Model::native_context() const { return impl_->native_context.has_value(); }
 
 Status Model::check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
                              const std::string& origin) const {

@@ -4,10 +4,12 @@
 
 #include <torch/script.h>
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "context_heads.h"
 #include "mt/inference/model.h"
 
 namespace mt::inference {
@@ -18,7 +20,12 @@ struct Model::Impl {
   // Methods looked up once at load (each lookup is a hash map search).
   std::optional<torch::jit::Method> audio_initial_state, audio_push, context_initial_state,
       context_step, encode_template, decoder_initial_state, decode_step, audio_codes, sample,
-      context_logits, encode, decode, animate, audio_window_code;
+      context_logits, encode, decode, animate, audio_window_code, context_bases;
+  // The native head loop of context_step (context_heads.h), when the file exports
+  // context_bases and the pack_step() weights and LoadOptions::native_context is on; the
+  // tensors its weights point into.
+  std::optional<ContextHeadWeights> native_context;
+  std::vector<torch::Tensor> native_tensors;
 
   // Calls `method` (named `name`) with `args` in inference mode; libtorch's exceptions become
   // kInternal errors naming the file and the method.

@@ -314,6 +314,33 @@ TEST(Animator, StreamingEqualsTheWholeSequencePathForTheSameSeed) {
   EXPECT_LE(max_abs_diff(got.meshes, want), 1e-3f);  // mm
 }
 
+// The context model's head loop runs natively in C++ (inference/src/context_heads.cpp) on the
+// exported pack_step() weights; TorchScript's context_step is the reference it must equal.
+TEST(Animator, TheNativeContextStepEqualsTheTorchScriptOne) {
+  for (const std::string& path : {kFloat, kInt8}) {
+    SCOPED_TRACE(path);
+    auto native = load_or_die(path);
+    LoadOptions off;
+    off.native_context = false;
+    auto scripted = Model::load(path, off);
+    ASSERT_TRUE(native && scripted.ok());
+    EXPECT_TRUE(native->native_context());
+    EXPECT_FALSE((*scripted)->native_context());
+    const auto audio = babble(3.0, 12);
+    auto a = Animator::create(native, neutral(), {21, false});
+    auto b = Animator::create(*scripted, neutral(), {21, false});
+    ASSERT_TRUE(a.ok() && b.ok());
+    const Streamed want = stream(**b, audio, 900);
+    const Streamed sut = stream(**a, audio, 900);
+    ASSERT_EQ(sut.index.size(), 90u);
+    EXPECT_EQ(sut.codes, want.codes);
+    EXPECT_LE(max_abs_diff(sut.meshes, want.meshes), 1e-4f);  // mm
+    // And again after a reset: the native step keeps its history in place.
+    const Streamed again = stream(**a, audio, 900);
+    EXPECT_EQ(again.codes, want.codes);
+  }
+}
+
 TEST(Animator, BlockSizesDoNotChangeTheResult) {
   auto m = load_or_die(kFloat);
   const auto audio = babble(1.0, 5);

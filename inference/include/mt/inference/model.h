@@ -86,6 +86,10 @@ struct LoadOptions {
   // A quantized model on a libtorch without any quantized engine: load `float_fallback`
   // instead (a float export of the same model) when set, else fail.
   std::string float_fallback;
+  // Run the head-by-head part of the context model's step natively in C++ on the exported
+  // pack_step() weights (docs/runtime.md), when the file has them; off: TorchScript's
+  // context_step (the reference the native loop is tested against).
+  bool native_context = true;
 };
 
 class Model {
@@ -106,6 +110,8 @@ class Model {
   const std::string& engine() const { return engine_; }
   // True when `float_fallback` was loaded in place of the quantized file.
   bool fell_back() const { return fell_back_; }
+  // True when the Animator runs the context model's head loop natively (LoadOptions).
+  bool native_context() const;
 
   // A template (neutral face, V×3 mm) with its triangles: kInvalidArgument naming `origin`
   // when its vertex count or triangle fingerprint differ from the model's topology.

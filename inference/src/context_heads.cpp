@@ -1,0 +1,94 @@
+#include "context_heads.h"
+
+#include <algorithm>
+#include <cstring>
+
+namespace mt::inference {
+namespace {
+
+// The one hot loop: most of the step's time. Sixteen partial sums, which the compiler turns
+// into vector registers; on x86 a copy for AVX-512 and AVX2 is picked at load (ifunc), as
+// the release build targets plain x86-64.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+float dot(const float* a, const float* b, int n) {
+  float acc[16] = {};
+  int i = 0;
+  for (; i + 16 <= n; i += 16)
+    for (int k = 0; k < 16; ++k) acc[k] += a[i + k] * b[i + k];
+  float s = 0.0f;
+  for (; i < n; ++i) s += a[i] * b[i];
+  for (int k = 0; k < 16; ++k) s += acc[k];
+  return s;
+}
+
+// y[r] = b[r] + W[r, :n] · x for r < rows; W rows `stride` apart.
+void affine(const float* w, int stride, const float* b, const float* x, int n, int rows,
+            float* y) {
+  for (int r = 0; r < rows; ++r) y[r] = b[r] + dot(w + static_cast<size_t>(r) * stride, x, n);
+}
+
+}  // namespace
+
+ContextHeads::ContextHeads(const ContextHeadWeights& w)
+    : w_(w),
+      e_(static_cast<size_t>(w.heads + 1) * w.hidden),
+      xs_(static_cast<size_t>(w.layers + 1) * w.heads * w.hidden) {}
+
+void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
+                        std::span<const float> gumbel, std::span<int64_t> codes,
+                        std::span<float> logits, std::span<float> now) {
+  const int L = w_.layers, H = w_.heads, D = w_.hidden, C = w_.classes;
+  const size_t hd = static_cast<size_t>(H) * D;
+  std::fill(e_.begin(), e_.end(), 0.0f);
+  std::fill(xs_.begin(), xs_.end(), 0.0f);
+  float y[1024];  // D ≤ 1024 (checked at load)
+  for (int h = 0; h < H; ++h) {
+    const int n = (h + 1) * D;
+    const float* x = nullptr;
+    for (int l = 0; l < L; ++l) {
+      // Layer 0 sees the embeddings of heads < h (row 0 of e_ is the zero "head -1"); later
+      // layers their input for heads <= h, head h's computed just now by the layer before.
+      const float* cin = l == 0 ? e_.data() : xs_.data() + static_cast<size_t>(l) * hd;
+      const size_t head = static_cast<size_t>(l) * H + static_cast<size_t>(h);
+      affine(w_.cur_w + head * D * hd, static_cast<int>(hd), w_.cur_b + head * D, cin, n, D, y);
+      const float* base = bases.data() + head * D;
+      float* out = xs_.data() + static_cast<size_t>(l + 1) * hd + static_cast<size_t>(h) * D;
+      const float* res = xs_.data() + static_cast<size_t>(l) * hd + static_cast<size_t>(h) * D;
+      for (int k = 0; k < D; ++k) {
+        float v = base[k] + y[k];
+        v = v > 0.0f ? v : v * w_.slope;
+        out[k] = l == 0 ? v : res[k] + v;
+      }
+      x = out;
+    }
+    float* lg = logits.data() + static_cast<size_t>(h) * C;
+    affine(w_.out_w + static_cast<size_t>(h) * C * D, D, w_.out_b + static_cast<size_t>(h) * C,
+           x, D, C, lg);
+    const float* a = oa.data() + static_cast<size_t>(h) * C;
+    const float* g = gumbel.data() + static_cast<size_t>(h) * C;
+    int best = 0;
+    float best_v = 0.0f;
+    for (int c = 0; c < C; ++c) {
+      lg[c] += a[c];
+      const float v = lg[c] + g[c];
+      if (c == 0 || v > best_v) {  // the first of equal maxima, as torch.argmax
+        best = c;
+        best_v = v;
+      }
+    }
+    codes[static_cast<size_t>(h)] = best;
+    std::memcpy(e_.data() + static_cast<size_t>(h + 1) * D,
+                w_.embedding + (static_cast<size_t>(h) * C + static_cast<size_t>(best)) * D,
+                sizeof(float) * static_cast<size_t>(D));
+  }
+  // The frame's layer inputs: layer 0 the embeddings (e_ without its zero row), layer l > 0
+  // the output of layer l - 1.
+  std::memcpy(now.data(), e_.data() + D, sizeof(float) * hd);
+  for (int l = 1; l < L; ++l)
+    std::memcpy(now.data() + static_cast<size_t>(l) * hd,
+                xs_.data() + static_cast<size_t>(l) * hd, sizeof(float) * hd);
+}
+
+}  // namespace mt::inference
