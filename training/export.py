@@ -5,8 +5,11 @@ meta.json extra file of DESIGN.md "Model file".
   /usr/bin/python3 -m training.export --ckpt RUN/step2.ckpt --out RUN/model_int8.pt --int8
   /usr/bin/python3 -m training.export --ckpt RUN/baseline.ckpt --out RUN/baseline.pt
 
-int8: torch.quantization.quantize_dynamic(qint8) of every nn.Linear and nn.LSTM (the
-context model's code embedding stays float), packed for the quantized engine recorded in
+int8: torch.quantization.quantize_dynamic(qint8) of the nn.Linear and nn.LSTM layers of every
+part but the audio encoder (INT8_PARTS): its layers are small (128 channels), and dynamic
+quantization's per-call cost made them 3x slower than float (docs/runtime.md); the context
+model's code embedding and its pack_step() weights stay float too. Packed for the quantized
+engine recorded in
 meta.json ("engine"): onednn where available (Debian's libtorch has no fbgemm), else
 qnnpack. The per-vertex normalisation lives in the model as buffers `vertex_mean` and
 `vertex_std` ([V, 3], mm); no template or triangle list is stored.
@@ -64,6 +67,10 @@ def method_table(kind: str, cfg: Config, model) -> Dict[str, str]:
         "context_initial_state": f"() -> state[{model.context.state_size}] (zeros)",
         "context_step": f"(audio_code[{a}], gumbel[{h},{c}] (zeros: argmax), state) -> "
                         f"(codes[{h}] int64, logits[{h},{c}], state)",
+        "context_bases": f"(audio_code[{a}], state) -> (bases[{len(m.ctx_dilations)},{h},"
+                         f"{m.ctx_hidden}], oa[{h},{c}]) (the codes-independent part of "
+                         f"context_step; the rest runs on the attributes step_cur_w, "
+                         f"step_cur_b, step_out_w, step_out_b and context.emb.weight)",
         "decode_step": f"(codes[{h}] int64, template_code, state) -> (mesh[{v},3] mm, state)",
         "audio_codes": f"(mel[M,{n}], frames:int) -> audio_codes[frames,{a}]",
         "audio_window_code": f"(window[{model.audio.window},{n}]) -> audio_code[{a}] (reference "
@@ -151,6 +158,10 @@ def load_trained(ckpt_path) -> tuple:
     return kind, cfg, model, ck
 
 
+# The submodules whose Linear and LSTM layers the int8 export quantizes (not "audio").
+INT8_PARTS = ("decoder", "context", "expr", "fusion")
+
+
 def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None) -> Dict:
     kind, cfg, model, ck = load_trained(ckpt_path)
     data_root = data or ck.get("data", {}).get("root")
@@ -164,8 +175,10 @@ def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None) 
     if int8:
         engine = choose_engine()
         torch.backends.quantized.engine = engine
-        model = torch.quantization.quantize_dynamic(model, {nn.Linear, nn.LSTM},
-                                                    dtype=torch.qint8)
+        spec = {name: torch.quantization.default_dynamic_qconfig
+                for name in INT8_PARTS if hasattr(model, name)}
+        spec[nn.Embedding] = None   # the code embedding stays float
+        model = torch.quantization.quantize_dynamic(model, spec, dtype=torch.qint8)
     meta = build_meta(kind, ck, cfg, model, masks, int8, engine)
     scripted = torch.jit.script(model)
     out_path = Path(out_path)

@@ -53,6 +53,10 @@ def test_int8_agrees_with_float_within_bound(exported, seq):
     f, _ = load_exported(exported["float"])
     q, qmeta = load_exported(exported["int8"])
     assert qmeta["quantized"] and qmeta["engine"] in torch.backends.quantized.supported_engines
+    # The audio encoder stays float (its small layers are slower in int8), the decoder is int8.
+    types = {n: m._c._type().qualified_name() for n, m in q.named_modules()}
+    assert not [n for n, t in types.items() if n.startswith("audio") and "quantized" in t]
+    assert [n for n, t in types.items() if n.startswith("decoder") and "quantized" in t]
     with torch.no_grad():
         af, aq = f.audio_codes(mel, frames), q.audio_codes(mel, frames)
         rel = float((af - aq).abs().max() / (af.max() - af.min()).clamp_min(1e-6))
