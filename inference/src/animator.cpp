@@ -5,7 +5,6 @@
 #include <cstring>
 
 #include "mt/core/clock.h"
-
 #include "mt/inference/gumbel.h"
 #include "torch_model.h"
 
@@ -67,10 +66,10 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
       const ContextHeadWeights& w = *impl.native_context;
       const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
       if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0)
-        return make_error(Errc::kCorrupt,
-                          a->model_->path() + ": context state of " +
-                              std::to_string(s.context_initial.numel()) +
-                              " values is not a history of " + std::to_string(per_frame));
+        return make_error(Errc::kCorrupt, a->model_->path() + ": context state of " +
+                                              std::to_string(s.context_initial.numel()) +
+                                              " values is not a history of " +
+                                              std::to_string(per_frame));
       s.history = s.context_initial.numel() / per_frame;
       s.heads = std::make_unique<ContextHeads>(w);
       s.logits.resize(static_cast<size_t>(w.heads) * w.classes);
@@ -95,10 +94,10 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
 Status Animator::set_template(std::span<const float> positions) {
   const ModelMeta& meta = model_->meta();
   if (positions.size() != static_cast<size_t>(meta.vertex_count) * 3)
-    return make_error(Errc::kInvalidArgument,
-                      "template has " + std::to_string(positions.size() / 3) +
-                          " vertices, the model " + model_->path() + " animates " +
-                          std::to_string(meta.vertex_count));
+    return make_error(Errc::kInvalidArgument, "template has " +
+                                                  std::to_string(positions.size() / 3) +
+                                                  " vertices, the model " + model_->path() +
+                                                  " animates " + std::to_string(meta.vertex_count));
   for (size_t i = 0; i < positions.size(); ++i)
     if (!std::isfinite(positions[i]))
       return make_error(Errc::kInvalidArgument,
@@ -153,8 +152,7 @@ Status Animator::push(std::span<const float> samples, int64_t capture_ns,
       return make_error(Errc::kInvalidArgument,
                         "audio sample " + std::to_string(i) + " of the block is not finite");
   if (samples.empty()) return Status::Ok();
-  blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {state_->mel.samples_pushed(),
-                                                         capture_ns};
+  blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {state_->mel.samples_pushed(), capture_ns};
   ++block_count_;
   Status failed;
   int64_t inner_ns = 0;  // spent in on_mel, so not mel
@@ -191,8 +189,8 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   const Model::Impl& impl = model_->impl();
   const int64_t j = next_mel_++;
   int64_t t0 = monotonic_now_ns();
-  auto pushed = impl.call(impl.audio_push, "audio_push",
-                          {float_view(mel, {meta.mel.n_mels}), s.audio});
+  auto pushed =
+      impl.call(impl.audio_push, "audio_push", {float_view(mel, {meta.mel.n_mels}), s.audio});
   if (!pushed) return pushed.error();
   const auto& out = pushed->toTupleRef().elements();
   s.audio = out[1].toTensor();
@@ -230,9 +228,9 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
       }
       codes = long_view(s.codes, {meta.heads});
     } else {
-      auto step = impl.call(impl.context_step, "context_step",
-                            {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}),
-                             s.context});
+      auto step =
+          impl.call(impl.context_step, "context_step",
+                    {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}), s.context});
       if (!step) return step.error();
       const auto& st = step->toTupleRef().elements();
       codes = st[0].toTensor();

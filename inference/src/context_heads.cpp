@@ -24,8 +24,7 @@ float dot(const float* a, const float* b, int n) {
 }
 
 // y[r] = b[r] + W[r, :n] · x for r < rows; W rows `stride` apart.
-void affine(const float* w, int stride, const float* b, const float* x, int n, int rows,
-            float* y) {
+void affine(const float* w, int stride, const float* b, const float* x, int n, int rows, float* y) {
   for (int r = 0; r < rows; ++r) y[r] = b[r] + dot(w + static_cast<size_t>(r) * stride, x, n);
 }
 
@@ -64,8 +63,8 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
       x = out;
     }
     float* lg = logits.data() + static_cast<size_t>(h) * C;
-    affine(w_.out_w + static_cast<size_t>(h) * C * D, D, w_.out_b + static_cast<size_t>(h) * C,
-           x, D, C, lg);
+    affine(w_.out_w + static_cast<size_t>(h) * C * D, D, w_.out_b + static_cast<size_t>(h) * C, x,
+           D, C, lg);
     const float* a = oa.data() + static_cast<size_t>(h) * C;
     const float* g = gumbel.data() + static_cast<size_t>(h) * C;
     int best = 0;
@@ -87,8 +86,8 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
   // the output of layer l - 1.
   std::memcpy(now.data(), e_.data() + D, sizeof(float) * hd);
   for (int l = 1; l < L; ++l)
-    std::memcpy(now.data() + static_cast<size_t>(l) * hd,
-                xs_.data() + static_cast<size_t>(l) * hd, sizeof(float) * hd);
+    std::memcpy(now.data() + static_cast<size_t>(l) * hd, xs_.data() + static_cast<size_t>(l) * hd,
+                sizeof(float) * hd);
 }
 
 }  // namespace mt::inference

@@ -13,12 +13,12 @@ namespace mt::inference {
 // Views of the exported attributes (float32, contiguous; owned by the model).
 struct ContextHeadWeights {
   int layers = 0, heads = 0, hidden = 0, classes = 0;
-  float slope = 0.0f;               // leaky ReLU slope
-  const float* cur_w = nullptr;     // [layers, H, D, H*D]: head h uses columns < (h+1)*D
-  const float* cur_b = nullptr;     // [layers, H, D]
-  const float* out_w = nullptr;     // [H, C, D]
-  const float* out_b = nullptr;     // [H, C]
-  const float* embedding = nullptr; // [H*C, D]: head h's class c is row h*C + c
+  float slope = 0.0f;                // leaky ReLU slope
+  const float* cur_w = nullptr;      // [layers, H, D, H*D]: head h uses columns < (h+1)*D
+  const float* cur_b = nullptr;      // [layers, H, D]
+  const float* out_w = nullptr;      // [H, C, D]
+  const float* out_b = nullptr;      // [H, C]
+  const float* embedding = nullptr;  // [H*C, D]: head h's class c is row h*C + c
 };
 
 class ContextHeads {
@@ -29,9 +29,8 @@ class ContextHeads {
   // argmax). Writes codes [H] (code_h = first argmax of logits_h + gumbel_h), logits [H, C]
   // and this frame's input of every layer, now [layers, H*D] (layer 0: the code embeddings),
   // which the caller appends to the history. Not thread-safe (a workspace inside).
-  void step(std::span<const float> bases, std::span<const float> oa,
-            std::span<const float> gumbel, std::span<int64_t> codes, std::span<float> logits,
-            std::span<float> now);
+  void step(std::span<const float> bases, std::span<const float> oa, std::span<const float> gumbel,
+            std::span<int64_t> codes, std::span<float> logits, std::span<float> now);
 
   const ContextHeadWeights& weights() const { return w_; }
 

@@ -32,8 +32,9 @@ Expected<std::string> read_meta(const std::string& path) {
   try {
     caffe2::serialize::PyTorchStreamReader reader(path);
     if (!reader.hasRecord("extra/meta.json"))
-      return make_error(Errc::kCorrupt, path + ": no meta.json in the model file (not exported "
-                                               "by training/export.py?)");
+      return make_error(Errc::kCorrupt, path +
+                                            ": no meta.json in the model file (not exported "
+                                            "by training/export.py?)");
     auto [data, size] = reader.getRecord("extra/meta.json");
     return std::string(static_cast<const char*>(data.get()), size);
   } catch (const std::exception& e) {
@@ -52,12 +53,11 @@ void set_blas_threads(int n) {
     f(n);
 }
 
-
 // The native head loop's weights: the ContextModel's pack_step() attributes and its code
 // embedding, float32 (quantize_dynamic leaves plain tensor attributes and nn.Embedding
 // alone). nullopt when the file was exported without pack_step (TorchScript runs the step).
 Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& impl,
-                                                                 const ModelMeta& meta) {
+                                                                   const ModelMeta& meta) {
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("context"))
@@ -79,7 +79,8 @@ Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& 
     const torch::Tensor emb = tensor(ctx.attr("emb").toModule().attr("weight"));
     ContextHeadWeights w;
     const int64_t h = meta.heads, c = meta.classes;
-    const bool shaped = cur_w.dim() == 4 && cur_w.size(1) == h && cur_w.size(3) == h * cur_w.size(2);
+    const bool shaped =
+        cur_w.dim() == 4 && cur_w.size(1) == h && cur_w.size(3) == h * cur_w.size(2);
     const int64_t l = shaped ? cur_w.size(0) : 0, d = shaped ? cur_w.size(2) : 0;
     auto is = [](const torch::Tensor& t, std::vector<int64_t> shape) {
       return t.sizes() == c10::IntArrayRef(shape);
@@ -87,8 +88,9 @@ Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& 
     if (!shaped || d < 1 || d > 1024 || !is(cur_b, {l, h, d}) || !is(out_w, {h, c, d}) ||
         !is(out_b, {h, c}) || !is(emb, {h * c, d}))
       return make_error(Errc::kCorrupt,
-                        path + ": the context model's packed step weights have unexpected "
-                               "shapes (step_cur_w " +
+                        path +
+                            ": the context model's packed step weights have unexpected "
+                            "shapes (step_cur_w " +
                             c10::str(cur_w.sizes()) + ", step_out_w " + c10::str(out_w.sizes()) +
                             ", emb " + c10::str(emb.sizes()) + " for H=" + std::to_string(h) +
                             ", C=" + std::to_string(c) + ")");
@@ -170,13 +172,12 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     for (const auto& e : available) joined += (joined.empty() ? "" : ", ") + e;
     engine = options.engine.empty() ? choose_engine(available) : options.engine;
     if (engine.empty() || !qengine_of(engine)) {
-      const std::string why =
-          options.engine.empty()
-              ? "this libtorch has no quantized engine"
-              : "quantized engine " + options.engine + " is not in this libtorch";
+      const std::string why = options.engine.empty() ? "this libtorch has no quantized engine"
+                                                     : "quantized engine " + options.engine +
+                                                           " is not in this libtorch";
       if (!options.float_fallback.empty()) {
         MT_LOG(kWarn) << path << ": " << why << " (has: " << (joined.empty() ? "none" : joined)
-                         << "); loading the float model " << options.float_fallback;
+                      << "); loading the float model " << options.float_fallback;
         LoadOptions fallback = options;
         fallback.float_fallback.clear();
         auto m = load(options.float_fallback, fallback);
@@ -188,8 +189,8 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
         return m;
       }
       return make_error(Errc::kNotSupported,
-                        path + ": an int8 model, but " + why + " (has: " +
-                            (joined.empty() ? "none" : joined) +
+                        path + ": an int8 model, but " + why +
+                            " (has: " + (joined.empty() ? "none" : joined) +
                             "); use the float model or a libtorch built with onednn");
     }
     if (engine != meta->engine)
@@ -278,12 +279,12 @@ Status Model::check_template(std::span<const float> positions, std::span<const u
                           " animates a face of " + std::to_string(meta_.vertex_count));
   const std::string sha = topology_sha256(triangles);
   if (sha != meta_.triangles_sha256)
-    return make_error(Errc::kInvalidArgument,
-                      origin + ": another topology than the model's (" +
-                          std::to_string(triangles.size() / 3) + " triangles, sha256 " +
-                          sha.substr(0, 12) + "..., the model has " +
-                          std::to_string(meta_.triangle_count) + ", " +
-                          meta_.triangles_sha256.substr(0, 12) + "...)");
+    return make_error(Errc::kInvalidArgument, origin + ": another topology than the model's (" +
+                                                  std::to_string(triangles.size() / 3) +
+                                                  " triangles, sha256 " + sha.substr(0, 12) +
+                                                  "..., the model has " +
+                                                  std::to_string(meta_.triangle_count) + ", " +
+                                                  meta_.triangles_sha256.substr(0, 12) + "...)");
   return Status::Ok();
 }
 
@@ -306,8 +307,8 @@ Expected<std::vector<float>> Model::audio_codes(const MelFrames& mel, int64_t fr
                                                   std::to_string(meta_.mel.n_mels));
   if (frames <= 0) return std::vector<float>{};
   const int64_t m = mel.n_frames();
-  torch::Tensor t = m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels})
-                          : torch::zeros({0, meta_.mel.n_mels});
+  torch::Tensor t =
+      m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels}) : torch::zeros({0, meta_.mel.n_mels});
   auto r = impl_->call(impl_->audio_codes, "audio_codes", {t, frames});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());
@@ -347,9 +348,9 @@ Expected<std::vector<int64_t>> Model::encode(std::span<const float> meshes,
   MT_RETURN_IF_ERROR(check_size(path_, "audio codes", audio.size(), static_cast<size_t>(t * a)));
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (t == 0) return std::vector<int64_t>{};
-  auto r = impl_->call(impl_->encode, "encode",
-                       {float_view(meshes, {t, v, 3}), float_view(audio, {t, a}),
-                        float_view(templ, {v, 3})});
+  auto r = impl_->call(
+      impl_->encode, "encode",
+      {float_view(meshes, {t, v, 3}), float_view(audio, {t, a}), float_view(templ, {v, 3})});
   if (!r) return r.error();
   return to_vector<int64_t>(r->toTensor());
 }
@@ -361,8 +362,8 @@ Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
   MT_RETURN_IF_ERROR(check_size(path_, "codes", codes.size(), static_cast<size_t>(t * h)));
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (t == 0) return std::vector<float>{};
-  auto r = impl_->call(impl_->decode, "decode",
-                       {long_view(codes, {t, h}), float_view(templ, {v, 3})});
+  auto r =
+      impl_->call(impl_->decode, "decode", {long_view(codes, {t, h}), float_view(templ, {v, 3})});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());
 }
@@ -384,8 +385,8 @@ Expected<std::vector<float>> Model::baseline_animate(const MelFrames& mel,
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (frames <= 0) return std::vector<float>{};
   const int64_t m = mel.n_frames();
-  torch::Tensor t = m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels})
-                          : torch::zeros({0, meta_.mel.n_mels});
+  torch::Tensor t =
+      m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels}) : torch::zeros({0, meta_.mel.n_mels});
   auto r = impl_->call(impl_->animate, "animate", {t, float_view(templ, {v, 3}), frames});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());

@@ -5,9 +5,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <random>
-
 #include <nlohmann/json.hpp>
+#include <random>
 
 #include "mt/facekit/face_model.h"
 #include "mt/inference/animator.h"
@@ -143,8 +142,8 @@ TEST(Gumbel, HasTheGumbelMeanAndVariance) {
   }
   const double count = double{n} * g.size();
   const double mean = sum / count;
-  EXPECT_NEAR(mean, 0.5772, 0.01);                         // Euler–Mascheroni
-  EXPECT_NEAR(sq / count - mean * mean, 1.6449, 0.02);     // π²/6
+  EXPECT_NEAR(mean, 0.5772, 0.01);                      // Euler–Mascheroni
+  EXPECT_NEAR(sq / count - mean * mean, 1.6449, 0.02);  // π²/6
 }
 
 // ---- loading ----------------------------------------------------------------------------
@@ -230,7 +229,8 @@ TEST(ModelMeta, AnotherFormatVersionIsRefusedSayingWhichOneIsRead) {
   auto sut = parse_model_meta(j.dump(), "m.pt");
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kBadFormat);
-  EXPECT_THAT(sut.error().message(), HasSubstr("m.pt: meta.json: format_version 2, this runtime reads 1"));
+  EXPECT_THAT(sut.error().message(),
+              HasSubstr("m.pt: meta.json: format_version 2, this runtime reads 1"));
 }
 
 TEST(ModelMeta, MissingOrMistypedKeysAreNamed) {

@@ -5,7 +5,7 @@ mt_add_gtest(talker_test
 
 # Speed measurement (not a test): talker_speed [seconds-of-audio] [threads].
 add_executable(talker_speed talker_speed.cpp)
-target_link_libraries(talker_speed PRIVATE mt::talker mt::build_flags mt_test_flags)
+target_link_libraries(talker_speed PRIVATE mt::talker mt::facekit mt::build_flags mt_test_flags)
 set_target_properties(talker_speed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 include(${CMAKE_CURRENT_SOURCE_DIR}/animation.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/dataset.cmake)

@@ -662,19 +662,5 @@ TEST(Animation, LipGapsAgreeWithTheComposedMesh) {
   }
 }
 
-TEST(Animation, IsFast) {
-  MT_REQUIRE_FACE_MODEL();
-  const std::vector<Phoneme> phonemes = monologue(120.0, 9);
-  const std::vector<float> audio = audio_for(phonemes);
-  const std::vector<float> identity = random_identity(9);
-  const auto t0 = std::chrono::steady_clock::now();
-  const Animation a = animate_ok(phonemes, audio, identity, SpeakerStyle::random(9), 9);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const double per_frame_us = 1e6 * s / std::max<uint32_t>(1, a.frames);
-  std::cout << a.frames << " frames in " << s * 1e3 << " ms: " << per_frame_us << " us per frame\n";
-  // 432,000 frames (4 h) must cost well under a minute; sanitizer builds are ~10x slower.
-  EXPECT_LT(per_frame_us, 100.0);
-}
-
 }  // namespace
 }  // namespace mt::talker

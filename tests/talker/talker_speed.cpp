@@ -1,5 +1,7 @@
-// Measures speech synthesis speed: seconds of audio per second of CPU and of wall time, with
-// one or more threads (each synthesize() call runs in its own forked espeak-ng worker).
+// Measures the talker's speed: speech synthesis (seconds of audio per second of wall time, with
+// one or more threads; each synthesize() call runs in an espeak-ng worker process, forked by
+// the synthesizer's helper process, so its CPU time is not this process's), then the
+// animation of that speech (microseconds per 1/30 s frame, one thread, with the face model).
 //   talker_speed [seconds-of-audio (default 300)] [threads (default 1)]
 #include <sys/resource.h>
 #include <sys/time.h>
@@ -8,9 +10,12 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <mutex>
 #include <thread>
 #include <vector>
 
+#include "mt/facekit/face_model.h"
+#include "mt/talker/animation.h"
 #include "mt/talker/sentences.h"
 #include "mt/talker/speech.h"
 
@@ -43,6 +48,8 @@ int main(int argc, char** argv) {
   }
   std::atomic<double> audio{0.0};
   std::atomic<int> utterances{0}, failures{0};
+  std::mutex kept_mutex;
+  std::vector<Utterance> kept;  // for the animation measurement
   const auto& bank = voice_bank();
   const double c0 = cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
@@ -60,6 +67,8 @@ int main(int argc, char** argv) {
         while (!audio.compare_exchange_weak(cur, cur + u->duration_s())) {
         }
         ++utterances;
+        std::lock_guard<std::mutex> lock(kept_mutex);
+        kept.push_back(std::move(u).value());
       }
     });
   }
@@ -67,10 +76,43 @@ int main(int argc, char** argv) {
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = cpu_seconds() - c0;
   std::printf(
-      "threads %d: %d utterances, %.1f s of audio, %.2f s wall, %.2f s CPU "
-      "(self + workers): %.0fx real time per CPU second, %.0fx wall; "
-      "4 h of audio would take %.0f s wall; %d failures\n",
-      threads, utterances.load(), audio.load(), wall, cpu, audio.load() / cpu, audio.load() / wall,
+      "speech, threads %d: %d utterances, %.1f s of audio, %.2f s wall (%.2f s CPU in this "
+      "process, the workers' not counted): %.0fx real time; 4 h of audio would take %.0f s "
+      "wall; %d failures\n",
+      threads, utterances.load(), audio.load(), wall, cpu, audio.load() / wall,
       4 * 3600.0 / (audio.load() / wall), failures.load());
+
+  auto dir = mt::facekit::find_facekit_dir("");
+  if (!dir.ok()) {
+    std::printf("animation: not measured (%s)\n", dir.error().to_string().c_str());
+    return failures.load() == 0 ? 0 : 1;
+  }
+  auto face = mt::facekit::FaceModel::load(*dir);
+  if (!face.ok()) {
+    std::fprintf(stderr, "%s\n", face.error().to_string().c_str());
+    return 1;
+  }
+  auto animator = Animator::create(*face);
+  if (!animator.ok()) {
+    std::fprintf(stderr, "%s\n", animator.error().to_string().c_str());
+    return 1;
+  }
+  const std::vector<float> identity(face->identity_count(), 0.0f);
+  uint64_t frames = 0;
+  const auto a0 = std::chrono::steady_clock::now();
+  for (std::size_t i = 0; i < kept.size(); ++i) {
+    auto a = animator->animate(kept[i], identity, SpeakerStyle::random(i), i);
+    if (!a.ok()) {
+      std::fprintf(stderr, "%s\n", a.error().to_string().c_str());
+      return 1;
+    }
+    frames += a->frames;
+  }
+  const double anim = std::chrono::duration<double>(std::chrono::steady_clock::now() - a0).count();
+  std::printf(
+      "animation, one thread: %llu frames in %.2f s: %.1f us per frame; 4 h would take "
+      "%.0f s\n",
+      static_cast<unsigned long long>(frames), anim, 1e6 * anim / double(frames),
+      anim / double(frames) * 4 * 3600 * 30);
   return failures.load() == 0 ? 0 : 1;
 }
