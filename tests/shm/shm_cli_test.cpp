@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "mt/core/clock.h"
+#include "../support/subprocess.h"
 #include "shm_test_util.h"
 
 namespace mt::shm {
@@ -26,64 +27,13 @@ using testing::grid_options;
 using ::testing::HasSubstr;
 using testing::unique_name;
 
-struct Outcome {
-  int exit_code = -1;
-  std::string out, err;
-};
+using mt::testing::Outcome;
 
-// Runs build/bin/meshtalk with `args`, collecting stdout and stderr; sends SIGINT after
+// Runs build/bin/meshtalk with `args` (tests/support/subprocess.h); sends SIGINT after
 // `interrupt_after` when given; killed after 30 s.
 Outcome meshtalk(const std::vector<std::string>& args,
                  std::optional<std::chrono::milliseconds> interrupt_after = std::nullopt) {
-  int out[2], err[2];
-  if (::pipe(out) != 0 || ::pipe(err) != 0) return {};
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    ::dup2(out[1], STDOUT_FILENO);
-    ::dup2(err[1], STDERR_FILENO);
-    ::close(out[0]);
-    ::close(err[0]);
-    std::vector<char*> argv{const_cast<char*>(MESHTALK_BIN)};
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    ::execv(MESHTALK_BIN, argv.data());
-    ::_exit(127);
-  }
-  ::close(out[1]);
-  ::close(err[1]);
-  int64_t interrupt_at =
-      interrupt_after ? monotonic_now_ns() + interrupt_after->count() * kNsPerMs : INT64_MAX;
-  Outcome r;
-  pollfd fds[2] = {{out[0], POLLIN, 0}, {err[0], POLLIN, 0}};
-  const int64_t deadline = monotonic_now_ns() + 30 * kNsPerSec;
-  int open_fds = 2;
-  while (open_fds > 0 && monotonic_now_ns() < deadline) {
-    if (monotonic_now_ns() >= interrupt_at) {
-      ::kill(pid, SIGINT);
-      interrupt_at = INT64_MAX;
-    }
-    if (::poll(fds, 2, 10) <= 0) continue;
-    for (int i = 0; i < 2; ++i) {
-      if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP)) == 0) continue;
-      char buf[4096];
-      const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
-      if (n <= 0) {
-        ::close(fds[i].fd);
-        fds[i].fd = -1;
-        --open_fds;
-      } else {
-        (i == 0 ? r.out : r.err).append(buf, static_cast<std::size_t>(n));
-      }
-    }
-  }
-  if (open_fds > 0) ::kill(pid, SIGKILL);
-  for (auto& f : fds) {
-    if (f.fd >= 0) ::close(f.fd);
-  }
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  return r;
+  return mt::testing::run_program(MESHTALK_BIN, args, std::chrono::seconds(30), interrupt_after);
 }
 
 // The number under `key` in a one-line JSON object, or -1.

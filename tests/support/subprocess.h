@@ -27,6 +27,12 @@ struct Outcome {
 inline Outcome run_program(const std::string& binary, const std::vector<std::string>& args,
                            std::chrono::milliseconds timeout = std::chrono::seconds(120),
                            std::optional<std::chrono::milliseconds> interrupt_after = std::nullopt) {
+  // Everything the child needs is made before fork(): other threads of the test (a writer,
+  // a second command run with std::async) may hold the allocator's lock at that moment, and
+  // the child may then only make async-signal-safe calls until execv.
+  std::vector<char*> argv{const_cast<char*>(binary.c_str())};
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
   int out[2], err[2];
   if (::pipe(out) != 0 || ::pipe(err) != 0) return {};
   const pid_t pid = ::fork();
@@ -35,9 +41,6 @@ inline Outcome run_program(const std::string& binary, const std::vector<std::str
     ::dup2(err[1], STDERR_FILENO);
     ::close(out[0]);
     ::close(err[0]);
-    std::vector<char*> argv{const_cast<char*>(binary.c_str())};
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
     ::execv(binary.c_str(), argv.data());
     ::_exit(127);
   }
