@@ -5,11 +5,11 @@ meta.json extra file of DESIGN.md "Model file".
   /usr/bin/python3 -m training.export --ckpt RUN/step2.ckpt --out RUN/model_int8.pt --int8
   /usr/bin/python3 -m training.export --ckpt RUN/baseline.ckpt --out RUN/baseline.pt
 
-int8: torch.quantization.quantize_dynamic(qint8) of the nn.Linear and nn.LSTM layers of every
-part but the audio encoder (INT8_PARTS): its layers are small (128 channels), and dynamic
-quantization's per-call cost made them 3x slower than float (docs/runtime.md); the context
-model's code embedding and its pack_step() weights stay float too. Packed for the quantized
-engine recorded in
+int8: torch.quantization.quantize_dynamic(qint8) of every nn.Linear and nn.LSTM (the context
+model's code embedding and its pack_step() weights stay float). `--float-parts audio` leaves
+the named top-level parts float: the audio encoder's small layers (128 channels) run 3x faster
+in float than in dynamic int8 (docs/runtime.md); meta.json records the parts left float.
+Packed for the quantized engine recorded in
 meta.json ("engine"): onednn where available (Debian's libtorch has no fbgemm), else
 qnnpack. The per-vertex normalisation lives in the model as buffers `vertex_mean` and
 `vertex_std` ([V, 3], mm); no template or triangle list is stored.
@@ -20,7 +20,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence
 
 import torch
 from torch import nn
@@ -158,11 +158,8 @@ def load_trained(ckpt_path) -> tuple:
     return kind, cfg, model, ck
 
 
-# The submodules whose Linear and LSTM layers the int8 export quantizes (not "audio").
-INT8_PARTS = ("decoder", "context", "expr", "fusion")
-
-
-def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None) -> Dict:
+def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None,
+           float_parts: Sequence[str] = ()) -> Dict:
     kind, cfg, model, ck = load_trained(ckpt_path)
     data_root = data or ck.get("data", {}).get("root")
     if not data_root:
@@ -175,11 +172,19 @@ def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None) 
     if int8:
         engine = choose_engine()
         torch.backends.quantized.engine = engine
-        spec = {name: torch.quantization.default_dynamic_qconfig
-                for name in INT8_PARTS if hasattr(model, name)}
-        spec[nn.Embedding] = None   # the code embedding stays float
+        parts = [n for n, _ in model.named_children()]
+        unknown = [p for p in float_parts if p not in parts]
+        if unknown:
+            raise ValueError(f"--float-parts {','.join(unknown)}: the {kind} model has no such "
+                             f"part (its parts: {', '.join(parts)})")
+        # Every Linear and LSTM of the parts quantized; the code embedding stays float.
+        spec = {n: torch.quantization.default_dynamic_qconfig for n in parts
+                if n not in float_parts}
+        spec[nn.Embedding] = None
         model = torch.quantization.quantize_dynamic(model, spec, dtype=torch.qint8)
     meta = build_meta(kind, ck, cfg, model, masks, int8, engine)
+    if int8:
+        meta["quantization"]["float_parts"] = sorted(float_parts)
     scripted = torch.jit.script(model)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -214,12 +219,19 @@ def main(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ckpt", required=True, help="RUN/step2.ckpt or RUN/baseline.ckpt")
     p.add_argument("--out", required=True, help="output .pt file")
-    p.add_argument("--int8", action="store_true", help="dynamic int8 quantization")
+    p.add_argument("--int8", action="store_true", help="dynamic int8 quantization of every "
+                   "Linear and LSTM")
+    p.add_argument("--float-parts", default="", metavar="PART[,PART]",
+                   help="with --int8: top-level parts left float, e.g. 'audio' (the audio "
+                   "encoder, faster in float)")
     p.add_argument("--data", default=None, help="dataset (for masks.json); default: the "
                    "one recorded in the checkpoint")
     args = p.parse_args(argv)
     try:
-        meta = export(args.ckpt, args.out, args.int8, args.data)
+        float_parts = [x for x in args.float_parts.split(",") if x]
+        if float_parts and not args.int8:
+            raise ValueError("--float-parts needs --int8")
+        meta = export(args.ckpt, args.out, args.int8, args.data, float_parts)
     except (CheckpointError, DatasetError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -53,10 +53,9 @@ def test_int8_agrees_with_float_within_bound(exported, seq):
     f, _ = load_exported(exported["float"])
     q, qmeta = load_exported(exported["int8"])
     assert qmeta["quantized"] and qmeta["engine"] in torch.backends.quantized.supported_engines
-    # The audio encoder stays float (its small layers are slower in int8), the decoder is int8.
-    types = {n: m._c._type().qualified_name() for n, m in q.named_modules()}
-    assert not [n for n, t in types.items() if n.startswith("audio") and "quantized" in t]
-    assert [n for n, t in types.items() if n.startswith("decoder") and "quantized" in t]
+    # Every part's Linear and LSTM layers are int8, the audio encoder's too.
+    assert quantized_parts(q) == {"audio", "expr", "fusion", "decoder", "context"}
+    assert qmeta["quantization"]["float_parts"] == []
     with torch.no_grad():
         af, aq = f.audio_codes(mel, frames), q.audio_codes(mel, frames)
         rel = float((af - aq).abs().max() / (af.max() - af.min()).clamp_min(1e-6))
@@ -66,6 +65,23 @@ def test_int8_agrees_with_float_within_bound(exported, seq):
           f"max {float(dist.max()):.4f} mm")
     assert rel < INT8_AUDIO_REL
     assert float(dist.mean()) < INT8_MEAN_MM and float(dist.max()) < INT8_MAX_MM
+
+
+def quantized_parts(module):
+    """The top-level parts of a scripted module holding a dynamically quantized layer."""
+    return {n.split(".")[0] for n, m in module.named_modules()
+            if n and "quantized" in m._c._type().qualified_name()}
+
+
+def test_int8_float_parts_stay_float_and_are_recorded(trained_run, tmp_path):
+    from training.export import export
+    out = tmp_path / "model_int8_audio_float.pt"
+    meta = export(trained_run / "step2.ckpt", out, int8=True, float_parts=["audio"])
+    sut, _ = load_exported(out)
+    assert quantized_parts(sut) == {"expr", "fusion", "decoder", "context"}
+    assert meta["quantization"]["float_parts"] == ["audio"]
+    with pytest.raises(ValueError, match="no such part.*audio, expr"):
+        export(trained_run / "step2.ckpt", tmp_path / "x.pt", int8=True, float_parts=["ears"])
 
 
 @pytest.mark.parametrize("which", ["float", "int8"])
