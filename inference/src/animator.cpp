@@ -19,11 +19,9 @@ struct Animator::State {
   std::vector<float> silence;    // n_mels × ln(log_offset)
   std::vector<float> positions;  // V×3 of the last frame
   std::vector<int64_t> codes;    // H of the last frame
-  // The native context step (Model::native_context()): the head loop, its outputs, and the
-  // history's depth (frames kept per layer).
+  // The native context step (Model::native_context()) and its buffers.
   std::unique_ptr<ContextHeads> heads;
-  std::vector<float> logits, now;
-  int64_t history = 0;
+  std::unique_ptr<NativeContextScratch> scratch;
 };
 
 namespace {
@@ -63,17 +61,16 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
     if (!ctx0) return ctx0.error();
     s.context_initial = ctx0->to(torch::kFloat32).contiguous();
     if (impl.native_context) {
-      const ContextHeadWeights& w = *impl.native_context;
+      const ContextWeights& w = *impl.native_context;
       const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
-      if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0)
+      if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0 ||
+          (w.native_bases() && s.context_initial.numel() != per_frame * w.history))
         return make_error(Errc::kCorrupt, a->model_->path() + ": context state of " +
                                               std::to_string(s.context_initial.numel()) +
                                               " values is not a history of " +
                                               std::to_string(per_frame));
-      s.history = s.context_initial.numel() / per_frame;
-      s.heads = std::make_unique<ContextHeads>(w);
-      s.logits.resize(static_cast<size_t>(w.heads) * w.classes);
-      s.now.resize(static_cast<size_t>(per_frame));
+      s.heads = std::make_unique<ContextHeads>(impl.native_context);
+      s.scratch = std::make_unique<NativeContextScratch>(w);
       s.codes.resize(static_cast<size_t>(w.heads));
     }
     s.gumbel.assign(static_cast<size_t>(meta.heads) * static_cast<size_t>(meta.classes), 0.0f);
@@ -209,23 +206,8 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
       gumbel_frame(options_.seed, t, meta.heads, meta.classes, s.gumbel);
     torch::Tensor codes;
     if (s.heads) {
-      auto b = impl.call(impl.context_bases, "context_bases", {audio_code, s.context});
-      if (!b) return b.error();
-      const auto& bo = b->toTupleRef().elements();
-      const torch::Tensor bases = bo[0].toTensor().contiguous();
-      const torch::Tensor oa = bo[1].toTensor().contiguous();
-      s.heads->step({bases.data_ptr<float>(), static_cast<size_t>(bases.numel())},
-                    {oa.data_ptr<float>(), static_cast<size_t>(oa.numel())}, s.gumbel, s.codes,
-                    s.logits, s.now);
-      // The history [layers, frames, H*D]: drop each layer's oldest frame, append this one.
-      float* hist = s.context.data_ptr<float>();
-      const size_t row = s.now.size() / static_cast<size_t>(s.heads->weights().layers);
-      const size_t frames = static_cast<size_t>(s.history);
-      for (size_t l = 0; l < static_cast<size_t>(s.heads->weights().layers); ++l) {
-        float* layer = hist + l * frames * row;
-        std::memmove(layer, layer + row, sizeof(float) * row * (frames - 1));
-        std::memcpy(layer + row * (frames - 1), s.now.data() + l * row, sizeof(float) * row);
-      }
+      MT_RETURN_IF_ERROR(native_context_step(impl, *s.heads, *s.scratch, audio_code, s.context,
+                                             s.gumbel, s.codes));
       codes = long_view(s.codes, {meta.heads});
     } else {
       auto step =

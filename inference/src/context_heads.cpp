@@ -1,24 +1,39 @@
 #include "context_heads.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace mt::inference {
 namespace {
 
-// The one hot loop: most of the step's time. Sixteen partial sums, which the compiler turns
-// into vector registers; on x86 a copy for AVX-512 and AVX2 is picked at load (ifunc), as
-// the release build targets plain x86-64.
+// The hot loops: most of the step's time. Sixteen partial sums, which the compiler turns into
+// vector registers; on x86 a copy for AVX-512 and AVX2 is picked at load (ifunc), as the
+// release build targets plain x86-64.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("avx512f", "avx2", "default")))
+#define MT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define MT_VECTOR_CLONES
 #endif
-float dot(const float* a, const float* b, int n) {
+
+MT_VECTOR_CLONES float dot(const float* a, const float* b, int n) {
   float acc[16] = {};
   int i = 0;
   for (; i + 16 <= n; i += 16)
     for (int k = 0; k < 16; ++k) acc[k] += a[i + k] * b[i + k];
   float s = 0.0f;
   for (; i < n; ++i) s += a[i] * b[i];
+  for (int k = 0; k < 16; ++k) s += acc[k];
+  return s;
+}
+
+MT_VECTOR_CLONES float dot_i8(const int8_t* a, const float* b, int n) {
+  float acc[16] = {};
+  int i = 0;
+  for (; i + 16 <= n; i += 16)
+    for (int k = 0; k < 16; ++k) acc[k] += static_cast<float>(a[i + k]) * b[i + k];
+  float s = 0.0f;
+  for (; i < n; ++i) s += static_cast<float>(a[i]) * b[i];
   for (int k = 0; k < 16; ++k) s += acc[k];
   return s;
 }
@@ -30,16 +45,81 @@ void affine(const float* w, int stride, const float* b, const float* x, int n, i
 
 }  // namespace
 
-ContextHeads::ContextHeads(const ContextHeadWeights& w)
-    : w_(w),
-      e_(static_cast<size_t>(w.heads + 1) * w.hidden),
-      xs_(static_cast<size_t>(w.layers + 1) * w.heads * w.hidden) {}
+Int8Matrix Int8Matrix::quantize(const float* w, int stride, int rows, int cols, const float* bias) {
+  Int8Matrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.q.reserve(static_cast<size_t>(rows) * cols);
+  for (int r = 0; r < rows; ++r) {
+    const float* row = w + static_cast<size_t>(r) * stride;
+    float top = 0.0f;
+    for (int i = 0; i < cols; ++i) top = std::max(top, std::abs(row[i]));
+    const float s = top > 0.0f ? top / 127.0f : 1.0f;
+    for (int i = 0; i < cols; ++i)
+      m.q.push_back(static_cast<int8_t>(std::lround(std::clamp(row[i] / s, -127.0f, 127.0f))));
+    m.scale.push_back(s);
+  }
+  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
+  return m;
+}
+
+Int8Matrix Int8Matrix::from_qint8(const int8_t* q, float scale, int rows, int cols,
+                                  const float* bias) {
+  Int8Matrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.q.assign(q, q + static_cast<size_t>(rows) * cols);
+  m.scale.assign(static_cast<size_t>(rows), scale);
+  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
+  return m;
+}
+
+void Int8Matrix::apply(const float* x, float* y) const {
+  for (int r = 0; r < rows; ++r)
+    y[r] =
+        bias[static_cast<size_t>(r)] +
+        scale[static_cast<size_t>(r)] * dot_i8(q.data() + static_cast<size_t>(r) * cols, x, cols);
+}
+
+ContextHeads::ContextHeads(std::shared_ptr<const ContextWeights> w)
+    : w_(std::move(w)),
+      e_(static_cast<size_t>(w_->heads + 1) * w_->hidden),
+      xs_(static_cast<size_t>(w_->layers + 1) * w_->heads * w_->hidden),
+      pin_(2 * static_cast<size_t>(w_->heads) * w_->hidden),
+      tmp_(static_cast<size_t>(w_->heads) * w_->hidden) {}
+
+void ContextHeads::bases(std::span<const float> audio, std::span<const float> history,
+                         std::span<float> bases, std::span<float> oa) {
+  const ContextWeights& w = *w_;
+  const size_t hd = static_cast<size_t>(w.heads) * w.hidden;
+  const auto frame = [&](int layer, int back) {  // layer's input `back` frames ago
+    return history.data() +
+           (static_cast<size_t>(layer) * w.history + static_cast<size_t>(w.history - back)) * hd;
+  };
+  for (int l = 0; l < w.layers; ++l) {
+    const ContextWeights::Tap& tap = w.taps[static_cast<size_t>(l)];
+    const float* embedded = frame(0, tap.dilation);
+    const float* pin = embedded;
+    if (!tap.first) {
+      std::memcpy(pin_.data(), frame(l, tap.dilation), sizeof(float) * hd);
+      std::memcpy(pin_.data() + hd, embedded, sizeof(float) * hd);
+      pin = pin_.data();
+    }
+    float* out = bases.data() + static_cast<size_t>(l) * hd;
+    tap.past.apply(pin, out);
+    tap.audio.apply(audio.data(), tmp_.data());
+    for (size_t k = 0; k < hd; ++k) out[k] += tmp_[k];
+  }
+  w.out_audio.apply(audio.data(), oa.data());
+}
 
 void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
                         std::span<const float> gumbel, std::span<int64_t> codes,
                         std::span<float> logits, std::span<float> now) {
-  const int L = w_.layers, H = w_.heads, D = w_.hidden, C = w_.classes;
+  const ContextWeights& w = *w_;
+  const int L = w.layers, H = w.heads, D = w.hidden, C = w.classes;
   const size_t hd = static_cast<size_t>(H) * D;
+  const bool int8 = w.int8();
   std::fill(e_.begin(), e_.end(), 0.0f);
   std::fill(xs_.begin(), xs_.end(), 0.0f);
   float y[1024];  // D ≤ 1024 (checked at load)
@@ -51,20 +131,26 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
       // layers their input for heads <= h, head h's computed just now by the layer before.
       const float* cin = l == 0 ? e_.data() : xs_.data() + static_cast<size_t>(l) * hd;
       const size_t head = static_cast<size_t>(l) * H + static_cast<size_t>(h);
-      affine(w_.cur_w + head * D * hd, static_cast<int>(hd), w_.cur_b + head * D, cin, n, D, y);
+      if (int8)
+        w.cur_q[head].apply(cin, y);
+      else
+        affine(w.cur_w + head * D * hd, static_cast<int>(hd), w.cur_b + head * D, cin, n, D, y);
       const float* base = bases.data() + head * D;
       float* out = xs_.data() + static_cast<size_t>(l + 1) * hd + static_cast<size_t>(h) * D;
       const float* res = xs_.data() + static_cast<size_t>(l) * hd + static_cast<size_t>(h) * D;
       for (int k = 0; k < D; ++k) {
         float v = base[k] + y[k];
-        v = v > 0.0f ? v : v * w_.slope;
+        v = v > 0.0f ? v : v * w.slope;
         out[k] = l == 0 ? v : res[k] + v;
       }
       x = out;
     }
     float* lg = logits.data() + static_cast<size_t>(h) * C;
-    affine(w_.out_w + static_cast<size_t>(h) * C * D, D, w_.out_b + static_cast<size_t>(h) * C, x,
-           D, C, lg);
+    if (int8)
+      w.out_q[static_cast<size_t>(h)].apply(x, lg);
+    else
+      affine(w.out_w + static_cast<size_t>(h) * C * D, D, w.out_b + static_cast<size_t>(h) * C, x,
+             D, C, lg);
     const float* a = oa.data() + static_cast<size_t>(h) * C;
     const float* g = gumbel.data() + static_cast<size_t>(h) * C;
     int best = 0;
@@ -79,7 +165,7 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
     }
     codes[static_cast<size_t>(h)] = best;
     std::memcpy(e_.data() + static_cast<size_t>(h + 1) * D,
-                w_.embedding + (static_cast<size_t>(h) * C + static_cast<size_t>(best)) * D,
+                w.embedding + (static_cast<size_t>(h) * C + static_cast<size_t>(best)) * D,
                 sizeof(float) * static_cast<size_t>(D));
   }
   // The frame's layer inputs: layer 0 the embeddings (e_ without its zero row), layer l > 0

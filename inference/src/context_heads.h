@@ -1,43 +1,90 @@
-// The head-by-head part of the context model's step, natively (no libtorch): what
-// ContextModel.step() in training/model.py does after step_bases(), on the weights that
-// pack_step() stacks at export. The TorchScript loop spends ~10 interpreted operations per
-// (head, layer) on tiny matrix-vector products; here they are plain loops.
+// The context model's step, natively (no libtorch): what ContextModel.step() in
+// training/model.py does, on weights read from the exported module at load. The TorchScript
+// loop spends ~10 interpreted operations per (head, layer) on tiny matrix-vector products;
+// here they are plain loops. See docs/runtime.md, "The native context step".
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
 namespace mt::inference {
 
-// Views of the exported attributes (float32, contiguous; owned by the model).
-struct ContextHeadWeights {
-  int layers = 0, heads = 0, hidden = 0, classes = 0;
-  float slope = 0.0f;                // leaky ReLU slope
-  const float* cur_w = nullptr;      // [layers, H, D, H*D]: head h uses columns < (h+1)*D
-  const float* cur_b = nullptr;      // [layers, H, D]
-  const float* out_w = nullptr;      // [H, C, D]
-  const float* out_b = nullptr;      // [H, C]
-  const float* embedding = nullptr;  // [H*C, D]: head h's class c is row h*C + c
+// An int8 matrix with one scale per row and a float bias: y = bias + scale ⊙ (Q x), x float.
+struct Int8Matrix {
+  int rows = 0, cols = 0;
+  std::vector<int8_t> q;     // rows × cols
+  std::vector<float> scale;  // rows
+  std::vector<float> bias;   // rows (zeros when the layer has none)
+
+  // Symmetric per-row quantization of rows × cols of w (rows `stride` apart): scale max|w|/127.
+  static Int8Matrix quantize(const float* w, int stride, int rows, int cols, const float* bias);
+  // An already quantized qint8 matrix (zero point 0) with one scale for every row.
+  static Int8Matrix from_qint8(const int8_t* q, float scale, int rows, int cols, const float* bias);
+  // y[rows] = bias + scale ⊙ (Q x[cols]).
+  void apply(const float* x, float* y) const;
+};
+
+// Everything the native step reads, built once at load (Model::Impl) and shared by the
+// Animators of a model.
+struct ContextWeights {
+  int layers = 0, heads = 0, hidden = 0, classes = 0, audio = 0;
+  float slope = 0.0f;  // leaky ReLU slope
+
+  // The head loop, float files: views of the pack_step() attributes (owned by the model).
+  const float* cur_w = nullptr;  // [layers, H, D, H*D]: head h uses columns < (h+1)*D
+  const float* cur_b = nullptr;  // [layers, H, D]
+  const float* out_w = nullptr;  // [H, C, D]
+  const float* out_b = nullptr;  // [H, C]
+  // The head loop, int8 files: the same weights quantized per row (cur_q[layer * H + h] is
+  // D × (h+1)*D, out_q[h] C × D); the float attributes are then dropped.
+  std::vector<Int8Matrix> cur_q, out_q;
+  const float* embedding = nullptr;  // [H*C, D]: head h's class c is row h*C + c (float)
+
+  // The codes-independent part (context_bases), int8 files only: each layer's dilated past
+  // tap (input: its own input at t - d, then the code embeddings at t - d; the first layer
+  // only the embeddings) and audio term, and the output layer's audio term. Empty: TorchScript
+  // computes it (float files, whose float matrix-vector products libtorch does as fast).
+  struct Tap {
+    int dilation = 1;
+    bool first = false;
+    Int8Matrix past, audio;  // past: H*D × (first ? 1 : 2)·H*D; audio: H*D × A
+  };
+  std::vector<Tap> taps;
+  Int8Matrix out_audio;  // H*C × A
+  int history = 0;       // frames of history per layer in the state (the largest dilation)
+
+  bool int8() const { return !cur_q.empty(); }
+  bool native_bases() const { return !taps.empty(); }
 };
 
 class ContextHeads {
  public:
-  explicit ContextHeads(const ContextHeadWeights& w);
+  explicit ContextHeads(std::shared_ptr<const ContextWeights> w);
 
-  // One frame: bases [layers, H, D] and oa [H, C] from context_bases, gumbel [H, C] (zeros:
-  // argmax). Writes codes [H] (code_h = first argmax of logits_h + gumbel_h), logits [H, C]
-  // and this frame's input of every layer, now [layers, H*D] (layer 0: the code embeddings),
-  // which the caller appends to the history. Not thread-safe (a workspace inside).
+  // The codes-independent part of a frame (native_bases() only): from the audio code [A] and
+  // the history [layers, history, H*D] (oldest frame first), bases [layers, H, D] and
+  // oa [H, C].
+  void bases(std::span<const float> audio, std::span<const float> history, std::span<float> bases,
+             std::span<float> oa);
+
+  // One frame: bases [layers, H, D] and oa [H, C], gumbel [H, C] (zeros: argmax). Writes
+  // codes [H] (code_h = first argmax of logits_h + gumbel_h), logits [H, C] and this frame's
+  // input of every layer, now [layers, H*D] (layer 0: the code embeddings), which the caller
+  // appends to the history. Not thread-safe (a workspace inside).
   void step(std::span<const float> bases, std::span<const float> oa, std::span<const float> gumbel,
             std::span<int64_t> codes, std::span<float> logits, std::span<float> now);
 
-  const ContextHeadWeights& weights() const { return w_; }
+  const ContextWeights& weights() const { return *w_; }
 
  private:
-  ContextHeadWeights w_;
-  std::vector<float> e_;   // [(H+1), D]: row 0 zero ("head -1"), row h+1 head h's embedding
-  std::vector<float> xs_;  // [layers + 1, H, D]: xs[l] is layer l's input, xs[l+1] its output
+  std::shared_ptr<const ContextWeights> w_;
+  std::vector<float> e_;    // [(H+1), D]: row 0 zero ("head -1"), row h+1 head h's embedding
+  std::vector<float> xs_;   // [layers + 1, H, D]: xs[l] is layer l's input, xs[l+1] its output
+  std::vector<float> pin_;  // [2·H*D]: a past tap's input
+  std::vector<float> tmp_;  // [H*D]
 };
 
 }  // namespace mt::inference

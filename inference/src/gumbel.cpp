@@ -13,8 +13,8 @@ uint64_t splitmix64(uint64_t z) {
 
 void gumbel_frame(uint64_t seed, int64_t t, int heads, int classes, std::span<float> out) {
   const uint64_t key = splitmix64(seed);
-  const uint64_t base = static_cast<uint64_t>(t) * static_cast<uint64_t>(heads) *
-                        static_cast<uint64_t>(classes);
+  const uint64_t base =
+      static_cast<uint64_t>(t) * static_cast<uint64_t>(heads) * static_cast<uint64_t>(classes);
   const size_t n = static_cast<size_t>(heads) * static_cast<size_t>(classes);
   for (size_t i = 0; i < n && i < out.size(); ++i) {
     const uint64_t x = splitmix64(key + base + i);

@@ -1,7 +1,6 @@
 // meta.json of a model file: parsing and validation (no libtorch here).
 #include <algorithm>
 #include <cstring>
-
 #include <nlohmann/json.hpp>
 
 #include "mt/core/sha256.h"
@@ -40,8 +39,8 @@ class MetaReader {
 };
 
 #define MT_META_GET(var, T, obj, key, path) \
-  auto var##_or = r.get<T>(obj, key, path);  \
-  if (!var##_or) return var##_or.error();    \
+  auto var##_or = r.get<T>(obj, key, path); \
+  if (!var##_or) return var##_or.error();   \
   auto var = *var##_or
 
 }  // namespace
@@ -89,7 +88,8 @@ Expected<ModelMeta> parse_model_meta(const std::string& text, const std::string&
   MT_META_GET(version, int, j, "format_version", "");
   if (version != kModelFormatVersion)
     return r.bad("format_version " + std::to_string(version) + ", this runtime reads " +
-                 std::to_string(kModelFormatVersion) + " (re-export the model with this "
+                 std::to_string(kModelFormatVersion) +
+                 " (re-export the model with this "
                  "version's training/export.py)");
   m.format_version = version;
   MT_META_GET(kind, std::string, j, "model", "");
@@ -132,8 +132,8 @@ Expected<ModelMeta> parse_model_meta(const std::string& text, const std::string&
     if (Status s = validate(mel); !s.ok()) return r.bad("mel: " + s.error().message());
     json ours = json::parse(mel.to_json());
     if (ours != mj)
-      return r.bad("mel settings " + mj.dump() + " differ from what this runtime computes: " +
-                   ours.dump());
+      return r.bad("mel settings " + mj.dump() +
+                   " differ from what this runtime computes: " + ours.dump());
   }
   m.mel = mel;
   if (mel.sample_rate != rate) return r.bad("mel.sample_rate differs from sample_rate");

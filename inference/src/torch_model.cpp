@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstring>
 
 #include "mt/core/log.h"
 
@@ -53,31 +54,53 @@ void set_blas_threads(int n) {
     f(n);
 }
 
-// The native head loop's weights: the ContextModel's pack_step() attributes and its code
-// embedding, float32 (quantize_dynamic leaves plain tensor attributes and nn.Embedding
-// alone). nullopt when the file was exported without pack_step (TorchScript runs the step).
-Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& impl,
-                                                                   const ModelMeta& meta) {
+// An int8 copy of a Linear of the int8 file: dynamic quantization's qint8 weight (per tensor,
+// zero point 0) as it is, from the module's packed parameters.
+Int8Matrix int8_linear(const torch::jit::Module& linear, const std::string& what) {
+  if (!linear.hasattr("_packed_params"))
+    throw std::runtime_error(what + " is not a dynamically quantized Linear");
+  auto wb = linear.attr("_packed_params").toModule().run_method("_weight_bias").toTuple();
+  const torch::Tensor qw = wb->elements()[0].toTensor();
+  if (qw.scalar_type() != torch::kQInt8 || qw.qscheme() != at::kPerTensorAffine ||
+      qw.q_zero_point() != 0 || qw.dim() != 2)
+    throw std::runtime_error(what + ": not a per-tensor symmetric qint8 weight");
+  const torch::Tensor q = qw.int_repr().contiguous();
+  torch::Tensor b;
+  if (!wb->elements()[1].isNone())
+    b = wb->elements()[1].toTensor().to(torch::kFloat32).contiguous();
+  return Int8Matrix::from_qint8(q.data_ptr<int8_t>(), static_cast<float>(qw.q_scale()),
+                                static_cast<int>(qw.size(0)), static_cast<int>(qw.size(1)),
+                                b.defined() ? b.data_ptr<float>() : nullptr);
+}
+
+// The native context step's weights (context_heads.h): the ContextModel's pack_step()
+// attributes and its code embedding (float32: quantize_dynamic leaves plain tensor attributes
+// and nn.Embedding alone). An int8 file also gets the head loop's weights quantized per row
+// (the float attributes are then dropped) and the codes-independent part from its own int8
+// Linears. nullptr when the file was exported without pack_step (TorchScript runs the step).
+Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Impl& impl,
+                                                                       const ModelMeta& meta) {
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("context"))
       return make_error(Errc::kCorrupt, path + ": exports context_bases but has no context model");
     torch::jit::Module ctx = impl.module.attr("context").toModule();
-    for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b", "slope", "emb"})
+    for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b", "slope", "emb",
+                          "layers", "out_audio"})
       if (!ctx.hasattr(a))
         return make_error(Errc::kCorrupt, path + ": the context model lacks " + std::string(a));
+    std::vector<torch::Tensor> keep;
     auto tensor = [&](const torch::IValue& v) {
       torch::Tensor t = v.toTensor().to(torch::kFloat32).contiguous();
-      impl.native_tensors.push_back(t);
+      keep.push_back(t);
       return t;
     };
     const torch::Tensor cur_w = tensor(ctx.attr("step_cur_w"));
-    if (cur_w.numel() == 0) return std::optional<ContextHeadWeights>{};
+    if (cur_w.numel() == 0) return std::shared_ptr<const ContextWeights>{};
     const torch::Tensor cur_b = tensor(ctx.attr("step_cur_b"));
     const torch::Tensor out_w = tensor(ctx.attr("step_out_w"));
     const torch::Tensor out_b = tensor(ctx.attr("step_out_b"));
     const torch::Tensor emb = tensor(ctx.attr("emb").toModule().attr("weight"));
-    ContextHeadWeights w;
     const int64_t h = meta.heads, c = meta.classes;
     const bool shaped =
         cur_w.dim() == 4 && cur_w.size(1) == h && cur_w.size(3) == h * cur_w.size(2);
@@ -94,17 +117,66 @@ Expected<std::optional<ContextHeadWeights>> native_context_weights(Model::Impl& 
                             c10::str(cur_w.sizes()) + ", step_out_w " + c10::str(out_w.sizes()) +
                             ", emb " + c10::str(emb.sizes()) + " for H=" + std::to_string(h) +
                             ", C=" + std::to_string(c) + ")");
-    w.layers = static_cast<int>(l);
-    w.heads = static_cast<int>(h);
-    w.hidden = static_cast<int>(d);
-    w.classes = static_cast<int>(c);
-    w.slope = static_cast<float>(ctx.attr("slope").toDouble());
-    w.cur_w = cur_w.data_ptr<float>();
-    w.cur_b = cur_b.data_ptr<float>();
-    w.out_w = out_w.data_ptr<float>();
-    w.out_b = out_b.data_ptr<float>();
-    w.embedding = emb.data_ptr<float>();
-    return std::optional<ContextHeadWeights>{w};
+    auto w = std::make_shared<ContextWeights>();
+    w->layers = static_cast<int>(l);
+    w->heads = static_cast<int>(h);
+    w->hidden = static_cast<int>(d);
+    w->classes = static_cast<int>(c);
+    w->audio = meta.code_size;
+    w->slope = static_cast<float>(ctx.attr("slope").toDouble());
+    w->embedding = emb.data_ptr<float>();
+    const int hd = static_cast<int>(h * d);
+    if (!meta.quantized) {
+      w->cur_w = cur_w.data_ptr<float>();
+      w->cur_b = cur_b.data_ptr<float>();
+      w->out_w = out_w.data_ptr<float>();
+      w->out_b = out_b.data_ptr<float>();
+      impl.native_tensors = std::move(keep);
+      return std::shared_ptr<const ContextWeights>(std::move(w));
+    }
+    for (int64_t li = 0; li < l; ++li)
+      for (int64_t hh = 0; hh < h; ++hh) {
+        const size_t head = static_cast<size_t>(li * h + hh);
+        w->cur_q.push_back(Int8Matrix::quantize(cur_w.data_ptr<float>() + head * d * hd, hd,
+                                                static_cast<int>(d), static_cast<int>((hh + 1) * d),
+                                                cur_b.data_ptr<float>() + head * d));
+      }
+    for (int64_t hh = 0; hh < h; ++hh)
+      w->out_q.push_back(Int8Matrix::quantize(
+          out_w.data_ptr<float>() + hh * c * d, static_cast<int>(d), static_cast<int>(c),
+          static_cast<int>(d), out_b.data_ptr<float>() + hh * c));
+    // The codes-independent part from the file's own int8 Linears.
+    torch::jit::Module layers = ctx.attr("layers").toModule();
+    int history = 0;
+    for (int64_t li = 0; li < l; ++li) {
+      const std::string name = std::to_string(li);
+      if (!layers.hasattr(name))
+        return make_error(Errc::kCorrupt, path + ": the context model lacks layer " + name);
+      torch::jit::Module layer = layers.attr(name).toModule();
+      ContextWeights::Tap tap;
+      tap.dilation = static_cast<int>(layer.attr("dilation").toInt());
+      tap.first = layer.attr("first").toBool();
+      tap.past = int8_linear(layer.attr("past").toModule(), "context layer " + name + " past");
+      tap.audio = int8_linear(layer.attr("audio").toModule(), "context layer " + name + " audio");
+      if (tap.first != (li == 0) || tap.dilation < 1 || tap.past.rows != hd ||
+          tap.past.cols != (tap.first ? 1 : 2) * hd || tap.audio.rows != hd ||
+          tap.audio.cols != meta.code_size)
+        return make_error(Errc::kCorrupt,
+                          path + ": context layer " + name + " has unexpected sizes or dilation");
+      history = std::max(history, tap.dilation);
+      w->taps.push_back(std::move(tap));
+    }
+    w->out_audio = int8_linear(ctx.attr("out_audio").toModule(), "context out_audio");
+    if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
+      return make_error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
+    w->history = history;
+    // The float copies are not needed any more: the head loop has its int8 ones, and
+    // TorchScript's context_step falls back to its per-head Linears when they are empty.
+    for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b"})
+      ctx.setattr(a, torch::zeros({0}));
+    keep.clear();
+    impl.native_tensors = {emb};
+    return std::shared_ptr<const ContextWeights>(std::move(w));
   } catch (const std::exception& e) {
     return make_error(Errc::kCorrupt,
                       path + ": cannot read the context model's step weights: " + torch_message(e));
@@ -257,7 +329,6 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     auto native = native_context_weights(*impl, *meta);
     if (!native) return native.error();
     impl->native_context = *native;
-    if (!impl->native_context) impl->native_tensors.clear();
   }
 
   std::shared_ptr<Model> model(new Model());
@@ -268,7 +339,7 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   return std::shared_ptr<const Model>(std::move(model));
 }
 
-bool Model::native_context() const { return impl_->native_context.has_value(); }
+bool Model::native_context() const { return impl_->native_context != nullptr; }
 
 Status Model::check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
                              const std::string& origin) const {
@@ -314,6 +385,45 @@ Expected<std::vector<float>> Model::audio_codes(const MelFrames& mel, int64_t fr
   return to_vector<float>(r->toTensor());
 }
 
+NativeContextScratch::NativeContextScratch(const ContextWeights& w)
+    : bases(static_cast<size_t>(w.layers) * w.heads * w.hidden),
+      oa(static_cast<size_t>(w.heads) * w.classes),
+      logits(static_cast<size_t>(w.heads) * w.classes),
+      now(static_cast<size_t>(w.layers) * w.heads * w.hidden) {}
+
+Status native_context_step(const Model::Impl& impl, ContextHeads& heads,
+                           NativeContextScratch& scratch, const torch::Tensor& audio_code,
+                           torch::Tensor& history, std::span<const float> gumbel,
+                           std::span<int64_t> codes) {
+  const ContextWeights& w = heads.weights();
+  float* hist = history.data_ptr<float>();
+  const size_t row = static_cast<size_t>(w.heads) * w.hidden;
+  const size_t layers = static_cast<size_t>(w.layers);
+  const size_t frames = static_cast<size_t>(history.numel()) / (row * layers);
+  if (w.native_bases()) {
+    const torch::Tensor code = audio_code.to(torch::kFloat32).contiguous();
+    heads.bases({code.data_ptr<float>(), static_cast<size_t>(code.numel())},
+                {hist, static_cast<size_t>(history.numel())}, scratch.bases, scratch.oa);
+  } else {
+    auto b = impl.call(impl.context_bases, "context_bases", {audio_code, history});
+    if (!b) return b.error();
+    const auto& bo = b->toTupleRef().elements();
+    const torch::Tensor bases = bo[0].toTensor().contiguous();
+    const torch::Tensor oa = bo[1].toTensor().contiguous();
+    std::memcpy(scratch.bases.data(), bases.data_ptr<float>(),
+                sizeof(float) * scratch.bases.size());
+    std::memcpy(scratch.oa.data(), oa.data_ptr<float>(), sizeof(float) * scratch.oa.size());
+  }
+  heads.step(scratch.bases, scratch.oa, gumbel, codes, scratch.logits, scratch.now);
+  // The history [layers, frames, H*D]: drop each layer's oldest frame, append this one.
+  for (size_t l = 0; l < layers; ++l) {
+    float* layer = hist + l * frames * row;
+    std::memmove(layer, layer + row, sizeof(float) * row * (frames - 1));
+    std::memcpy(layer + row * (frames - 1), scratch.now.data() + l * row, sizeof(float) * row);
+  }
+  return Status::Ok();
+}
+
 Expected<std::vector<int64_t>> Model::sample(std::span<const float> codes,
                                              std::span<const float> gumbel) const {
   const int64_t a = meta_.code_size, h = meta_.heads, c = meta_.classes;
@@ -321,6 +431,27 @@ Expected<std::vector<int64_t>> Model::sample(std::span<const float> codes,
   MT_RETURN_IF_ERROR(check_size(path_, "audio codes", codes.size(), static_cast<size_t>(t * a)));
   MT_RETURN_IF_ERROR(check_size(path_, "gumbel", gumbel.size(), static_cast<size_t>(t * h * c)));
   if (t == 0) return std::vector<int64_t>{};
+  if (impl_->native_context) {  // the Animator's step, frame after frame
+    auto state = impl_->call(impl_->context_initial_state, "context_initial_state", {});
+    if (!state) return state.error();
+    torch::Tensor history = state->toTensor().to(torch::kFloat32).contiguous().clone();
+    ContextHeads heads(impl_->native_context);
+    NativeContextScratch scratch(*impl_->native_context);
+    std::vector<int64_t> out(static_cast<size_t>(t * h));
+    try {
+      for (int64_t i = 0; i < t; ++i) {
+        const torch::Tensor code =
+            float_view(codes.subspan(static_cast<size_t>(i * a), static_cast<size_t>(a)), {a});
+        MT_RETURN_IF_ERROR(native_context_step(
+            *impl_, heads, scratch, code, history,
+            gumbel.subspan(static_cast<size_t>(i * h * c), static_cast<size_t>(h * c)),
+            std::span<int64_t>(out).subspan(static_cast<size_t>(i * h), static_cast<size_t>(h))));
+      }
+    } catch (const std::exception& e) {
+      return make_error(Errc::kInternal, path_ + ": sample: " + torch_message(e));
+    }
+    return out;
+  }
   auto r = impl_->call(impl_->sample, "sample",
                        {float_view(codes, {t, a}), float_view(gumbel, {t, h, c})});
   if (!r) return r.error();

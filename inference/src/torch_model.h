@@ -24,7 +24,7 @@ struct Model::Impl {
   // The native head loop of context_step (context_heads.h), when the file exports
   // context_bases and the pack_step() weights and LoadOptions::native_context is on; the
   // tensors its weights point into.
-  std::optional<ContextHeadWeights> native_context;
+  std::shared_ptr<const ContextWeights> native_context;
   std::vector<torch::Tensor> native_tensors;
 
   // Calls `method` (named `name`) with `args` in inference mode; libtorch's exceptions become
@@ -32,6 +32,18 @@ struct Model::Impl {
   Expected<c10::IValue> call(const std::optional<torch::jit::Method>& method, const char* name,
                              std::vector<c10::IValue> args) const;
 };
+
+// One native context step (impl.native_context): the codes-independent part (natively, or
+// TorchScript's context_bases), the head loop, and `history` (the context state: float,
+// contiguous, owned by the caller) shifted in place to hold this frame. Writes codes [H].
+struct NativeContextScratch {
+  explicit NativeContextScratch(const ContextWeights& w);
+  std::vector<float> bases, oa, logits, now;
+};
+Status native_context_step(const Model::Impl& impl, ContextHeads& heads,
+                           NativeContextScratch& scratch, const torch::Tensor& audio_code,
+                           torch::Tensor& history, std::span<const float> gumbel,
+                           std::span<int64_t> codes);
 
 // A message from a libtorch exception without its C++ backtrace, first line only.
 std::string torch_message(const std::exception& e);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -317,27 +318,53 @@ TEST(Animator, StreamingEqualsTheWholeSequencePathForTheSameSeed) {
 // The context model's head loop runs natively in C++ (inference/src/context_heads.cpp) on the
 // exported pack_step() weights; TorchScript's context_step is the reference it must equal.
 TEST(Animator, TheNativeContextStepEqualsTheTorchScriptOne) {
-  for (const std::string& path : {kFloat, kInt8}) {
-    SCOPED_TRACE(path);
-    auto native = load_or_die(path);
-    LoadOptions off;
-    off.native_context = false;
-    auto scripted = Model::load(path, off);
-    ASSERT_TRUE(native && scripted.ok());
-    EXPECT_TRUE(native->native_context());
-    EXPECT_FALSE((*scripted)->native_context());
-    const auto audio = babble(3.0, 12);
-    auto a = Animator::create(native, neutral(), {21, false});
-    auto b = Animator::create(*scripted, neutral(), {21, false});
+  auto native = load_or_die(kFloat);
+  LoadOptions off;
+  off.native_context = false;
+  auto scripted = Model::load(kFloat, off);
+  ASSERT_TRUE(native && scripted.ok());
+  EXPECT_TRUE(native->native_context());
+  EXPECT_FALSE((*scripted)->native_context());
+  const auto audio = babble(3.0, 12);
+  auto a = Animator::create(native, neutral(), {21, false});
+  auto b = Animator::create(*scripted, neutral(), {21, false});
+  ASSERT_TRUE(a.ok() && b.ok());
+  const Streamed want = stream(**b, audio, 900);
+  const Streamed sut = stream(**a, audio, 900);
+  ASSERT_EQ(sut.index.size(), 90u);
+  EXPECT_EQ(sut.codes, want.codes);
+  EXPECT_LE(max_abs_diff(sut.meshes, want.meshes), 1e-4f);  // mm
+  // And again after a reset: the native step keeps its history in place.
+  const Streamed again = stream(**a, audio, 900);
+  EXPECT_EQ(again.codes, want.codes);
+}
+
+// An int8 file runs the native head loop on int8 weights (a scale per row, float inputs):
+// close to TorchScript's float loop on the same file, not bit-equal. A code drawn differently
+// changes the heads after it and the frames after it, so agreement is measured over a
+// sequence, with the noise that sampling uses.
+TEST(Animator, TheInt8NativeContextStepStaysCloseToTheFloatLoop) {
+  auto native = load_or_die(kInt8);
+  LoadOptions off;
+  off.native_context = false;
+  auto scripted = Model::load(kInt8, off);
+  ASSERT_TRUE(native && scripted.ok());
+  EXPECT_TRUE(native->native_context());
+  const auto audio = babble(3.0, 12);
+  for (const bool argmax : {true, false}) {
+    auto a = Animator::create(native, neutral(), {21, argmax});
+    auto b = Animator::create(*scripted, neutral(), {21, argmax});
     ASSERT_TRUE(a.ok() && b.ok());
     const Streamed want = stream(**b, audio, 900);
     const Streamed sut = stream(**a, audio, 900);
-    ASSERT_EQ(sut.index.size(), 90u);
-    EXPECT_EQ(sut.codes, want.codes);
-    EXPECT_LE(max_abs_diff(sut.meshes, want.meshes), 1e-4f);  // mm
-    // And again after a reset: the native step keeps its history in place.
-    const Streamed again = stream(**a, audio, 900);
-    EXPECT_EQ(again.codes, want.codes);
+    ASSERT_EQ(sut.codes.size(), want.codes.size());
+    size_t same = 0;
+    for (size_t i = 0; i < sut.codes.size(); ++i) same += sut.codes[i] == want.codes[i];
+    const double agree = double(same) / double(want.codes.size());
+    std::cout << (argmax ? "argmax" : "sampled") << ": " << same << " of " << want.codes.size()
+              << " codes equal (" << 100 * agree << " %), meshes within "
+              << max_abs_diff(sut.meshes, want.meshes) << " mm\n";
+    EXPECT_GE(agree, 0.9);
   }
 }
 
