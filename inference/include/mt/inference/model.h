@@ -86,9 +86,10 @@ struct LoadOptions {
   // A quantized model on a libtorch without any quantized engine: load `float_fallback`
   // instead (a float export of the same model) when set, else fail.
   std::string float_fallback;
-  // Run the head-by-head part of the context model's step natively in C++ on the exported
-  // pack_step() weights (docs/runtime.md), when the file has them; off: TorchScript's
-  // context_step (the reference the native loop is tested against).
+  // Run the context model's step natively in C++ (docs/runtime.md, "The native context
+  // step") when the file has the pack_step() weights: float files the head loop (TorchScript
+  // the codes-independent part), int8 files all of it on int8 weights. Used by the Animator
+  // and by sample(). Off: TorchScript's context_step and sample (the reference).
   bool native_context = true;
 };
 
