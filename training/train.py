@@ -102,6 +102,24 @@ def set_threads(n: int) -> None:
             continue
 
 
+def keep_freed_memory() -> bool:
+    """Makes glibc's malloc keep freed memory for reuse instead of returning it to the kernel.
+    A step-1 batch of the default config makes tensors of 62 MB ([3, B, T, V, 3] floats),
+    above malloc's mmap threshold (32 MB at most), so every such tensor was a fresh mmap whose
+    15,000 pages each faulted on first touch: 130 ms for an element-wise op that takes 2 ms in
+    memory already mapped. Without mmap for large blocks and without trimming, they come from
+    the heap that the previous iteration freed: 3.2 -> 1.6 s per iteration (2 threads, this
+    machine). Returns False where the C library is not glibc (nothing changes)."""
+    import ctypes
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_max = -1, -4   # glibc's malloc.h
+        return bool(libc.mallopt(m_mmap_max, 0)) and bool(libc.mallopt(m_trim_threshold,
+                                                                       2**31 - 1))
+    except (OSError, AttributeError):
+        return False
+
+
 class Env:
     def __init__(self, device: Optional[str], threads: int):
         self.world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -116,6 +134,8 @@ class Env:
             torch.cuda.set_device(self.device)
         n = threads or max(1, (os.cpu_count() or 1) // self.world)
         set_threads(n)
+        if self.device.type == "cpu":
+            keep_freed_memory()
 
     @property
     def main(self) -> bool:

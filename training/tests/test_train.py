@@ -161,3 +161,27 @@ def test_ddp_two_cpu_processes_gloo(dataset_dir, tmp_path):
     assert ck["iter"] == 4 and ck["done"]
     assert len(ck["rng"]["torch"]) == 2          # one RNG state per rank
     assert all(np.isfinite(h["val"]) for h in ck["history"])
+
+
+def test_keep_freed_memory_keeps_large_blocks_mapped_for_reuse():
+    """The allocator setting of training (train.keep_freed_memory): a freed 100 MB tensor's
+    pages stay resident for the next iteration's tensors instead of going back to the kernel
+    (run in a child process: the setting is process-wide)."""
+    script = (
+        "import sys, torch\n"
+        "from training.train import keep_freed_memory\n"
+        "def rss():\n"
+        "    return int(open('/proc/self/statm').read().split()[1]) * 4096 / 2**20\n"
+        "if sys.argv[1] == 'keep':\n"
+        "    assert keep_freed_memory()\n"
+        "x = torch.ones(25 * 2**20)\n"
+        "before = rss()\n"
+        "del x\n"
+        "print(before - rss())\n")
+    released = {}
+    for mode in ("keep", "default"):
+        out = subprocess.run([sys.executable, "-c", script, mode], check=True, text=True,
+                             capture_output=True, cwd=str(REPO)).stdout
+        released[mode] = float(out.strip().splitlines()[-1])
+    assert released["default"] > 90      # glibc unmaps a block this large when it is freed
+    assert released["keep"] < 10         # kept mapped for reuse
