@@ -1,5 +1,5 @@
 """The whole recipe in one command: dataset -> step 1 -> step 2 -> baseline -> export (float,
-int8) -> evaluation.
+int8, int8 with the audio encoder float) -> evaluation.
 
   /usr/bin/python3 -m training.recipe --config tiny --out runs/tiny
   /usr/bin/python3 -m training.recipe --config default --out runs/default --data DATASET
@@ -8,13 +8,15 @@ Without --data the dataset is generated first with the C++ generator (issue 3):
   build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
       --test-identities N --sentences-per-identity M --seed S
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
-continues where it stopped. Timings go to RUN/recipe.json, metrics to RUN/eval.json.
+continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
+RUN/recipe.json, metrics to RUN/eval.json.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -53,6 +55,22 @@ def main(argv=None):
     if args.facekit:
         env["MT_FACEKIT"] = args.facekit
 
+    # SIGTERM or SIGHUP (timeout, systemd, a closed terminal) also ends the running stage:
+    # left running, it would keep writing checkpoints that a restarted recipe reads too.
+    def end(signum, _frame):
+        raise SystemExit(128 + signum)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, end)
+
+    def call(cmd, **kw):
+        child = subprocess.Popen(cmd, **kw)
+        try:
+            return child.wait()
+        except BaseException:   # SystemExit from end(), KeyboardInterrupt
+            child.terminate()
+            child.wait()
+            raise
+
     def stage(name, fn):
         t = time.time()
         rc = fn()
@@ -79,7 +97,7 @@ def main(argv=None):
                    "--val-identities", str(sizes[1]), "--test-identities", str(sizes[2]),
                    "--sentences-per-identity", str(sizes[3]), "--seed", str(args.seed)]
             print("recipe:", " ".join(cmd))
-            stage("dataset", lambda: subprocess.call(cmd, env=env))
+            stage("dataset", lambda: call(cmd, env=env))
 
     common = ["--config", args.config, "--data", data, "--out", str(out)]
     for s in args.set:
@@ -91,7 +109,7 @@ def main(argv=None):
     if args.no_progress:
         common += ["--no-progress"]
     py = [sys.executable, "-m"]
-    run = lambda cmd: subprocess.call(py + cmd, env=env)   # noqa: E731
+    run = lambda cmd: call(py + cmd, env=env)   # noqa: E731
     stage("step1", lambda: run(["training.train", "step1"] + common))
     stage("step2", lambda: run(["training.train", "step2"] + common))
     if not args.no_baseline:
@@ -100,6 +118,11 @@ def main(argv=None):
                                  "--out", str(out / "model.pt")]))
     stage("export_int8", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
                                       "--out", str(out / "model_int8.pt"), "--int8"]))
+    # The device's faster int8 file: the audio encoder float (docs/runtime.md).
+    stage("export_int8_audio_float", lambda: run(["training.export", "--ckpt",
+                                                  str(out / "step2.ckpt"), "--out",
+                                                  str(out / "model_int8_audio_float.pt"),
+                                                  "--int8", "--float-parts", "audio"]))
     if not args.no_baseline:
         stage("export_baseline", lambda: run(["training.export", "--ckpt",
                                               str(out / "baseline.ckpt"),
@@ -113,7 +136,7 @@ def main(argv=None):
         if args.facekit:
             cmd += ["--facekit", args.facekit]
         with open(out / "eval.json", "w") as f:
-            return subprocess.call(cmd, env=env, stdout=f)
+            return call(cmd, env=env, stdout=f)
     stage("eval", ev)
     res = json.loads((out / "eval.json").read_text())
     print(f"recipe: done in {sum(times.values()):.0f} s; lip error {res['lip_error_mm']:.3f} mm, "

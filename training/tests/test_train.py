@@ -185,3 +185,30 @@ def test_keep_freed_memory_keeps_large_blocks_mapped_for_reuse():
         released[mode] = float(out.strip().splitlines()[-1])
     assert released["default"] > 90      # glibc unmaps a block this large when it is freed
     assert released["keep"] < 10         # kept mapped for reuse
+
+
+def test_terminating_the_recipe_ends_its_running_stage(dataset_dir, tmp_path):
+    """SIGTERM to the recipe (timeout, systemd) must not leave its training stage running on
+    and writing checkpoints into the run folder."""
+    import signal
+    import time
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    recipe = subprocess.Popen(
+        [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data", str(dataset_dir),
+         "--out", str(tmp_path / "run"), "--no-progress", "--set", "train.step1_iters=100000"],
+        env=env, cwd=str(REPO), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children():
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(recipe.pid)], text=True,
+                             capture_output=True).stdout
+        return [int(x) for x in out.split()]
+    deadline = time.time() + 60
+    while not children() and time.time() < deadline:
+        time.sleep(0.1)
+    stage = children()
+    assert stage, "the recipe started no stage"
+    recipe.send_signal(signal.SIGTERM)
+    assert recipe.wait(timeout=60) == 128 + signal.SIGTERM
+    for pid in stage:
+        assert not os.path.exists(f"/proc/{pid}") or \
+            open(f"/proc/{pid}/stat").read().split()[2] == "Z", f"stage {pid} still runs"
