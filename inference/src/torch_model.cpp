@@ -170,6 +170,12 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
       return make_error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
     w->history = history;
+    const int64_t state = ctx.hasattr("state_size") ? ctx.attr("state_size").toInt() : -1;
+    if (state != l * history * hd)
+      return make_error(Errc::kCorrupt, path + ": the context state has " +
+                                            std::to_string(state) + " values, not layers × " +
+                                            "largest dilation × H·D = " +
+                                            std::to_string(l * history * hd));
     // The float copies are not needed any more: the head loop has its int8 ones, and
     // TorchScript's context_step falls back to its per-head Linears when they are empty.
     for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b"})
