@@ -12,8 +12,8 @@ target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGU
 # FIXTURES: ctest fixtures the tests need (test_models: the tiny models, tests/runtime/).
 # TORCH: the tests run libtorch, in this process or through meshtalk/meshtalkd. Under the
 # sanitizers libtorch starts several seconds per process and runs many times slower, so there
-# these tests are also labelled `slow`: scripts/test.sh's sanitizer pass builds and runs the
-# others (target quick_tests), `scripts/test.sh --slow` runs the whole suite sanitized.
+# these tests are labelled `slow` (instead of their LABELS): scripts/test.sh's sanitizer pass
+# builds and runs the others (target quick_tests), `scripts/test.sh --slow` runs the rest.
 set(MT_QUICK_TEST_TARGETS "" CACHE INTERNAL "")
 function(mt_add_gtest name)
   cmake_parse_arguments(ARG "RUN_SERIAL;TORCH" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
@@ -29,15 +29,14 @@ function(mt_add_gtest name)
   if(ARG_FIXTURES)
     set(fixtures FIXTURES_REQUIRED "${ARG_FIXTURES}")
   endif()
+  # One label only: gtest_discover_tests() splits a list value into separate properties.
   set(labels ${ARG_LABELS})
   if(ARG_TORCH AND MT_SANITIZE)
-    list(APPEND labels slow)
+    set(labels slow)
   endif()
   if(NOT ARG_TORCH)
     set(MT_QUICK_TEST_TARGETS ${MT_QUICK_TEST_TARGETS} ${name} CACHE INTERNAL "")
   endif()
-  # gtest_discover_tests() flattens list values: pass the labels with escaped separators.
-  string(REPLACE ";" "\\;" labels "${labels}")
   gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" RUN_SERIAL ${serial} ${fixtures}
                        DISCOVERY_TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
