@@ -142,6 +142,8 @@ TEST(Meshtalkd, SigtermStopsCleanlyUnlinksTheSegmentAndExitsZero) {
   EXPECT_EQ(sut->wait(), 0) << sut->err();
   EXPECT_FALSE(segment_exists(shm));
   EXPECT_THAT(sut->out(), HasSubstr("\"event\":\"exit\""));
+  // The exit line still has the inference thread's CPU time (its clock ends with it).
+  EXPECT_GT(last_json_number(sut->out(), "inference_cpu_ms"), 0) << sut->out();
   EXPECT_THAT(sut->err(), HasSubstr("stopping on SIGTERM"));
 }
 

@@ -104,6 +104,14 @@ int64_t thread_cpu_ns(clockid_t id) {
   return static_cast<int64_t>(ts.tv_sec) * kNsPerSec + ts.tv_nsec;
 }
 
+int64_t Daemon::Impl::inference_cpu_now() const {
+  if (inference_cpu_set.load()) {
+    const int64_t ns = thread_cpu_ns(inference_cpu.load());
+    if (ns > 0) return ns;  // else the thread has ended
+  }
+  return inference_cpu_final_ns.load();
+}
+
 // ---- devices ----------------------------------------------------------------------------------
 
 Expected<Devices> make_devices(const Config& c, Clock* clock) {
@@ -351,7 +359,7 @@ DaemonStats Daemon::stats() const {
   s.led_on = d.led_on.load();
   s.muted = d.muted.load();
   s.worn = d.worn.load();
-  if (d.inference_cpu_set.load()) s.inference_cpu_ns = thread_cpu_ns(d.inference_cpu.load());
+  s.inference_cpu_ns = d.inference_cpu_now();
   if (d.capture_cpu_set.load()) s.capture_cpu_ns = thread_cpu_ns(d.capture_cpu.load());
   if (d.control_cpu_set.load()) s.control_cpu_ns = thread_cpu_ns(d.control_cpu.load());
   s.segment_generation = d.writer ? d.writer->generation() : 0;
@@ -666,10 +674,7 @@ void Daemon::Impl::send_status(bool final) {
         .add("worn", worn.load())
         .add("reloads", reloads.load())
         .add("reloads_refused", reloads_refused.load())
-        .add("inference_cpu_ms",
-             static_cast<double>(inference_cpu_set.load() ? thread_cpu_ns(inference_cpu.load())
-                                                          : 0) /
-                 1e6)
+        .add("inference_cpu_ms", static_cast<double>(inference_cpu_now()) / 1e6)
         .add("pid", static_cast<int64_t>(::getpid()));
     {
       std::lock_guard lock(fatal_mu);

@@ -163,6 +163,10 @@ struct Daemon::Impl {
   std::thread capture_thread, inference_thread, control_thread, gpio_thread;
   std::atomic<clockid_t> capture_cpu{0}, inference_cpu{0}, control_cpu{0};
   std::atomic<bool> capture_cpu_set{false}, inference_cpu_set{false}, control_cpu_set{false};
+  // The inference thread's CPU time when it ended (its clock cannot be read after that), so
+  // that the statistics of a stopped daemon (the last --json-status line) still have it.
+  std::atomic<int64_t> inference_cpu_final_ns{0};
+  int64_t inference_cpu_now() const;  // the inference thread's CPU time so far
 
   // Threads.
   void capture_main();

@@ -2,6 +2,7 @@
 // audio timeline (the capture time up to which the model has heard sound or silence), and it
 // applies the real-time policy (daemon.h, "Real time"). It never touches the Gpio.
 #include <pthread.h>
+#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -505,6 +506,9 @@ void Daemon::Impl::inference_main() {
   }
   if (options.on_thread_start) options.on_thread_start("inference");
   Pipeline(*this).run();
+  timespec ts{};
+  if (inference_cpu_set.load() && clock_gettime(cid, &ts) == 0)
+    inference_cpu_final_ns = static_cast<int64_t>(ts.tv_sec) * kNsPerSec + ts.tv_nsec;
 }
 
 }  // namespace mt::daemon
