@@ -17,6 +17,21 @@ add_library(mt::metrics ALIAS mt_metrics)
 target_include_directories(mt_metrics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_metrics PRIVATE mt::build_flags)
 
+# mt::native: the native steps of the runtime (no libtorch): int8 matrices and their
+# matrix-vector products, the context model's step, the decoder's step, on weights that
+# mt::runtime reads from the model file at load. Its own target so that its tests are quick
+# (and run under the sanitizers). Headers in src/: only mt::runtime and its tests use them.
+add_library(mt_native STATIC
+  src/context_heads.cpp
+  src/int8_matrix.cpp
+  src/native_audio.cpp
+  src/native_decoder.cpp)
+add_library(mt::native ALIAS mt_native)
+target_include_directories(mt_native PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(mt_native PRIVATE mt::build_flags)
+# The inner loops want the vectoriser at full strength.
+target_compile_options(mt_native PRIVATE -O3)
+
 # mt::runtime: the one target that includes libtorch (src/torch_model.cpp and
 # src/animator.cpp; each compiles slowly, keep them few). Model loading with the quantized
 # engine choice, meta.json validation, the whole-sequence path and the streaming Animator.
@@ -26,14 +41,11 @@ find_package(nlohmann_json 3 REQUIRED)
 get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
 set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
 add_library(mt_runtime STATIC
-  src/context_heads.cpp
   src/gumbel.cpp
   src/meta.cpp
   src/torch_model.cpp
   src/animator.cpp)
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE torch ${CMAKE_DL_LIBS} nlohmann_json::nlohmann_json
-                      mt::build_flags)
-# The native context step's inner loop wants the vectoriser at full strength.
-set_source_files_properties(src/context_heads.cpp PROPERTIES COMPILE_OPTIONS -O3)
+target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE mt::native torch ${CMAKE_DL_LIBS}
+                      nlohmann_json::nlohmann_json mt::build_flags)

@@ -22,6 +22,11 @@ struct Animator::State {
   // The native context step (Model::native_context()) and its buffers.
   std::unique_ptr<ContextHeads> heads;
   std::unique_ptr<NativeContextScratch> scratch;
+  // The native decoder step (Model::native_decoder()).
+  std::unique_ptr<NativeDecoder> decoder_native;
+  // The native audio step (Model::native_audio()): its state and this frame's code.
+  std::unique_ptr<NativeAudio> audio_native;
+  std::vector<float> audio_state, audio_state_initial, audio_code;
 };
 
 namespace {
@@ -50,12 +55,26 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   a->state_ = std::make_unique<State>(std::move(*mel));
   State& s = *a->state_;
   const Model::Impl& impl = a->model_->impl();
+  s.silence.assign(static_cast<size_t>(meta.mel.n_mels),
+                   static_cast<float>(std::log(meta.mel.log_offset)));
+
   auto audio0 = tensor_of(impl.call(impl.audio_initial_state, "audio_initial_state", {}));
   if (!audio0) return audio0.error();
   auto dec0 = tensor_of(impl.call(impl.decoder_initial_state, "decoder_initial_state", {}));
   if (!dec0) return dec0.error();
   s.audio_initial = *audio0;
   s.decoder_initial = *dec0;
+  if (impl.native_audio) {
+    const AudioWeights& w = *impl.native_audio;
+    if (audio0->numel() != w.state_size())
+      return make_error(Errc::kCorrupt, a->model_->path() + ": audio state of " +
+                                            std::to_string(audio0->numel()) +
+                                            " values, the encoder's layers need " +
+                                            std::to_string(w.state_size()));
+    s.audio_native = std::make_unique<NativeAudio>(impl.native_audio);
+    s.audio_state_initial = s.audio_native->initial_state(s.silence, w.window);
+    s.audio_code.resize(static_cast<size_t>(w.code_size()));
+  }
   if (meta.kind == ModelKind::kMeshTalk) {
     auto ctx0 = tensor_of(impl.call(impl.context_initial_state, "context_initial_state", {}));
     if (!ctx0) return ctx0.error();
@@ -74,9 +93,8 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
       s.codes.resize(static_cast<size_t>(w.heads));
     }
     s.gumbel.assign(static_cast<size_t>(meta.heads) * static_cast<size_t>(meta.classes), 0.0f);
+    if (impl.native_decoder) s.decoder_native = std::make_unique<NativeDecoder>(impl.native_decoder);
   }
-  s.silence.assign(static_cast<size_t>(meta.mel.n_mels),
-                   static_cast<float>(std::log(meta.mel.log_offset)));
   MT_RETURN_IF_ERROR(a->set_template(template_positions));
   a->reset();
   // Warm-up on silence, so that the first real frames do not pay for graph optimisation.
@@ -104,6 +122,9 @@ Status Animator::set_template(std::span<const float> positions) {
   auto code = tensor_of(impl.call(impl.encode_template, "encode_template",
                                   {float_view(positions, {meta.vertex_count, 3}).clone()}));
   if (!code) return code.error();
+  if (state_->decoder_native && !state_->decoder_native->set_template(to_vector<float>(*code)))
+    return make_error(Errc::kCorrupt, model_->path() + ": encode_template gave a code of another "
+                                                       "size than the decoder's layout");
   state_->template_code = *code;
   state_->positions.assign(positions.begin(), positions.end());
   return Status::Ok();
@@ -113,9 +134,11 @@ void Animator::reset() {
   State& s = *state_;
   s.mel.reset();
   s.audio = s.audio_initial;
+  s.audio_state = s.audio_state_initial;
   // The native step writes the history in place: its own copy.
   s.context = s.heads ? s.context_initial.clone() : s.context_initial;
   s.decoder = s.decoder_initial;
+  if (s.decoder_native) s.decoder_native->reset();
   next_frame_ = 0;
   next_mel_ = 0;
   block_count_ = 0;
@@ -185,19 +208,27 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   const ModelMeta& meta = model_->meta();
   const Model::Impl& impl = model_->impl();
   const int64_t j = next_mel_++;
+  const bool frame_due = j == meta.mel_of_frame(next_frame_) + meta.lookahead_frames;
   int64_t t0 = monotonic_now_ns();
-  auto pushed =
-      impl.call(impl.audio_push, "audio_push", {float_view(mel, {meta.mel.n_mels}), s.audio});
-  if (!pushed) return pushed.error();
-  const auto& out = pushed->toTupleRef().elements();
-  s.audio = out[1].toTensor();
+  torch::Tensor audio_code;
+  if (s.audio_native) {
+    s.audio_native->step(mel, s.audio_state,
+                         frame_due ? std::span<float>(s.audio_code) : std::span<float>());
+    audio_code = float_view(s.audio_code, {static_cast<int64_t>(s.audio_code.size())});
+  } else {
+    auto pushed =
+        impl.call(impl.audio_push, "audio_push", {float_view(mel, {meta.mel.n_mels}), s.audio});
+    if (!pushed) return pushed.error();
+    const auto& out = pushed->toTupleRef().elements();
+    s.audio = out[1].toTensor();
+    audio_code = out[0].toTensor();
+  }
   int64_t t1 = monotonic_now_ns();
   timings_.audio_ns += t1 - t0;
   ++timings_.mel_frames;
-  if (j != meta.mel_of_frame(next_frame_) + meta.lookahead_frames) return Status::Ok();
+  if (!frame_due) return Status::Ok();
 
   const int64_t t = next_frame_;
-  torch::Tensor audio_code = out[0].toTensor();
   torch::Tensor mesh;
   if (meta.kind == ModelKind::kMeshTalk) {
     if (options_.argmax)
@@ -220,12 +251,17 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
     }
     t0 = monotonic_now_ns();
     timings_.context_ns += t0 - t1;
-    auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
-    if (!dec) return dec.error();
-    const auto& d = dec->toTupleRef().elements();
-    mesh = d[0].toTensor();
-    s.decoder = d[1].toTensor();
     if (!s.heads) s.codes = to_vector<int64_t>(codes);
+    if (s.decoder_native) {
+      s.positions.resize(static_cast<size_t>(meta.vertex_count) * 3);
+      s.decoder_native->step(s.codes, s.positions);
+    } else {
+      auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
+      if (!dec) return dec.error();
+      const auto& d = dec->toTupleRef().elements();
+      mesh = d[0].toTensor();
+      s.decoder = d[1].toTensor();
+    }
   } else {
     t0 = t1;
     auto dec = impl.call(impl.decode_step, "decode_step", {audio_code, s.template_code, s.decoder});
@@ -235,9 +271,11 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
     s.decoder = d[1].toTensor();
     s.codes.clear();
   }
-  torch::Tensor m = mesh.contiguous();
-  const float* p = m.data_ptr<float>();
-  s.positions.assign(p, p + m.numel());
+  if (mesh.defined()) {
+    torch::Tensor m = mesh.contiguous();
+    const float* p = m.data_ptr<float>();
+    s.positions.assign(p, p + m.numel());
+  }
   timings_.decode_ns += monotonic_now_ns() - t0;
   ++timings_.frames;
   ++next_frame_;

@@ -27,59 +27,12 @@ MT_VECTOR_CLONES float dot(const float* a, const float* b, int n) {
   return s;
 }
 
-MT_VECTOR_CLONES float dot_i8(const int8_t* a, const float* b, int n) {
-  float acc[16] = {};
-  int i = 0;
-  for (; i + 16 <= n; i += 16)
-    for (int k = 0; k < 16; ++k) acc[k] += static_cast<float>(a[i + k]) * b[i + k];
-  float s = 0.0f;
-  for (; i < n; ++i) s += static_cast<float>(a[i]) * b[i];
-  for (int k = 0; k < 16; ++k) s += acc[k];
-  return s;
-}
-
 // y[r] = b[r] + W[r, :n] · x for r < rows; W rows `stride` apart.
 void affine(const float* w, int stride, const float* b, const float* x, int n, int rows, float* y) {
   for (int r = 0; r < rows; ++r) y[r] = b[r] + dot(w + static_cast<size_t>(r) * stride, x, n);
 }
 
 }  // namespace
-
-Int8Matrix Int8Matrix::quantize(const float* w, int stride, int rows, int cols, const float* bias) {
-  Int8Matrix m;
-  m.rows = rows;
-  m.cols = cols;
-  m.q.reserve(static_cast<size_t>(rows) * cols);
-  for (int r = 0; r < rows; ++r) {
-    const float* row = w + static_cast<size_t>(r) * stride;
-    float top = 0.0f;
-    for (int i = 0; i < cols; ++i) top = std::max(top, std::abs(row[i]));
-    const float s = top > 0.0f ? top / 127.0f : 1.0f;
-    for (int i = 0; i < cols; ++i)
-      m.q.push_back(static_cast<int8_t>(std::lround(std::clamp(row[i] / s, -127.0f, 127.0f))));
-    m.scale.push_back(s);
-  }
-  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
-  return m;
-}
-
-Int8Matrix Int8Matrix::from_qint8(const int8_t* q, float scale, int rows, int cols,
-                                  const float* bias) {
-  Int8Matrix m;
-  m.rows = rows;
-  m.cols = cols;
-  m.q.assign(q, q + static_cast<size_t>(rows) * cols);
-  m.scale.assign(static_cast<size_t>(rows), scale);
-  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
-  return m;
-}
-
-void Int8Matrix::apply(const float* x, float* y) const {
-  for (int r = 0; r < rows; ++r)
-    y[r] =
-        bias[static_cast<size_t>(r)] +
-        scale[static_cast<size_t>(r)] * dot_i8(q.data() + static_cast<size_t>(r) * cols, x, cols);
-}
 
 ContextHeads::ContextHeads(std::shared_ptr<const ContextWeights> w)
     : w_(std::move(w)),

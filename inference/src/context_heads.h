@@ -10,22 +10,9 @@
 #include <span>
 #include <vector>
 
+#include "int8_matrix.h"
+
 namespace mt::inference {
-
-// An int8 matrix with one scale per row and a float bias: y = bias + scale ⊙ (Q x), x float.
-struct Int8Matrix {
-  int rows = 0, cols = 0;
-  std::vector<int8_t> q;     // rows × cols
-  std::vector<float> scale;  // rows
-  std::vector<float> bias;   // rows (zeros when the layer has none)
-
-  // Symmetric per-row quantization of rows × cols of w (rows `stride` apart): scale max|w|/127.
-  static Int8Matrix quantize(const float* w, int stride, int rows, int cols, const float* bias);
-  // An already quantized qint8 matrix (zero point 0) with one scale for every row.
-  static Int8Matrix from_qint8(const int8_t* q, float scale, int rows, int cols, const float* bias);
-  // y[rows] = bias + scale ⊙ (Q x[cols]).
-  void apply(const float* x, float* y) const;
-};
 
 // Everything the native step reads, built once at load (Model::Impl) and shared by the
 // Animators of a model.

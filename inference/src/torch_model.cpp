@@ -189,6 +189,188 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
   }
 }
 
+
+// Calls a TorchBind object's method (the LSTM's CellParamsBase, the packed Linear weights
+// inside it): they are not modules, so run_method does not reach them.
+c10::IValue call_object(const c10::IValue& object, const char* name) {
+  torch::jit::Function& f = object.toObject()->type()->getMethod(name);
+  torch::jit::Stack stack{object};
+  f.run(stack);
+  return stack.front();
+}
+
+// A TorchBind LinearPackedParamsBase's weight and bias as an Int8Matrix (what int8_linear does
+// for a Linear module).
+Int8Matrix int8_packed(const c10::IValue& packed, const torch::Tensor& bias,
+                       const std::string& what) {
+  auto wb = call_object(packed, "unpack").toTuple();
+  const torch::Tensor qw = wb->elements()[0].toTensor();
+  if (qw.scalar_type() != torch::kQInt8 || qw.qscheme() != at::kPerTensorAffine ||
+      qw.q_zero_point() != 0 || qw.dim() != 2)
+    throw std::runtime_error(what + ": not a per-tensor symmetric qint8 weight");
+  const torch::Tensor q = qw.int_repr().contiguous();
+  return Int8Matrix::from_qint8(q.data_ptr<int8_t>(), static_cast<float>(qw.q_scale()),
+                                static_cast<int>(qw.size(0)), static_cast<int>(qw.size(1)),
+                                bias.defined() ? bias.data_ptr<float>() : nullptr);
+}
+
+std::vector<float> float_values(const c10::IValue& v) {
+  torch::Tensor t = v.toTensor().to(torch::kFloat32).contiguous();
+  return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+}
+
+// The native decoder step's weights (native_decoder.h), int8 MeshTalk files: the decoder's
+// qint8 Linears and LSTM and the model's normalisation buffers. The last layer's packed
+// weights in the module (its qint8 copy and oneDNN's packed one, 20 MB for 6,706 vertices)
+// are then replaced by a 1 × 1 placeholder: from here on the decoder runs natively only.
+Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Impl& impl,
+                                                                       const ModelMeta& meta) {
+  const std::string& path = impl.path;
+  try {
+    torch::jit::Module dec = impl.module.attr("decoder").toModule();
+    for (const char* a : {"displacement", "lstm_residual", "slope", "sizes", "bias", "bottleneck",
+                          "lstm", "up"})
+      if (!dec.hasattr(a))
+        return make_error(Errc::kCorrupt, path + ": the decoder lacks " + std::string(a));
+    if (!dec.attr("displacement").toBool())
+      return make_error(Errc::kCorrupt, path + ": the decoder does not output displacements");
+    auto w = std::make_shared<DecoderWeights>();
+    w->heads = meta.heads;
+    w->classes = meta.classes;
+    w->v3 = meta.vertex_count * 3;
+    w->slope = static_cast<float>(dec.attr("slope").toDouble());
+    w->lstm_residual = dec.attr("lstm_residual").toBool();
+    for (const c10::IValue& v : dec.attr("sizes").toListRef())
+      w->sizes.push_back(static_cast<int>(v.toInt()));
+    w->bottleneck = int8_linear(dec.attr("bottleneck").toModule(), "decoder bottleneck");
+    const int n = w->bottleneck.rows;
+    if (w->sizes.size() < 2 || w->sizes.front() != w->v3 || w->sizes.back() != n ||
+        w->bottleneck.cols != meta.heads * meta.classes + n)
+      return make_error(Errc::kCorrupt, path + ": the decoder's template code layout does not "
+                                               "match its bottleneck and the meta's sizes");
+    // The quantized LSTM: one CellParamsBase per layer, whose state is ("quantized_dynamic",
+    // [b_ih, b_hh], [], [...], [packed w_ih, packed w_hh]).
+    torch::jit::Module all = dec.attr("lstm").toModule().attr("_all_weight_values").toModule();
+    for (int l = 0; all.hasattr(std::to_string(l)); ++l) {
+      const std::string what = "decoder LSTM layer " + std::to_string(l);
+      const c10::IValue param = all.attr(std::to_string(l)).toModule().attr("param");
+      // A std::vector copy: indexing c10's small inline tuple storage past 3 elements trips
+      // GCC's -Warray-bounds.
+      const std::vector<c10::IValue> inner =
+          call_object(param, "__getstate__").toTupleRef().elements().vec();
+      if (inner.size() != 5 || inner[0].toStringRef() != "quantized_dynamic")
+        return make_error(Errc::kCorrupt, path + ": " + what + " is not dynamically quantized");
+      const auto biases = inner[1].toTensorVector();
+      const auto packed = inner[4].toListRef();
+      if (biases.size() != 2 || packed.size() != 2)
+        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected parameters");
+      const torch::Tensor b = (biases[0] + biases[1]).to(torch::kFloat32).contiguous();
+      DecoderWeights::Lstm cell;
+      cell.ih = int8_packed(packed[0], b, what + " w_ih");
+      cell.hh = int8_packed(packed[1], torch::Tensor(), what + " w_hh");
+      if (cell.ih.rows != 4 * n || cell.ih.cols != n || cell.hh.rows != 4 * n || cell.hh.cols != n)
+        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+      w->lstm.push_back(std::move(cell));
+    }
+    if (w->lstm.empty()) return make_error(Errc::kCorrupt, path + ": the decoder has no LSTM");
+    torch::jit::Module up = dec.attr("up").toModule();
+    int in = n;
+    for (int i = 0; up.hasattr(std::to_string(i)); ++i) {
+      w->up.push_back(int8_linear(up.attr(std::to_string(i)).toModule(),
+                                  "decoder up layer " + std::to_string(i)));
+      if (w->up.back().cols != in)
+        return make_error(Errc::kCorrupt, path + ": decoder up layer " + std::to_string(i) +
+                                              " has unexpected sizes");
+      in = w->up.back().rows;
+    }
+    // Each up layer but the last adds an encoder activation of its width, in reverse order.
+    const size_t ups = w->up.size();
+    bool skips_fit = ups + 1 == w->sizes.size() && in == w->v3;
+    for (size_t i = 0; skips_fit && i + 1 < ups; ++i)
+      skips_fit = w->up[i].rows == w->sizes[w->sizes.size() - 2 - i];
+    if (!skips_fit)
+      return make_error(Errc::kCorrupt, path + ": the decoder's up layers do not mirror its "
+                                               "template encoder");
+    w->bias = float_values(dec.attr("bias"));
+    w->expr_mean = float_values(impl.module.attr("expr_mean"));
+    w->expr_std = float_values(impl.module.attr("expr_std"));
+    w->vertex_mean = float_values(impl.module.attr("vertex_mean"));
+    w->vertex_std = float_values(impl.module.attr("vertex_std"));
+    for (const auto* v : {&w->bias, &w->expr_mean, &w->expr_std, &w->vertex_mean, &w->vertex_std})
+      if (v->size() != static_cast<size_t>(w->v3))
+        return make_error(Errc::kCorrupt, path + ": the decoder's normalisation has " +
+                                              std::to_string(v->size()) + " values, not V*3");
+    // Drop the module's copies of the last layer (TorchScript's decode paths are unusable from
+    // here on; Model::Impl loses them).
+    torch::jit::Module last_packed =
+        up.attr(std::to_string(ups - 1)).toModule().attr("_packed_params").toModule();
+    last_packed.run_method("set_weight_bias",
+                           at::quantize_per_tensor(torch::zeros({1, 1}), 1.0, 0, torch::kQInt8),
+                           c10::IValue());
+    return std::shared_ptr<const DecoderWeights>(std::move(w));
+  } catch (const std::exception& e) {
+    return make_error(Errc::kCorrupt,
+                      path + ": cannot read the decoder's int8 weights: " + torch_message(e));
+  }
+}
+
+// The native audio step's weights (native_audio.h), files whose audio encoder is quantized:
+// its TemporalConvs' and output layer's qint8 Linears and the mel normalisation. nullptr when
+// the audio encoder was left float (export --float-parts audio): TorchScript runs it.
+Expected<std::shared_ptr<const AudioWeights>> native_audio_weights(Model::Impl& impl,
+                                                                   const ModelMeta& meta) {
+  const std::string& path = impl.path;
+  try {
+    if (!impl.module.hasattr("audio"))
+      return make_error(Errc::kCorrupt, path + ": the model has no audio encoder");
+    torch::jit::Module enc = impl.module.attr("audio").toModule();
+    for (const char* a : {"first", "convs", "out", "slope", "n_mels", "channels", "pool",
+                          "window", "state_sizes", "mel_mean", "mel_std"})
+      if (!enc.hasattr(a))
+        return make_error(Errc::kCorrupt, path + ": the audio encoder lacks " + std::string(a));
+    if (!enc.attr("out").toModule().hasattr("_packed_params"))
+      return std::shared_ptr<const AudioWeights>{};  // float audio encoder
+    auto w = std::make_shared<AudioWeights>();
+    w->n_mels = static_cast<int>(enc.attr("n_mels").toInt());
+    w->channels = static_cast<int>(enc.attr("channels").toInt());
+    w->pool = static_cast<int>(enc.attr("pool").toInt());
+    w->window = static_cast<int>(enc.attr("window").toInt());
+    w->slope = static_cast<float>(enc.attr("slope").toDouble());
+    const auto conv = [&](const torch::jit::Module& m, const std::string& what) {
+      AudioWeights::Conv c;
+      c.cin = static_cast<int>(m.attr("cin").toInt());
+      c.taps = static_cast<int>(m.attr("taps").toInt());
+      c.dilation = static_cast<int>(m.attr("dilation").toInt());
+      c.lin = int8_linear(m.attr("lin").toModule(), what);
+      if (c.taps < 1 || c.dilation < 1 || c.lin.cols != c.taps * c.cin ||
+          c.lin.rows != w->channels)
+        throw std::runtime_error(what + " has unexpected sizes");
+      return c;
+    };
+    w->first = conv(enc.attr("first").toModule(), "audio encoder first layer");
+    torch::jit::Module convs = enc.attr("convs").toModule();
+    for (int i = 0; convs.hasattr(std::to_string(i)); ++i)
+      w->convs.push_back(conv(convs.attr(std::to_string(i)).toModule(),
+                              "audio encoder layer " + std::to_string(i)));
+    w->out = int8_linear(enc.attr("out").toModule(), "audio encoder output layer");
+    w->mel_mean = float_values(enc.attr("mel_mean"));
+    w->mel_std = float_values(enc.attr("mel_std"));
+    std::vector<int> sizes;
+    for (const c10::IValue& v : enc.attr("state_sizes").toListRef())
+      sizes.push_back(static_cast<int>(v.toInt()));
+    if (w->first.cin != w->n_mels || w->n_mels != meta.mel.n_mels || w->pool < 1 ||
+        w->out.cols != w->channels || w->out.rows != meta.code_size ||
+        w->mel_mean.size() != static_cast<size_t>(w->n_mels) ||
+        w->mel_std.size() != static_cast<size_t>(w->n_mels) || sizes != w->state_sizes())
+      return make_error(Errc::kCorrupt, path + ": the audio encoder's sizes or state layout "
+                                               "do not match its layers");
+    return std::shared_ptr<const AudioWeights>(std::move(w));
+  } catch (const std::exception& e) {
+    return make_error(Errc::kCorrupt,
+                      path + ": cannot read the audio encoder's int8 weights: " + torch_message(e));
+  }
+}
+
 }  // namespace
 
 std::string torch_message(const std::exception& e) {
@@ -336,6 +518,20 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     if (!native) return native.error();
     impl->native_context = *native;
   }
+  if (meta->quantized && options.native_audio) {
+    auto native = native_audio_weights(*impl, *meta);
+    if (!native) return native.error();
+    impl->native_audio = *native;
+  }
+  if (meta->kind == ModelKind::kMeshTalk && meta->quantized && options.native_decoder) {
+    auto native = native_decoder_weights(*impl, *meta);
+    if (!native) return native.error();
+    impl->native_decoder = *native;
+    // The module's last decoder layer is a placeholder now (native_decoder_weights).
+    impl->decode_step.reset();
+    impl->decode.reset();
+    impl->animate.reset();
+  }
 
   std::shared_ptr<Model> model(new Model());
   model->path_ = path;
@@ -346,6 +542,8 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
 }
 
 bool Model::native_context() const { return impl_->native_context != nullptr; }
+bool Model::native_decoder() const { return impl_->native_decoder != nullptr; }
+bool Model::native_audio() const { return impl_->native_audio != nullptr; }
 
 Status Model::check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
                              const std::string& origin) const {
@@ -499,6 +697,26 @@ Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
   MT_RETURN_IF_ERROR(check_size(path_, "codes", codes.size(), static_cast<size_t>(t * h)));
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (t == 0) return std::vector<float>{};
+  if (impl_->native_decoder) {  // the Animator's step, frame after frame
+    for (int64_t code : codes)
+      if (code < 0 || code >= meta_.classes)
+        return make_error(Errc::kInvalidArgument, path_ + ": decode: code " +
+                                                      std::to_string(code) + " is not below " +
+                                                      std::to_string(meta_.classes));
+    auto tcode = impl_->call(impl_->encode_template, "encode_template",
+                             {float_view(templ, {v, 3}).clone()});
+    if (!tcode) return tcode.error();
+    NativeDecoder dec(impl_->native_decoder);
+    if (!dec.set_template(to_vector<float>(tcode->toTensor())))
+      return make_error(Errc::kCorrupt, path_ + ": encode_template gave a code of another size "
+                                                "than the decoder's layout");
+    std::vector<float> out(static_cast<size_t>(t * v * 3));
+    for (int64_t i = 0; i < t; ++i)
+      dec.step(codes.subspan(static_cast<size_t>(i * h), static_cast<size_t>(h)),
+               std::span<float>(out).subspan(static_cast<size_t>(i * v * 3),
+                                             static_cast<size_t>(v * 3)));
+    return out;
+  }
   auto r =
       impl_->call(impl_->decode, "decode", {long_view(codes, {t, h}), float_view(templ, {v, 3})});
   if (!r) return r.error();

@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "context_heads.h"
+#include "native_audio.h"
+#include "native_decoder.h"
 #include "mt/inference/model.h"
 
 namespace mt::inference {
@@ -26,6 +28,13 @@ struct Model::Impl {
   // tensors its weights point into.
   std::shared_ptr<const ContextWeights> native_context;
   std::vector<torch::Tensor> native_tensors;
+  // The native decoder step (native_decoder.h), int8 MeshTalk files with
+  // LoadOptions::native_decoder on; decode_step, decode and animate are then unset.
+  std::shared_ptr<const DecoderWeights> native_decoder;
+  // The native audio step (native_audio.h), files with a quantized audio encoder and
+  // LoadOptions::native_audio on: the Animator's audio_push (the whole-sequence audio_codes
+  // stays TorchScript's).
+  std::shared_ptr<const AudioWeights> native_audio;
 
   // Calls `method` (named `name`) with `args` in inference mode; libtorch's exceptions become
   // kInternal errors naming the file and the method.

@@ -9,6 +9,12 @@ add_test(NAME make_test_models
 set_tests_properties(make_test_models PROPERTIES FIXTURES_SETUP test_models LABELS "unit;integration"
                      TIMEOUT 900 RUN_SERIAL TRUE)
 
+# mt::native (no libtorch): quick, and under the sanitizers in the test command.
+mt_add_gtest(native_test
+  SOURCES native_test.cpp
+  LIBS mt::native
+  LABELS unit)
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json

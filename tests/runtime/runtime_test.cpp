@@ -497,6 +497,79 @@ TEST(Animator, Int8StreamingStaysCloseToFloat) {
   EXPECT_EQ(stream(**a, audio, 800).index.size(), 60u);
 }
 
+// An int8 file runs the decoder's step natively (inference/src/native_decoder.cpp) on its own
+// qint8 weights; TorchScript's decode on the same file (whose oneDNN layers quantize their
+// inputs too, differently) is the reference.
+TEST(Animator, TheInt8NativeDecoderStaysCloseToTheTorchScriptOne) {
+  auto native = load_or_die(kInt8);
+  LoadOptions off;
+  off.native_decoder = false;
+  auto scripted = Model::load(kInt8, off);
+  ASSERT_TRUE(native && scripted.ok());
+  EXPECT_TRUE(native->native_decoder());
+  EXPECT_FALSE((*scripted)->native_decoder());
+  EXPECT_FALSE(load_or_die(kFloat)->native_decoder());  // float files: TorchScript
+  const auto audio = babble(2.0, 5);
+  std::vector<int64_t> codes;
+  (void)offline(*native, audio, neutral(), 3, false, &codes);
+  auto want = (*scripted)->decode(codes, neutral());
+  auto got = native->decode(codes, neutral());
+  ASSERT_TRUE(want.ok() && got.ok());
+  double sum = 0;
+  for (size_t i = 0; i < want->size(); i += 3) {
+    const float dx = (*got)[i] - (*want)[i], dy = (*got)[i + 1] - (*want)[i + 1],
+                dz = (*got)[i + 2] - (*want)[i + 2];
+    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
+  }
+  const double mean = sum / double(want->size() / 3);
+  std::cout << "native vs TorchScript int8 decoder: mean " << mean << " mm, max "
+            << max_abs_diff(*got, *want) << " mm\n";
+  EXPECT_LE(mean, 0.05);
+  // A code out of range is refused, not read past the weights.
+  std::vector<int64_t> bad = codes;
+  bad[3] = 128;
+  auto refused = native->decode(bad, neutral());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(refused.error().message(), HasSubstr("code 128"));
+  // The Animator's decoder equals decode() on the codes it drew (its codes are not those of
+  // the whole-sequence path: int8 audio encoders quantize a frame's input, not a sequence's).
+  auto a = Animator::create(native, neutral(), {3, false});
+  ASSERT_TRUE(a.ok()) << a.error().message();
+  const Streamed streamed = stream(**a, audio, 800);
+  auto redone = native->decode(streamed.codes, neutral());
+  ASSERT_TRUE(redone.ok());
+  EXPECT_LE(max_abs_diff(streamed.meshes, *redone), 1e-4f);
+}
+
+// An int8 file runs the audio encoder's streaming step natively (native_audio.cpp) on its own
+// qint8 weights, quantizing each layer's input as TorchScript's audio_push does.
+TEST(Animator, TheInt8NativeAudioStepStaysCloseToTheTorchScriptOne) {
+  auto native = load_or_die(kInt8);
+  LoadOptions off;
+  off.native_audio = false;
+  auto scripted = Model::load(kInt8, off);
+  ASSERT_TRUE(native && scripted.ok());
+  EXPECT_TRUE(native->native_audio());
+  EXPECT_FALSE((*scripted)->native_audio());
+  EXPECT_FALSE(load_or_die(kFloat)->native_audio());
+  const auto audio = babble(3.0, 6);
+  auto a = Animator::create(native, neutral(), {8, true});
+  auto b = Animator::create(*scripted, neutral(), {8, true});
+  ASSERT_TRUE(a.ok() && b.ok());
+  const Streamed want = stream(**b, audio, 900);
+  const Streamed sut = stream(**a, audio, 900);
+  ASSERT_EQ(sut.codes.size(), want.codes.size());
+  size_t same = 0;
+  for (size_t i = 0; i < sut.codes.size(); ++i) same += sut.codes[i] == want.codes[i];
+  std::cout << "native vs TorchScript int8 audio encoder: " << same << " of " << want.codes.size()
+            << " argmax codes equal, meshes within " << max_abs_diff(sut.meshes, want.meshes)
+            << " mm\n";
+  EXPECT_GE(double(same) / double(want.codes.size()), 0.9);
+  // Not trivially: the audio changes the codes (silence draws others).
+  const Streamed quiet = stream(**a, std::vector<float>(audio.size(), 0.0f), 900);
+  EXPECT_NE(quiet.codes, sut.codes);
+}
+
 TEST(Animator, TheRegressionBaselineStreamsToo) {
   auto b = load_or_die(kBaseline);
   ASSERT_TRUE(b);

@@ -91,6 +91,13 @@ struct LoadOptions {
   // the codes-independent part), int8 files all of it on int8 weights. Used by the Animator
   // and by sample(). Off: TorchScript's context_step and sample (the reference).
   bool native_context = true;
+  // Run the decoder's step natively on the int8 file's own weights (docs/runtime.md, "Native
+  // steps"): int8 MeshTalk files; used by the Animator and by decode(). Off: TorchScript's
+  // decode_step and decode (the reference).
+  bool native_decoder = true;
+  // Run the audio encoder's streaming step natively on the file's own weights, files whose
+  // audio encoder is int8; used by the Animator. Off: TorchScript's audio_push.
+  bool native_audio = true;
 };
 
 class Model {
@@ -113,6 +120,8 @@ class Model {
   bool fell_back() const { return fell_back_; }
   // True when the Animator runs the context model's head loop natively (LoadOptions).
   bool native_context() const;
+  bool native_decoder() const;
+  bool native_audio() const;
 
   // A template (neutral face, V×3 mm) with its triangles: kInvalidArgument naming `origin`
   // when its vertex count or triangle fingerprint differ from the model's topology.

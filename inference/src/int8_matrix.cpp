@@ -1,0 +1,198 @@
+#include "int8_matrix.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
+namespace mt::inference {
+namespace {
+
+// On x86 a copy for AVX-512 and AVX2 is picked at load (ifunc), as the release build targets
+// plain x86-64.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define MT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define MT_HAVE_VNNI 1
+#else
+#define MT_VECTOR_CLONES
+#define MT_HAVE_VNNI 0
+#endif
+
+// Sixteen partial sums, which the compiler turns into vector registers.
+MT_VECTOR_CLONES float dot_i8(const int8_t* a, const float* b, int n) {
+  float acc[16] = {};
+  int i = 0;
+  for (; i + 16 <= n; i += 16)
+    for (int k = 0; k < 16; ++k) acc[k] += static_cast<float>(a[i + k]) * b[i + k];
+  float s = 0.0f;
+  for (; i < n; ++i) s += static_cast<float>(a[i]) * b[i];
+  for (int k = 0; k < 16; ++k) s += acc[k];
+  return s;
+}
+
+// out[r] = Σ_i q[r, i] · u[i] (int32), the portable way: 16-bit products, which the
+// vectoriser turns into multiply-add instructions.
+MT_VECTOR_CLONES void gemv_u8s8_plain(const int8_t* q, int rows, int cols, const uint8_t* u,
+                                      int32_t* out) {
+  for (int r = 0; r < rows; ++r) {
+    const int8_t* row = q + static_cast<size_t>(r) * cols;
+    int32_t s = 0;
+    for (int i = 0; i < cols; ++i) s += static_cast<int16_t>(row[i]) * static_cast<int16_t>(u[i]);
+    out[r] = s;
+  }
+}
+
+#if MT_HAVE_VNNI
+// GCC 12's AVX-512 headers trip -Wmaybe-uninitialized in their own reduce and masked-load
+// helpers (an "undefined" vector they start from).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The same with AVX-512 VNNI: vpdpbusd multiplies 64 unsigned by 64 signed bytes and adds them
+// in 16 int32 lanes; four rows share each load of u.
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_u8s8_vnni(
+    const int8_t* q, int rows, int cols, const uint8_t* u, int32_t* out) {
+  const int full = cols / 64 * 64;
+  const __mmask64 tail = cols == full ? 0 : (~__mmask64{0} >> (64 - (cols - full)));
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* p = q + static_cast<size_t>(r) * cols;
+    __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < full; i += 64) {
+      const __m512i x = _mm512_loadu_si512(u + i);
+      a0 = _mm512_dpbusd_epi32(a0, x, _mm512_loadu_si512(p + i));
+      a1 = _mm512_dpbusd_epi32(a1, x, _mm512_loadu_si512(p + cols + i));
+      a2 = _mm512_dpbusd_epi32(a2, x, _mm512_loadu_si512(p + 2 * cols + i));
+      a3 = _mm512_dpbusd_epi32(a3, x, _mm512_loadu_si512(p + 3 * cols + i));
+    }
+    if (tail) {
+      const __m512i x = _mm512_maskz_loadu_epi8(tail, u + full);
+      a0 = _mm512_dpbusd_epi32(a0, x, _mm512_maskz_loadu_epi8(tail, p + full));
+      a1 = _mm512_dpbusd_epi32(a1, x, _mm512_maskz_loadu_epi8(tail, p + cols + full));
+      a2 = _mm512_dpbusd_epi32(a2, x, _mm512_maskz_loadu_epi8(tail, p + 2 * cols + full));
+      a3 = _mm512_dpbusd_epi32(a3, x, _mm512_maskz_loadu_epi8(tail, p + 3 * cols + full));
+    }
+    out[r] = _mm512_reduce_add_epi32(a0);
+    out[r + 1] = _mm512_reduce_add_epi32(a1);
+    out[r + 2] = _mm512_reduce_add_epi32(a2);
+    out[r + 3] = _mm512_reduce_add_epi32(a3);
+  }
+  for (; r < rows; ++r) {
+    const int8_t* p = q + static_cast<size_t>(r) * cols;
+    __m512i a = _mm512_setzero_si512();
+    for (int i = 0; i < full; i += 64)
+      a = _mm512_dpbusd_epi32(a, _mm512_loadu_si512(u + i), _mm512_loadu_si512(p + i));
+    if (tail)
+      a = _mm512_dpbusd_epi32(a, _mm512_maskz_loadu_epi8(tail, u + full),
+                              _mm512_maskz_loadu_epi8(tail, p + full));
+    out[r] = _mm512_reduce_add_epi32(a);
+  }
+}
+#pragma GCC diagnostic pop
+#endif
+
+bool cpu_has_vnni() {
+#if MT_HAVE_VNNI
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+         __builtin_cpu_supports("avx512vnni");
+#else
+  return false;
+#endif
+}
+
+std::atomic<bool> g_vnni{cpu_has_vnni()};
+
+void gemv_u8s8(const int8_t* q, int rows, int cols, const uint8_t* u, int32_t* out) {
+#if MT_HAVE_VNNI
+  if (g_vnni.load(std::memory_order_relaxed)) return gemv_u8s8_vnni(q, rows, cols, u, out);
+#endif
+  gemv_u8s8_plain(q, rows, cols, u, out);
+}
+
+std::vector<int32_t> row_sums(const std::vector<int8_t>& q, int rows, int cols) {
+  std::vector<int32_t> s(static_cast<size_t>(rows), 0);
+  for (int r = 0; r < rows; ++r)
+    for (int i = 0; i < cols; ++i) s[static_cast<size_t>(r)] += q[static_cast<size_t>(r) * cols + i];
+  return s;
+}
+
+}  // namespace
+
+bool int8_dot_instructions() { return g_vnni.load(); }
+
+bool use_int8_dot_instructions(bool on) {
+  g_vnni.store(on && cpu_has_vnni());
+  return g_vnni.load();
+}
+
+void QuantizedVector::quantize(std::span<const float> x) {
+  float lo = 0.0f, hi = 0.0f;
+  for (float v : x) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  scale = hi > lo ? (hi - lo) / 255.0f : 1.0f;
+  zero = static_cast<int>(std::clamp(std::nearbyint(-lo / scale), 0.0f, 255.0f));
+  const float inv = 1.0f / scale;
+  u.resize(x.size());
+  for (size_t i = 0; i < x.size(); ++i)
+    u[i] = static_cast<uint8_t>(
+        std::clamp(std::nearbyint(x[i] * inv) + static_cast<float>(zero), 0.0f, 255.0f));
+}
+
+Int8Matrix Int8Matrix::quantize(const float* w, int stride, int rows, int cols, const float* bias) {
+  Int8Matrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.q.reserve(static_cast<size_t>(rows) * cols);
+  for (int r = 0; r < rows; ++r) {
+    const float* row = w + static_cast<size_t>(r) * stride;
+    float top = 0.0f;
+    for (int i = 0; i < cols; ++i) top = std::max(top, std::abs(row[i]));
+    const float s = top > 0.0f ? top / 127.0f : 1.0f;
+    for (int i = 0; i < cols; ++i)
+      m.q.push_back(static_cast<int8_t>(std::lround(std::clamp(row[i] / s, -127.0f, 127.0f))));
+    m.scale.push_back(s);
+  }
+  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
+  m.sums = row_sums(m.q, rows, cols);
+  return m;
+}
+
+Int8Matrix Int8Matrix::from_qint8(const int8_t* q, float scale, int rows, int cols,
+                                  const float* bias) {
+  Int8Matrix m;
+  m.rows = rows;
+  m.cols = cols;
+  m.q.assign(q, q + static_cast<size_t>(rows) * cols);
+  m.scale.assign(static_cast<size_t>(rows), scale);
+  m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
+  m.sums = row_sums(m.q, rows, cols);
+  return m;
+}
+
+void Int8Matrix::apply(const float* x, float* y) const {
+  for (int r = 0; r < rows; ++r)
+    y[r] =
+        bias[static_cast<size_t>(r)] +
+        scale[static_cast<size_t>(r)] * dot_i8(q.data() + static_cast<size_t>(r) * cols, x, cols);
+}
+
+void Int8Matrix::apply_quantized(const QuantizedVector& x, float* y, std::span<const float> mul,
+                                 std::span<const float> add) const {
+  thread_local std::vector<int32_t> dots;  // grows to the largest matrix once per thread
+  dots.resize(static_cast<size_t>(rows));
+  gemv_u8s8(q.data(), rows, cols, x.u.data(), dots.data());
+  for (int r = 0; r < rows; ++r) {
+    const size_t i = static_cast<size_t>(r);
+    const int32_t d = dots[i] - x.zero * sums[i];
+    float v = bias[i] + scale[i] * x.scale * static_cast<float>(d);
+    if (!mul.empty()) v *= mul[i];
+    if (!add.empty()) v += add[i];
+    y[i] = v;
+  }
+}
+
+}  // namespace mt::inference
