@@ -49,21 +49,24 @@ void ContextHeads::bases(std::span<const float> audio, std::span<const float> hi
     return history.data() +
            (static_cast<size_t>(layer) * w.history + static_cast<size_t>(w.history - back)) * hd;
   };
+  // The large products here take their inputs quantized to 8 bits (as the file's own
+  // dynamically quantized Linears do), for the CPU's integer dot-product instructions.
+  qaudio_.quantize(audio);
   for (int l = 0; l < w.layers; ++l) {
     const ContextWeights::Tap& tap = w.taps[static_cast<size_t>(l)];
     const float* embedded = frame(0, tap.dilation);
-    const float* pin = embedded;
-    if (!tap.first) {
+    if (tap.first) {
+      qpin_.quantize({embedded, hd});
+    } else {
       std::memcpy(pin_.data(), frame(l, tap.dilation), sizeof(float) * hd);
       std::memcpy(pin_.data() + hd, embedded, sizeof(float) * hd);
-      pin = pin_.data();
+      qpin_.quantize(pin_);
     }
     float* out = bases.data() + static_cast<size_t>(l) * hd;
-    tap.past.apply(pin, out);
-    tap.audio.apply(audio.data(), tmp_.data());
-    for (size_t k = 0; k < hd; ++k) out[k] += tmp_[k];
+    tap.audio.apply_quantized(qaudio_, tmp_.data());
+    tap.past.apply_quantized(qpin_, out, {}, tmp_);
   }
-  w.out_audio.apply(audio.data(), oa.data());
+  w.out_audio.apply_quantized(qaudio_, oa.data());
 }
 
 void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
@@ -84,9 +87,10 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
       // layers their input for heads <= h, head h's computed just now by the layer before.
       const float* cin = l == 0 ? e_.data() : xs_.data() + static_cast<size_t>(l) * hd;
       const size_t head = static_cast<size_t>(l) * H + static_cast<size_t>(h);
-      if (int8)
-        w.cur_q[head].apply(cin, y);
-      else
+      if (int8) {
+        qpin_.quantize({cin, static_cast<size_t>(n)});
+        w.cur_q[head].apply_quantized(qpin_, y);
+      } else
         affine(w.cur_w + head * D * hd, static_cast<int>(hd), w.cur_b + head * D, cin, n, D, y);
       const float* base = bases.data() + head * D;
       float* out = xs_.data() + static_cast<size_t>(l + 1) * hd + static_cast<size_t>(h) * D;
@@ -99,9 +103,10 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
       x = out;
     }
     float* lg = logits.data() + static_cast<size_t>(h) * C;
-    if (int8)
-      w.out_q[static_cast<size_t>(h)].apply(x, lg);
-    else
+    if (int8) {
+      qpin_.quantize({x, static_cast<size_t>(D)});
+      w.out_q[static_cast<size_t>(h)].apply_quantized(qpin_, lg);
+    } else
       affine(w.out_w + static_cast<size_t>(h) * C * D, D, w.out_b + static_cast<size_t>(h) * C, x,
              D, C, lg);
     const float* a = oa.data() + static_cast<size_t>(h) * C;

@@ -72,6 +72,7 @@ class ContextHeads {
   std::vector<float> xs_;   // [layers + 1, H, D]: xs[l] is layer l's input, xs[l+1] its output
   std::vector<float> pin_;  // [2·H*D]: a past tap's input
   std::vector<float> tmp_;  // [H*D]
+  QuantizedVector qpin_, qaudio_;  // bases(): the past tap's and the audio code's inputs
 };
 
 }  // namespace mt::inference

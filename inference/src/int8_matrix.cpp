@@ -21,18 +21,6 @@ namespace {
 #define MT_HAVE_VNNI 0
 #endif
 
-// Sixteen partial sums, which the compiler turns into vector registers.
-MT_VECTOR_CLONES float dot_i8(const int8_t* a, const float* b, int n) {
-  float acc[16] = {};
-  int i = 0;
-  for (; i + 16 <= n; i += 16)
-    for (int k = 0; k < 16; ++k) acc[k] += static_cast<float>(a[i + k]) * b[i + k];
-  float s = 0.0f;
-  for (; i < n; ++i) s += static_cast<float>(a[i]) * b[i];
-  for (int k = 0; k < 16; ++k) s += acc[k];
-  return s;
-}
-
 // out[r] = Σ_i q[r, i] · u[i] (int32), the portable way: 16-bit products, which the
 // vectoriser turns into multiply-add instructions.
 MT_VECTOR_CLONES void gemv_u8s8_plain(const int8_t* q, int rows, int cols, const uint8_t* u,
@@ -111,6 +99,24 @@ void gemv_u8s8(const int8_t* q, int rows, int cols, const uint8_t* u, int32_t* o
   gemv_u8s8_plain(q, rows, cols, u, out);
 }
 
+// lo = min(lo, x), hi = max(hi, x).
+MT_VECTOR_CLONES void min_max(const float* x, size_t n, float& lo, float& hi) {
+  float l = lo, h = hi;
+  for (size_t i = 0; i < n; ++i) {
+    l = std::min(l, x[i]);
+    h = std::max(h, x[i]);
+  }
+  lo = l;
+  hi = h;
+}
+
+// u = round(x · inv + zero) within [0, 255]: + 0.5 and truncation (no nearbyint, a library
+// call per value that took 6 % of a frame).
+MT_VECTOR_CLONES void to_u8(const float* x, size_t n, float inv, float zero, uint8_t* u) {
+  const float z = zero + 0.5f;
+  for (size_t i = 0; i < n; ++i) u[i] = static_cast<uint8_t>(std::clamp(x[i] * inv + z, 0.0f, 255.0f));
+}
+
 std::vector<int32_t> row_sums(const std::vector<int8_t>& q, int rows, int cols) {
   std::vector<int32_t> s(static_cast<size_t>(rows), 0);
   for (int r = 0; r < rows; ++r)
@@ -129,17 +135,11 @@ bool use_int8_dot_instructions(bool on) {
 
 void QuantizedVector::quantize(std::span<const float> x) {
   float lo = 0.0f, hi = 0.0f;
-  for (float v : x) {
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
-  }
+  min_max(x.data(), x.size(), lo, hi);
   scale = hi > lo ? (hi - lo) / 255.0f : 1.0f;
   zero = static_cast<int>(std::clamp(std::nearbyint(-lo / scale), 0.0f, 255.0f));
-  const float inv = 1.0f / scale;
   u.resize(x.size());
-  for (size_t i = 0; i < x.size(); ++i)
-    u[i] = static_cast<uint8_t>(
-        std::clamp(std::nearbyint(x[i] * inv) + static_cast<float>(zero), 0.0f, 255.0f));
+  to_u8(x.data(), x.size(), 1.0f / scale, static_cast<float>(zero), u.data());
 }
 
 Int8Matrix Int8Matrix::quantize(const float* w, int stride, int rows, int cols, const float* bias) {
@@ -171,13 +171,6 @@ Int8Matrix Int8Matrix::from_qint8(const int8_t* q, float scale, int rows, int co
   m.bias = bias ? std::vector<float>(bias, bias + rows) : std::vector<float>(rows, 0.0f);
   m.sums = row_sums(m.q, rows, cols);
   return m;
-}
-
-void Int8Matrix::apply(const float* x, float* y) const {
-  for (int r = 0; r < rows; ++r)
-    y[r] =
-        bias[static_cast<size_t>(r)] +
-        scale[static_cast<size_t>(r)] * dot_i8(q.data() + static_cast<size_t>(r) * cols, x, cols);
 }
 
 void Int8Matrix::apply_quantized(const QuantizedVector& x, float* y, std::span<const float> mul,

@@ -34,11 +34,9 @@ struct Int8Matrix {
   // An already quantized qint8 matrix (zero point 0) with one scale for every row.
   static Int8Matrix from_qint8(const int8_t* q, float scale, int rows, int cols, const float* bias);
 
-  // y[rows] = bias + scale ⊙ (Q x[cols]), x float (exact up to float rounding).
-  void apply(const float* x, float* y) const;
   // y[r] = (bias + scale ⊙ (Q x))[r] · mul[r] + add[r], x quantized (x.u has cols values): an
-  // integer dot product per row, 4-8x faster than apply() where the CPU has 8-bit dot-product
-  // instructions (AVX-512 VNNI). mul and add may be empty (1 and 0).
+  // integer dot product per row (AVX-512 VNNI where the CPU has it: 64 multiply-adds per
+  // instruction). mul and add may be empty (1 and 0).
   void apply_quantized(const QuantizedVector& x, float* y, std::span<const float> mul = {},
                        std::span<const float> add = {}) const;
 };

@@ -76,8 +76,11 @@ void NativeDecoder::step(std::span<const int64_t> codes, std::span<float> mesh) 
     const DecoderWeights::Lstm& cell = d.lstm[l];
     float* h = h_.data() + l * n;
     float* c = c_.data() + l * n;
-    cell.ih.apply(in, gates_.data());
-    cell.hh.apply(h, y_.data());
+    // Inputs quantized to 8 bits, as the file's dynamically quantized LSTM does.
+    xq_.quantize({in, n});
+    cell.ih.apply_quantized(xq_, gates_.data());
+    xq_.quantize({h, n});
+    cell.hh.apply_quantized(xq_, y_.data());
     for (size_t k = 0; k < 4 * n; ++k) gates_[k] += y_[k];
     for (size_t k = 0; k < n; ++k) {
       const float i = sigmoid(gates_[k]), f = sigmoid(gates_[n + k]);
@@ -96,7 +99,8 @@ void NativeDecoder::step(std::span<const int64_t> codes, std::span<float> mesh) 
   size_t skip_end = skips_.size() - n;  // the end of the skip before the last
   for (size_t i = 0; i + 1 < ups; ++i) {
     const Int8Matrix& m = d.up[i];
-    m.apply(x_.data(), y_.data());
+    xq_.quantize({x_.data(), static_cast<size_t>(m.cols)});
+    m.apply_quantized(xq_, y_.data());
     const size_t rows = static_cast<size_t>(m.rows);
     const float* skip = skips_.data() + skip_end - rows;
     for (size_t k = 0; k < rows; ++k) x_[k] = lrelu(y_[k]) + skip[k];

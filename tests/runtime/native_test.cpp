@@ -96,22 +96,20 @@ TEST(Int8Matrix, QuantizedProductIsTheExactIntegerFormulaOnEitherKernel) {
   use_int8_dot_instructions(true);
 }
 
-TEST(Int8Matrix, BothProductsStayCloseToTheExactOne) {
+TEST(Int8Matrix, TheQuantizedProductStaysWithinHalfAStepOfTheExactOne) {
   std::mt19937 rng(3);
   const Int8Matrix m = random_matrix(33, 300, rng);
   const auto x = random_floats(300, rng);
   const auto want = exact(m, x);
-  std::vector<float> a(33), b(33);
-  m.apply(x.data(), a.data());
+  std::vector<float> b(33);
   QuantizedVector xq;
   xq.quantize(x);
   m.apply_quantized(xq, b.data());
   for (size_t r = 0; r < want.size(); ++r) {
-    // apply: float rounding; apply_quantized: at most half a step of x per column.
+    // At most half a step of x per column.
     double bound = 0;
     for (int i = 0; i < m.cols; ++i) bound += std::abs(m.q[r * 300 + static_cast<size_t>(i)]);
     bound *= m.scale[r] * xq.scale * 0.5;
-    EXPECT_NEAR(a[r], want[r], 1e-4 * (1 + std::abs(want[r])));
     EXPECT_NEAR(b[r], want[r], bound + 1e-5);
     EXPECT_GT(bound, 0.0);
   }
@@ -140,10 +138,9 @@ struct TinyDecoder {
     tcode = random_floats(24, rng);
   }
 
-  // One frame; h, c: the LSTM state, carried. bound: per value, what quantizing the last
-  // layer's input to 8 bits may change (half a step per input times the weights' sizes).
+  // One frame; h, c: the LSTM state, carried.
   std::vector<double> step(std::span<const int64_t> codes, std::vector<double>& h,
-                           std::vector<double>& c, std::vector<double>& bound) const {
+                           std::vector<double>& c) const {
     const DecoderWeights& d = *w;
     auto lrelu = [&](double v) { return v > 0 ? v : v * d.slope; };
     std::vector<float> in(10, 0.0f);
@@ -163,15 +160,7 @@ struct TinyDecoder {
     }
     auto y = exact(d.up[0], std::vector<float>(x.begin(), x.end()));
     for (size_t k = 0; k < 8; ++k) y[k] = lrelu(y[k]) + tcode[12 + k];  // the first encoder skip
-    const std::vector<float> yf(y.begin(), y.end());
-    const auto out = exact(d.up[1], yf);
-    QuantizedVector yq;
-    yq.quantize(yf);
-    bound.assign(12, 0.0);
-    for (size_t k = 0; k < 12; ++k) {
-      for (size_t i = 0; i < 8; ++i) bound[k] += std::abs(d.up[1].q[k * 8 + i]);
-      bound[k] *= 0.5 * yq.scale * d.up[1].scale[k] * d.expr_std[k];
-    }
+    const auto out = exact(d.up[1], std::vector<float>(y.begin(), y.end()));
     std::vector<double> mesh(12);
     for (size_t k = 0; k < 12; ++k)
       mesh[k] = tcode[k] * d.vertex_std[k] + d.vertex_mean[k] +
@@ -187,24 +176,28 @@ TEST(NativeDecoder, StepsAsTheDecoderDoesCarryingItsStateUntilReset) {
   EXPECT_FALSE(sut.set_template(std::vector<float>(23, 0.0f)));
   ASSERT_TRUE(sut.set_template(ref.tcode));
   const std::vector<std::vector<int64_t>> codes = {{0, 2}, {1, 1}, {2, 0}, {2, 2}};
-  std::vector<double> h(4, 0.0), c(4, 0.0), bound;
+  std::vector<double> h(4, 0.0), c(4, 0.0);
   std::vector<float> first;
+  double worst = 0;
   for (int pass = 0; pass < 2; ++pass) {
     std::fill(h.begin(), h.end(), 0.0);
     std::fill(c.begin(), c.end(), 0.0);
     sut.reset();
     for (size_t t = 0; t < codes.size(); ++t) {
-      const auto want = ref.step(codes[t], h, c, bound);
+      const auto want = ref.step(codes[t], h, c);
       std::vector<float> got(12);
       sut.step(codes[t], got);
-      for (size_t k = 0; k < 12; ++k)
-        EXPECT_NEAR(got[k], want[k], bound[k] + 1e-3) << "frame " << t << ", value " << k;
+      for (size_t k = 0; k < 12; ++k) worst = std::max(worst, std::abs(got[k] - want[k]));
       if (t == 0 && pass == 0) first = got;
       if (t == 0 && pass == 1) {
         EXPECT_EQ(got, first);  // reset: a new utterance
       }
     }
   }
+  // Every layer's input is quantized to 8 bits (as the int8 file's own layers do): a few
+  // hundredths of a mm here, where a skip or a gate in the wrong place changes values by ~1.
+  std::cout << "largest difference from the double-precision decoder: " << worst << " mm\n";
+  EXPECT_LT(worst, 0.1);
 }
 
 // An audio encoder of 3 mel bands, 4 channels, a 2-tap first layer and 3-tap layers of
