@@ -4,7 +4,6 @@
 # 6,706 vertices) and the paper's H=64 without hours of training. Never use them for quality.
 #   scripts/bench-models.sh [OUT]     (default build-bench-models/; needs build/bin/meshtalk)
 # then e.g.  build/bin/meshtalk bench --model OUT/h16/model_int8.pt --json
-#            build/bin/meshtalk bench --model OUT/h16/model_int8_audio_float.pt --json
 #            build/bin/meshtalk bench --model OUT/h64/model_int8.pt --heads 64 --json
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,11 +21,4 @@ for heads in 16 64; do
     --no-baseline --set model.heads=$heads --set train.step1_iters=1 --set train.step2_iters=1 \
     --set train.val_every=1 --set train.ckpt_every=1 --set train.val_batches=1
 done
-# The int8 files with the audio encoder left float (faster: docs/runtime.md).
-for heads in 16 64; do
-  run=$out/h$heads
-  [ -f "$run/model_int8_audio_float.pt" ] && continue
-  /usr/bin/python3 -m training.export --ckpt "$run/step2.ckpt" --out "$run/model_int8_audio_float.pt" \
-    --int8 --float-parts audio --data "$data"
-done
-echo "bench models in $out: h16/ and h64/ each with model.pt, model_int8.pt, model_int8_audio_float.pt"
+echo "bench models in $out: h16/ and h64/ each with model.pt and model_int8.pt"

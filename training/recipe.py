@@ -118,11 +118,6 @@ def main(argv=None):
                                  "--out", str(out / "model.pt")]))
     stage("export_int8", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
                                       "--out", str(out / "model_int8.pt"), "--int8"]))
-    # The device's faster int8 file: the audio encoder float (docs/runtime.md).
-    stage("export_int8_audio_float", lambda: run(["training.export", "--ckpt",
-                                                  str(out / "step2.ckpt"), "--out",
-                                                  str(out / "model_int8_audio_float.pt"),
-                                                  "--int8", "--float-parts", "audio"]))
     if not args.no_baseline:
         stage("export_baseline", lambda: run(["training.export", "--ckpt",
                                               str(out / "baseline.ckpt"),

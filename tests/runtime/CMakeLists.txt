@@ -20,7 +20,8 @@ mt_add_gtest(runtime_test
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
   LABELS unit
   FIXTURES test_models TORCH)
-target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+                           MT_SHIPPED_MODELS="${PROJECT_SOURCE_DIR}/models")
 
 # The model commands of the CLI (animate, retarget, dub, eval, quantcheck, bench).
 mt_add_gtest(runtime_cli_test
