@@ -6,9 +6,8 @@ meta.json extra file of DESIGN.md "Model file".
   /usr/bin/python3 -m training.export --ckpt RUN/baseline.ckpt --out RUN/baseline.pt
 
 int8: torch.quantization.quantize_dynamic(qint8) of every nn.Linear and nn.LSTM (the context
-model's code embedding and its pack_step() weights stay float). `--float-parts audio` leaves
-the named top-level parts float: the audio encoder's small layers (128 channels) run 3x faster
-in float than in dynamic int8 (docs/runtime.md); meta.json records the parts left float.
+model's code embedding stays float; float files carry the pack_step() weights, int8 files do
+not). `--float-parts audio` leaves the named top-level parts float; meta.json records them.
 Packed for the quantized engine recorded in
 meta.json ("engine"): onednn where available (Debian's libtorch has no fbgemm), else
 qnnpack. The per-vertex normalisation lives in the model as buffers `vertex_mean` and
@@ -167,8 +166,10 @@ def export(ckpt_path, out_path, int8: bool = False, data: Optional[str] = None,
     root, _ = split_root(data_root)
     masks = load_masks(root, cfg.model.vertex_count)
     engine = None
-    if kind != "baseline":
-        model.context.pack_step()   # stacked per-head weights for context_step (float)
+    if kind != "baseline" and not int8:
+        # Stacked per-head weights for context_step (float files; an int8 file's runtime reads
+        # its quantized per-head Linears, and the float copies would be 16 MB of its 57).
+        model.context.pack_step()
     if int8:
         engine = choose_engine()
         torch.backends.quantized.engine = engine

@@ -25,8 +25,8 @@ struct ContextWeights {
   const float* cur_b = nullptr;  // [layers, H, D]
   const float* out_w = nullptr;  // [H, C, D]
   const float* out_b = nullptr;  // [H, C]
-  // The head loop, int8 files: the same weights quantized per row (cur_q[layer * H + h] is
-  // D × (h+1)*D, out_q[h] C × D); the float attributes are then dropped.
+  // The head loop, int8 files: the file's own qint8 per-head Linears (cur_q[layer * H + h] is
+  // D × (h+1)*D, out_q[h] C × D).
   std::vector<Int8Matrix> cur_q, out_q;
   const float* embedding = nullptr;  // [H*C, D]: head h's class c is row h*C + c (float)
 

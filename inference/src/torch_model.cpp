@@ -73,11 +73,12 @@ Int8Matrix int8_linear(const torch::jit::Module& linear, const std::string& what
                                 b.defined() ? b.data_ptr<float>() : nullptr);
 }
 
-// The native context step's weights (context_heads.h): the ContextModel's pack_step()
-// attributes and its code embedding (float32: quantize_dynamic leaves plain tensor attributes
-// and nn.Embedding alone). An int8 file also gets the head loop's weights quantized per row
-// (the float attributes are then dropped) and the codes-independent part from its own int8
-// Linears. nullptr when the file was exported without pack_step (TorchScript runs the step).
+// The native context step's weights (context_heads.h). Float files: the ContextModel's
+// pack_step() attributes (stacked per-head weights) and its code embedding (float32: nn.Embedding
+// is never quantized); nullptr when the file was exported without pack_step (TorchScript runs
+// the step). int8 files: everything from the file's own qint8 Linears (the per-head `cur` and
+// `out` ones, the past taps and audio terms), so the export needs no float copies; files that
+// still carry the float attributes have them dropped (16 MB at the default size).
 Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Impl& impl,
                                                                        const ModelMeta& meta) {
   const std::string& path = impl.path;
@@ -86,37 +87,19 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       return make_error(Errc::kCorrupt, path + ": exports context_bases but has no context model");
     torch::jit::Module ctx = impl.module.attr("context").toModule();
     for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b", "slope", "emb",
-                          "layers", "out_audio"})
+                          "layers", "out", "out_audio"})
       if (!ctx.hasattr(a))
         return make_error(Errc::kCorrupt, path + ": the context model lacks " + std::string(a));
-    std::vector<torch::Tensor> keep;
-    auto tensor = [&](const torch::IValue& v) {
-      torch::Tensor t = v.toTensor().to(torch::kFloat32).contiguous();
-      keep.push_back(t);
-      return t;
-    };
-    const torch::Tensor cur_w = tensor(ctx.attr("step_cur_w"));
-    if (cur_w.numel() == 0) return std::shared_ptr<const ContextWeights>{};
-    const torch::Tensor cur_b = tensor(ctx.attr("step_cur_b"));
-    const torch::Tensor out_w = tensor(ctx.attr("step_out_w"));
-    const torch::Tensor out_b = tensor(ctx.attr("step_out_b"));
-    const torch::Tensor emb = tensor(ctx.attr("emb").toModule().attr("weight"));
-    const int64_t h = meta.heads, c = meta.classes;
-    const bool shaped =
-        cur_w.dim() == 4 && cur_w.size(1) == h && cur_w.size(3) == h * cur_w.size(2);
-    const int64_t l = shaped ? cur_w.size(0) : 0, d = shaped ? cur_w.size(2) : 0;
-    auto is = [](const torch::Tensor& t, std::vector<int64_t> shape) {
-      return t.sizes() == c10::IntArrayRef(shape);
-    };
-    if (!shaped || d < 1 || d > 1024 || !is(cur_b, {l, h, d}) || !is(out_w, {h, c, d}) ||
-        !is(out_b, {h, c}) || !is(emb, {h * c, d}))
-      return make_error(Errc::kCorrupt,
-                        path +
-                            ": the context model's packed step weights have unexpected "
-                            "shapes (step_cur_w " +
-                            c10::str(cur_w.sizes()) + ", step_out_w " + c10::str(out_w.sizes()) +
-                            ", emb " + c10::str(emb.sizes()) + " for H=" + std::to_string(h) +
-                            ", C=" + std::to_string(c) + ")");
+    const torch::Tensor emb =
+        ctx.attr("emb").toModule().attr("weight").toTensor().to(torch::kFloat32).contiguous();
+    torch::jit::Module layers = ctx.attr("layers").toModule();
+    int64_t l = 0;
+    while (layers.hasattr(std::to_string(l))) ++l;
+    const int64_t h = meta.heads, c = meta.classes, d = emb.dim() == 2 ? emb.size(1) : 0;
+    if (d < 1 || d > 1024 || l < 1 || emb.size(0) != h * c)
+      return make_error(Errc::kCorrupt, path + ": the context model's code embedding is " +
+                                            c10::str(emb.sizes()) + ", not [H·C, D ≤ 1024] for H=" +
+                                            std::to_string(h) + ", C=" + std::to_string(c));
     auto w = std::make_shared<ContextWeights>();
     w->layers = static_cast<int>(l);
     w->heads = static_cast<int>(h);
@@ -126,7 +109,31 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     w->slope = static_cast<float>(ctx.attr("slope").toDouble());
     w->embedding = emb.data_ptr<float>();
     const int hd = static_cast<int>(h * d);
+    auto is = [](const torch::Tensor& t, std::vector<int64_t> shape) {
+      return t.sizes() == c10::IntArrayRef(shape);
+    };
     if (!meta.quantized) {
+      std::vector<torch::Tensor> keep{emb};
+      auto tensor = [&](const char* name) {
+        torch::Tensor t = ctx.attr(name).toTensor().to(torch::kFloat32).contiguous();
+        keep.push_back(t);
+        return t;
+      };
+      const torch::Tensor cur_w = tensor("step_cur_w");
+      if (cur_w.numel() == 0) return std::shared_ptr<const ContextWeights>{};
+      const torch::Tensor cur_b = tensor("step_cur_b");
+      const torch::Tensor out_w = tensor("step_out_w");
+      const torch::Tensor out_b = tensor("step_out_b");
+      if (!is(cur_w, {l, h, d, h * d}) || !is(cur_b, {l, h, d}) || !is(out_w, {h, c, d}) ||
+          !is(out_b, {h, c}))
+        return make_error(Errc::kCorrupt,
+                          path +
+                              ": the context model's packed step weights have unexpected "
+                              "shapes (step_cur_w " +
+                              c10::str(cur_w.sizes()) + ", step_out_w " +
+                              c10::str(out_w.sizes()) + " for " + std::to_string(l) +
+                              " layers, H=" + std::to_string(h) + ", C=" + std::to_string(c) +
+                              ", D=" + std::to_string(d) + ")");
       w->cur_w = cur_w.data_ptr<float>();
       w->cur_b = cur_b.data_ptr<float>();
       w->out_w = out_w.data_ptr<float>();
@@ -134,25 +141,20 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       impl.native_tensors = std::move(keep);
       return std::shared_ptr<const ContextWeights>(std::move(w));
     }
-    for (int64_t li = 0; li < l; ++li)
-      for (int64_t hh = 0; hh < h; ++hh) {
-        const size_t head = static_cast<size_t>(li * h + hh);
-        w->cur_q.push_back(Int8Matrix::quantize(cur_w.data_ptr<float>() + head * d * hd, hd,
-                                                static_cast<int>(d), static_cast<int>((hh + 1) * d),
-                                                cur_b.data_ptr<float>() + head * d));
-      }
-    for (int64_t hh = 0; hh < h; ++hh)
-      w->out_q.push_back(Int8Matrix::quantize(
-          out_w.data_ptr<float>() + hh * c * d, static_cast<int>(d), static_cast<int>(c),
-          static_cast<int>(d), out_b.data_ptr<float>() + hh * c));
-    // The codes-independent part from the file's own int8 Linears.
-    torch::jit::Module layers = ctx.attr("layers").toModule();
+    // int8: the head loop, the taps and the audio terms from the file's qint8 Linears.
     int history = 0;
     for (int64_t li = 0; li < l; ++li) {
       const std::string name = std::to_string(li);
-      if (!layers.hasattr(name))
-        return make_error(Errc::kCorrupt, path + ": the context model lacks layer " + name);
       torch::jit::Module layer = layers.attr(name).toModule();
+      torch::jit::Module cur = layer.attr("cur").toModule();
+      for (int64_t hh = 0; hh < h; ++hh) {
+        const std::string what = "context layer " + name + " head " + std::to_string(hh);
+        if (!cur.hasattr(std::to_string(hh)))
+          return make_error(Errc::kCorrupt, path + ": " + what + " is missing");
+        w->cur_q.push_back(int8_linear(cur.attr(std::to_string(hh)).toModule(), what));
+        if (w->cur_q.back().rows != d || w->cur_q.back().cols != (hh + 1) * d)
+          return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+      }
       ContextWeights::Tap tap;
       tap.dilation = static_cast<int>(layer.attr("dilation").toInt());
       tap.first = layer.attr("first").toBool();
@@ -166,6 +168,15 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       history = std::max(history, tap.dilation);
       w->taps.push_back(std::move(tap));
     }
+    torch::jit::Module out = ctx.attr("out").toModule();
+    for (int64_t hh = 0; hh < h; ++hh) {
+      const std::string what = "context output head " + std::to_string(hh);
+      if (!out.hasattr(std::to_string(hh)))
+        return make_error(Errc::kCorrupt, path + ": " + what + " is missing");
+      w->out_q.push_back(int8_linear(out.attr(std::to_string(hh)).toModule(), what));
+      if (w->out_q.back().rows != c || w->out_q.back().cols != d)
+        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+    }
     w->out_audio = int8_linear(ctx.attr("out_audio").toModule(), "context out_audio");
     if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
       return make_error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
@@ -176,11 +187,10 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
                                             std::to_string(state) + " values, not layers × " +
                                             "largest dilation × H·D = " +
                                             std::to_string(l * history * hd));
-    // The float copies are not needed any more: the head loop has its int8 ones, and
-    // TorchScript's context_step falls back to its per-head Linears when they are empty.
+    // Float copies from older exports are not needed: drop them (TorchScript's context_step
+    // falls back to its per-head Linears when they are empty).
     for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b"})
       ctx.setattr(a, torch::zeros({0}));
-    keep.clear();
     impl.native_tensors = {emb};
     return std::shared_ptr<const ContextWeights>(std::move(w));
   } catch (const std::exception& e) {
@@ -188,7 +198,6 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
                       path + ": cannot read the context model's step weights: " + torch_message(e));
   }
 }
-
 
 // Calls a TorchBind object's method (the LSTM's CellParamsBase, the packed Linear weights
 // inside it): they are not modules, so run_method does not reach them.
