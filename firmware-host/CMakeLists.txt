@@ -43,6 +43,7 @@ add_executable(meshtalk
   cli/cmd_dataset.cpp
   cli/model_io.cpp
   cli/cmd_animate.cpp
+  cli/mouth_plot.cpp
   cli/cmd_eval.cpp
   cli/cmd_bench_model.cpp)
 target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore

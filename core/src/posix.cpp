@@ -1,5 +1,9 @@
 #include "mt/core/posix.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+
+#include <cstdlib>
 #include <cstring>
 
 namespace mt {
@@ -34,6 +38,28 @@ Error errno_error(const std::string& call, const std::string& args, int err) {
 Status check_neg_errno(long rc, const std::string& call, const std::string& args) {
   if (rc >= 0) return Status::Ok();
   return errno_error(call, args, static_cast<int>(-rc));
+}
+
+Status write_file_atomically(const std::string& path, std::string_view data) {
+  std::string temp = path + ".tmp-XXXXXX";
+  UniqueFd fd(::mkstemp(temp.data()));
+  if (!fd.valid()) return errno_error("mkstemp", temp, errno);
+  Status st;
+  if (::fchmod(fd.get(), 0644) != 0) st = errno_error("fchmod", temp + ", 0644", errno);
+  size_t done = 0;
+  while (st.ok() && done < data.size()) {
+    const ssize_t n = ::write(fd.get(), data.data() + done, data.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0)
+      st = errno_error("write", temp, errno);
+    else
+      done += static_cast<size_t>(n);
+  }
+  if (st.ok() && ::close(fd.release()) != 0) st = errno_error("close", temp, errno);
+  if (st.ok() && ::rename(temp.c_str(), path.c_str()) != 0)
+    st = errno_error("rename", temp + ", " + path, errno);
+  if (!st.ok()) ::unlink(temp.c_str());
+  return st;
 }
 
 }  // namespace mt

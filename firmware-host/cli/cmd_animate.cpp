@@ -4,6 +4,8 @@
 //             audio into codes, decode them on another person's face
 //   dub       mesh dubbing: encode an existing mesh sequence with NEW audio (the expression
 //             input keeps the upper face, the audio drives the lips), decode on the same face
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -14,10 +16,12 @@
 #include "commands.h"
 #include "frame_stream.h"
 #include "model_io.h"
+#include "mouth_plot.h"
 #include "mt/core/json.h"
 #include "mt/facekit/mesh_io.h"
 #include "mt/inference/animator.h"
 #include "mt/inference/mel.h"
+#include "mt/inference/metrics.h"
 #include "progress.h"
 
 namespace mt::cli {
@@ -63,12 +67,12 @@ Expected<std::vector<float>> audio_codes_of(const Model& m, std::span<const floa
 }  // namespace
 
 int cmd_animate(std::span<const std::string> argv) {
-  std::string model_path, audio_path, template_path, out, video, facekit, format = "ply";
+  std::string model_path, audio_path, template_path, out, video, facekit, mouth, format = "ply";
   uint64_t seed = 1;
   int threads = 1;
   bool argmax = false, json = false, quiet = false;
   Args args("meshtalk animate --model M --audio IN.wav [--template FACE.obj] --out DIR "
-            "[--video OUT.mp4] [--seed S] [--argmax] [--json]",
+            "[--video OUT.mp4] [--mouth PLOT.svg] [--seed S] [--argmax] [--json]",
             "Animate a face from a sound file with the streaming runtime the device runs: one\n"
             "mesh per 1/30 s of audio as DIR/frame_000000.ply, ... (any WAV rate and channel\n"
             "count; resampled to 16 kHz mono), optionally rendered into a video with the sound.");
@@ -78,6 +82,9 @@ int cmd_animate(std::span<const std::string> argv) {
               "default: the face model's neutral face)")
       .option("--out", &out, "DIR", "output folder (created)", Args::kRequired)
       .option("--video", &video, "MP4", "also render the meshes into this video, with the sound")
+      .option("--mouth", &mouth, "SVG",
+              "also plot the mouth's opening (inner lips, landmarks 62-66) against the sound's "
+              "loudness into this SVG, with the numbers in the .csv beside it")
       .option("--seed", &seed, "S", "sampling seed (default 1)")
       .flag("--argmax", &argmax, "most likely codes instead of sampling")
       .choice("--format", &format, {"ply", "obj"}, "mesh file format (default ply)")
@@ -94,6 +101,20 @@ int cmd_animate(std::span<const std::string> argv) {
   if (Status st = make_folder(out); !st.ok()) return fail("animate", st.error().message());
   auto animator = Animator::create(loaded->model, loaded->templ.positions, {seed, argmax});
   if (!animator) return fail("animate", animator.error().message());
+  std::array<uint32_t, 68> landmarks{};
+  if (!mouth.empty()) {
+    auto dir = facekit::find_facekit_dir(facekit);
+    if (!dir) return fail("animate", dir.error().message());
+    auto face = facekit::FaceModel::load(*dir);
+    if (!face) return fail("animate", face.error().message());
+    if (face->vertex_count() != loaded->model->meta().vertex_count)
+      return fail("animate", "--mouth: the face model in " + *dir + " has " +
+                                 std::to_string(face->vertex_count()) +
+                                 " vertices, the model animates " +
+                                 std::to_string(loaded->model->meta().vertex_count));
+    std::copy(face->landmarks().begin(), face->landmarks().end(), landmarks.begin());
+  }
+  std::vector<double> opening;
 
   const int64_t frames = loaded->model->meta().frames_for_samples(static_cast<int64_t>(audio->size()));
   Progress progress("animating", static_cast<size_t>(frames), !quiet && !json);
@@ -104,6 +125,7 @@ int cmd_animate(std::span<const std::string> argv) {
     if (!write_status.ok()) return;
     write_status = facekit::write_mesh(frame_path(out, f.index, format), f.positions,
                                        loaded->templ.triangles);
+    if (!mouth.empty()) opening.push_back(inference::mouth_opening(f.positions, landmarks));
     ++written;
     progress.update(static_cast<size_t>(written));
   };
@@ -124,6 +146,23 @@ int cmd_animate(std::span<const std::string> argv) {
   const double seconds = static_cast<double>(audio->size()) / 16000.0;
   if (!video.empty() && render_video(out, video, audio_path) != 0)
     return fail("animate", "the meshes are in " + out + ", but the video failed");
+  inference::MouthFollowsSound follows;
+  std::string mouth_csv;
+  if (!mouth.empty()) {
+    const int fps = loaded->model->meta().fps;
+    const std::vector<double> loud =
+        inference::loudness_db(*audio, 16000, fps, static_cast<int64_t>(opening.size()));
+    follows = inference::mouth_follows_sound(opening, loud);
+    mouth_csv = (mouth.size() > 4 && mouth.ends_with(".svg") ? mouth.substr(0, mouth.size() - 4)
+                                                             : mouth) +
+                ".csv";
+    const std::string title = audio_path + ": mouth opening (red) and loudness (grey), " +
+                              (argmax ? std::string("argmax") : "seed " + std::to_string(seed));
+    if (Status st = write_mouth_plot(mouth, title, opening, loud, fps); !st.ok())
+      return fail("animate", st.error().message());
+    if (Status st = write_mouth_csv(mouth_csv, opening, loud, fps); !st.ok())
+      return fail("animate", st.error().message());
+  }
   if (json) {
     JsonObject o;
     o.add("frames", written)
@@ -135,10 +174,27 @@ int cmd_animate(std::span<const std::string> argv) {
         .add("seed", seed)
         .add("argmax", argmax)
         .add("rtf", seconds > 0 ? compute_s / seconds : 0.0);
+    if (!mouth.empty()) {
+      JsonObject m;
+      m.add("plot", mouth)
+          .add("csv", mouth_csv)
+          .add("speech_frames", follows.speech_frames)
+          .add("silence_frames", follows.silence_frames)
+          .add("open_speech_mm", follows.open_speech_mm)
+          .add("open_silence_mm", follows.open_silence_mm)
+          .add("correlation", follows.correlation);
+      o.add_raw("mouth", m.str());
+    }
     std::cout << o.str() << "\n";
   } else {
     std::cerr << "meshtalk animate: " << written << " frames (" << seconds << " s of audio) in "
               << out << (video.empty() ? "" : ", video " + video) << "\n";
+    if (!mouth.empty())
+      std::cerr << "meshtalk animate: mouth opening " << follows.open_speech_mm << " mm over "
+                << follows.speech_frames << " speech frames, " << follows.open_silence_mm
+                << " mm over " << follows.silence_frames
+                << " silent ones; correlation with loudness " << follows.correlation << "; plot "
+                << mouth << ", numbers " << mouth_csv << "\n";
   }
   return 0;
 }

@@ -111,6 +111,59 @@ MetricResult MetricAccumulator::result(const MetricAccumulator& truth) const {
   return r;
 }
 
+double mouth_opening(std::span<const float> mesh, std::span<const uint32_t, 68> landmarks) {
+  return dist(mesh, landmarks[62], landmarks[66]);
+}
+
+std::vector<double> loudness_db(std::span<const float> audio, int sample_rate, int fps,
+                                int64_t frames) {
+  std::vector<double> out;
+  out.reserve(static_cast<size_t>(std::max<int64_t>(frames, 0)));
+  const int64_t half = sample_rate / fps / 2;
+  const int64_t n = static_cast<int64_t>(audio.size());
+  for (int64_t t = 0; t < frames; ++t) {
+    const int64_t c = t * sample_rate / fps;
+    const int64_t a = std::max<int64_t>(0, c - half), b = std::min<int64_t>(n, c + half);
+    double e = 0;
+    for (int64_t i = a; i < b; ++i) e += double{audio[static_cast<size_t>(i)]} * audio[static_cast<size_t>(i)];
+    const double rms = b > a ? std::sqrt(e / static_cast<double>(b - a)) : 0.0;
+    out.push_back(std::max(-100.0, 20.0 * std::log10(std::max(rms, 1e-12))));
+  }
+  return out;
+}
+
+MouthFollowsSound mouth_follows_sound(std::span<const double> opening,
+                                      std::span<const double> loudness, double speech_db,
+                                      double silence_db) {
+  MouthFollowsSound r;
+  const size_t n = std::min(opening.size(), loudness.size());
+  if (n == 0) return r;
+  const double top = *std::max_element(loudness.begin(), loudness.begin() + static_cast<long>(n));
+  double so = 0, sl = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (loudness[i] >= top - speech_db) {
+      r.open_speech_mm += opening[i];
+      ++r.speech_frames;
+    } else if (loudness[i] < top - silence_db) {
+      r.open_silence_mm += opening[i];
+      ++r.silence_frames;
+    }
+    so += opening[i];
+    sl += loudness[i];
+  }
+  if (r.speech_frames > 0) r.open_speech_mm /= static_cast<double>(r.speech_frames);
+  if (r.silence_frames > 0) r.open_silence_mm /= static_cast<double>(r.silence_frames);
+  const double mo = so / static_cast<double>(n), ml = sl / static_cast<double>(n);
+  double cov = 0, vo = 0, vl = 0;
+  for (size_t i = 0; i < n; ++i) {
+    cov += (opening[i] - mo) * (loudness[i] - ml);
+    vo += (opening[i] - mo) * (opening[i] - mo);
+    vl += (loudness[i] - ml) * (loudness[i] - ml);
+  }
+  r.correlation = vo > 0 && vl > 0 ? cov / std::sqrt(vo * vl) : 0.0;
+  return r;
+}
+
 MetricResult mean_results(std::span<const MetricResult> rs) {
   MetricResult m;
   if (rs.empty()) return m;

@@ -15,6 +15,11 @@ mt_add_gtest(native_test
   LIBS mt::native
   LABELS unit)
 
+mt_add_gtest(metrics_test
+  SOURCES metrics_test.cpp
+  LIBS mt::metrics
+  LABELS unit)
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json

@@ -156,6 +156,56 @@ TEST(MeshtalkAnimate, WritesAVideoWithTheSound) {
   fs::remove_all(dir);
 }
 
+// --mouth: the opening of the written meshes, plotted against the sound (issue 7's check on
+// real speech); the CSV holds the numbers the summary is computed from.
+TEST(MeshtalkAnimate, PlotsTheMouthsOpeningAgainstTheLoudness) {
+  const fs::path dir = scratch("mouth");
+  const std::string svg = (dir / "mouth.svg").string();
+  const Outcome sut = meshtalk({"animate", "--model", kInt8, "--audio",
+                                "/usr/share/sounds/alsa/Front_Center.wav", "--out",
+                                (dir / "out").string(), "--mouth", svg, "--json"});
+  ASSERT_EQ(sut.exit_code, 0) << sut.err;
+  const auto j = parse(sut.out);
+  const auto& m = j["mouth"];
+  EXPECT_EQ(m["plot"], svg);
+  EXPECT_EQ(m["csv"], (dir / "mouth.csv").string());
+  const int64_t frames = j["frames"].get<int64_t>();
+  // Front_Center.wav: about 0.5 s of words between silences.
+  EXPECT_GT(m["speech_frames"].get<int64_t>(), 5);
+  EXPECT_GT(m["silence_frames"].get<int64_t>(), 5);
+  EXPECT_LE(m["speech_frames"].get<int64_t>() + m["silence_frames"].get<int64_t>(), frames);
+  // The CSV: a header and one line per frame, its openings those of the written meshes.
+  std::ifstream csv(m["csv"].get<std::string>());
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "frame,time_s,mouth_mm,loudness_db");
+  std::vector<double> opening;
+  while (std::getline(csv, line)) opening.push_back(std::stod(line.substr(line.find(',', line.find(',') + 1) + 1)));
+  ASSERT_EQ(static_cast<int64_t>(opening.size()), frames);
+  auto mesh = facekit::read_mesh((dir / "out" / "frame_000010.ply").string());
+  ASSERT_TRUE(mesh.ok());
+  const auto& lm = face().landmarks();
+  const float* up = &mesh->positions[size_t{lm[62]} * 3];
+  const float* lo = &mesh->positions[size_t{lm[66]} * 3];
+  EXPECT_NEAR(opening[10], std::hypot(up[0] - lo[0], up[1] - lo[1], up[2] - lo[2]), 1e-3);
+  // The SVG: both series, one point per frame.
+  std::ifstream in(svg);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (const char* id : {"id=\"mouth\"", "id=\"loudness\""}) {
+    const size_t at = text.find(id);
+    ASSERT_NE(at, std::string::npos) << id;
+    const size_t from = text.find("points=\"", at) + 8, to = text.find('"', from);
+    EXPECT_EQ(std::count(text.begin() + static_cast<long>(from), text.begin() + static_cast<long>(to), ',') , frames) << id;
+  }
+  // A plot that cannot be written is an error naming it.
+  const Outcome bad = meshtalk({"animate", "--model", kInt8, "--audio",
+                                "/usr/share/sounds/alsa/Front_Center.wav", "--out",
+                                (dir / "out2").string(), "--mouth", "/nonexistent/dir/m.svg"});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_THAT(bad.err, HasSubstr("/nonexistent/dir/m.svg"));
+  fs::remove_all(dir);
+}
+
 TEST(MeshtalkAnimate, AllSilentAudioGivesACalmFaceAndEmptyAudioAClearError) {
   const fs::path dir = scratch("silent");
   fs::create_directories(dir);

@@ -12,32 +12,6 @@
 #include "mt/core/posix.h"
 
 namespace mt::render {
-namespace {
-
-// Writes `data` to a temporary file beside `path` and renames it over `path`.
-Status write_file_atomically(const std::string& path, const std::vector<uint8_t>& data) {
-  std::string temp = path + ".tmp-XXXXXX";
-  UniqueFd fd(::mkstemp(temp.data()));
-  if (!fd.valid()) return errno_error("mkstemp", temp, errno);
-  Status st;
-  if (::fchmod(fd.get(), 0644) != 0) st = errno_error("fchmod", temp + ", 0644", errno);
-  std::size_t done = 0;
-  while (st.ok() && done < data.size()) {
-    const ssize_t n = ::write(fd.get(), data.data() + done, data.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0)
-      st = errno_error("write", temp, errno);
-    else
-      done += static_cast<std::size_t>(n);
-  }
-  if (st.ok() && ::close(fd.release()) != 0) st = errno_error("close", temp, errno);
-  if (st.ok() && ::rename(temp.c_str(), path.c_str()) != 0)
-    st = errno_error("rename", temp + ", " + path, errno);
-  if (!st.ok()) ::unlink(temp.c_str());
-  return st;
-}
-
-}  // namespace
 
 Status write_png(const std::string& path, const Image& image) {
   const std::string what = "writing PNG " + path;
@@ -67,7 +41,8 @@ Status write_png(const std::string& path, const Image& image) {
     return e;
   }
   png_image_free(&png);
-  Status st = write_file_atomically(path, encoded);
+  Status st = write_file_atomically(
+      path, std::string_view(reinterpret_cast<const char*>(encoded.data()), encoded.size()));
   if (!st.ok()) return Error(st.error()).context(what);
   return Status::Ok();
 }

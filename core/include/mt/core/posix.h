@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <string>
+#include <string_view>
 #include <utility>
 
 #include "mt/core/error.h"
@@ -46,5 +47,9 @@ class UniqueFd {
  private:
   int fd_ = -1;
 };
+
+// Writes `data` to a temporary file beside `path` (mode 0644) and renames it over `path`: a
+// reader sees the old file or the whole new one, never a part. Errors name the call and file.
+Status write_file_atomically(const std::string& path, std::string_view data);
 
 }  // namespace mt

@@ -61,6 +61,30 @@ class MetricAccumulator {
   std::vector<double> sd_sum_;  // per vertex, summed over sequences
 };
 
+// ---- mouth opening against the sound (issue 7: real speech, no ground-truth meshes) ----
+
+// Inner-lip gap of one V×3 mesh at the mouth's centre: the distance between landmarks 62
+// (upper inner lip) and 66 (lower), mm.
+double mouth_opening(std::span<const float> mesh, std::span<const uint32_t, 68> landmarks);
+
+// Loudness of 16 kHz mono audio per visual frame (`fps`): the RMS of the 1/fps window centred on
+// the frame's time t/fps, in dB full scale (floor -100 dB). `frames` values.
+std::vector<double> loudness_db(std::span<const float> audio, int sample_rate, int fps,
+                                int64_t frames);
+
+// How a mouth follows the sound: frames are "speech" when their loudness is within
+// `speech_db` of the loudest frame, "silence" when more than `silence_db` below it (frames in
+// between count for neither).
+struct MouthFollowsSound {
+  int64_t speech_frames = 0, silence_frames = 0;
+  double open_speech_mm = 0;   // mean opening over the speech frames
+  double open_silence_mm = 0;  // mean opening over the silence frames
+  double correlation = 0;      // Pearson, opening against loudness (dB), all frames
+};
+MouthFollowsSound mouth_follows_sound(std::span<const double> opening_mm,
+                                      std::span<const double> loudness_db,
+                                      double speech_db = 20.0, double silence_db = 40.0);
+
 // Mean of results over seeds as training/eval.py's _mean_dicts (optional values averaged over
 // the seeds that have them).
 MetricResult mean_results(std::span<const MetricResult> results);
