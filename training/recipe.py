@@ -122,6 +122,11 @@ def main(argv=None):
         stage("export_baseline", lambda: run(["training.export", "--ckpt",
                                               str(out / "baseline.ckpt"),
                                               "--out", str(out / "baseline.pt")]))
+        # The shipped baseline (scripts/ship-model.sh): int8, as the float one is 84 MB at the
+        # default size.
+        stage("export_baseline_int8", lambda: run(["training.export", "--ckpt",
+                                                   str(out / "baseline.ckpt"), "--out",
+                                                   str(out / "baseline_int8.pt"), "--int8"]))
     split = str(Path(data) / "test")
 
     def ev():

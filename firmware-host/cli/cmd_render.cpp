@@ -239,11 +239,12 @@ int cmd_render(std::span<const std::string> argv) {
         .add("render_ms_per_frame", 1000.0 * render_s / static_cast<double>(count));
     std::cout << summary.str() << std::endl;
   } else if (video) {
-    std::cout << "wrote " << count << " frames (" << static_cast<double>(count) / fps << " s, "
+    // stderr: the status of a command, which animate --json calls with stdout kept for JSON.
+    std::cerr << "wrote " << count << " frames (" << static_cast<double>(count) / fps << " s, "
               << video->encoder() << (audio.empty() ? "" : ", with audio") << ") to " << out
               << "\n";
   } else {
-    std::cout << "wrote frame " << first << " to " << png << "\n";
+    std::cerr << "wrote frame " << first << " to " << png << "\n";
   }
   return 0;
 }

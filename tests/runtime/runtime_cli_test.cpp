@@ -151,6 +151,7 @@ TEST(MeshtalkAnimate, WritesAVideoWithTheSound) {
                                 (dir / "out").string(), "--video", (dir / "a.mp4").string(),
                                 "--argmax", "--json"});
   ASSERT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(parse(sut.out)["video"], (dir / "a.mp4").string());  // stdout: the JSON line only
   ASSERT_TRUE(fs::exists(dir / "a.mp4"));
   EXPECT_GT(fs::file_size(dir / "a.mp4"), 10000u);
   fs::remove_all(dir);

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Ships a trained run as the default model (issue 7): its int8 model and int8 regression
+# baseline go into OUT (default models/; the float files are 170 and 84 MB at the default size,
+# over the 80 MB that all shipped models may take, and the recipe remakes them), and the
+# numbers of models/MODEL.md are measured into OUT:
+#   eval_int8.json    meshtalk eval of the shipped int8 files on the run's test split (sampling
+#                     over 5 seeds, argmax, reconstruction, baseline, perplexity)
+#   eval_float.json   the same for the run's float files
+#   quantcheck.json   meshtalk quantcheck, float against int8
+#   mouth_NAME.svg/.csv, mouth.json   animate --mouth on the recordings in /usr/share/sounds/alsa
+#   front_center.mp4  the rendered video of one of them
+#   recipe.json       the run's stage timings
+#   scripts/ship-model.sh RUN [OUT]      (needs build/bin/meshtalk)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+run=${1:?usage: scripts/ship-model.sh RUN [OUT]}
+out=${2:-models}
+meshtalk=build/bin/meshtalk
+[ -x "$meshtalk" ] || { echo "ship-model: $meshtalk missing: build first" >&2; exit 1; }
+for f in model.pt model_int8.pt baseline.pt baseline.ckpt recipe.json dataset/test; do
+  [ -e "$run/$f" ] || { echo "ship-model: $run/$f missing: run the whole recipe first" >&2; exit 1; }
+done
+if [ ! -f "$run/baseline_int8.pt" ]; then
+  /usr/bin/python3 -m training.export --ckpt "$run/baseline.ckpt" --out "$run/baseline_int8.pt" --int8
+fi
+mkdir -p "$out"
+cp "$run/model_int8.pt" "$out/model_int8.pt"
+cp "$run/baseline_int8.pt" "$out/baseline_int8.pt"
+cp "$run/recipe.json" "$out/recipe.json"
+total=$(du -cb "$out"/*.pt | tail -1 | cut -f1)
+echo "ship-model: $out/*.pt: $((total / 1000000)) MB"
+if [ "$total" -gt 80000000 ]; then
+  echo "ship-model: the model files take $total bytes, over the 80 MB budget" >&2
+  exit 1
+fi
+split="$run/dataset/test"
+echo "ship-model: evaluating (int8, then float) on $split"
+"$meshtalk" eval --model "$out/model_int8.pt" --baseline "$out/baseline_int8.pt" --data "$split" \
+  --json > "$out/eval_int8.json"
+"$meshtalk" eval --model "$run/model.pt" --baseline "$run/baseline.pt" --data "$split" \
+  --json > "$out/eval_float.json"
+"$meshtalk" quantcheck --float "$run/model.pt" --int8 "$run/model_int8.pt" --data "$split" \
+  --json > "$out/quantcheck.json"
+echo "ship-model: real speech (/usr/share/sounds/alsa)"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+echo -n "{" > "$tmp/mouth.json"
+sep=""
+for wav in /usr/share/sounds/alsa/Front_Center.wav /usr/share/sounds/alsa/Front_Left.wav \
+           /usr/share/sounds/alsa/Rear_Right.wav; do
+  name=$(basename "$wav" .wav | tr 'A-Z' 'a-z')
+  video=()
+  [ "$name" = front_center ] && video=(--video "$out/front_center.mp4")
+  "$meshtalk" animate --model "$out/model_int8.pt" --audio "$wav" --out "$tmp/$name" \
+    --mouth "$out/mouth_$name.svg" "${video[@]}" --json > "$tmp/$name.json"
+  echo -n "$sep\"$name\": $(cat "$tmp/$name.json")" >> "$tmp/mouth.json"
+  sep=", "
+done
+echo "}" >> "$tmp/mouth.json"
+cp "$tmp/mouth.json" "$out/mouth.json"
+echo "ship-model: done; the numbers for $out/MODEL.md are in $out/*.json"
