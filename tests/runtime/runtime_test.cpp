@@ -114,6 +114,16 @@ float max_abs_diff(std::span<const float> a, std::span<const float> b) {
   return d;
 }
 
+// Mean over vertices of the distance between two meshes (sequences) of the same size, mm.
+double mean_vertex_diff(std::span<const float> a, std::span<const float> b) {
+  EXPECT_EQ(a.size(), b.size());
+  const size_t n = std::min(a.size(), b.size()) / 3;
+  double sum = 0;
+  for (size_t i = 0; i < 3 * n; i += 3)
+    sum += std::hypot(a[i] - b[i], a[i + 1] - b[i + 1], a[i + 2] - b[i + 2]);
+  return n ? sum / double(n) : 0.0;
+}
+
 // ---- noise ------------------------------------------------------------------------------
 
 TEST(Gumbel, IsCounterBasedAndMatchesThePythonTranscription) {
@@ -484,13 +494,7 @@ TEST(Animator, Int8StreamingStaysCloseToFloat) {
   auto mf = f->decode(codes, neutral());
   auto mq = q->decode(codes, neutral());
   ASSERT_TRUE(mf.ok() && mq.ok());
-  double sum = 0;
-  for (size_t i = 0; i < mf->size(); i += 3) {
-    const float dx = (*mf)[i] - (*mq)[i], dy = (*mf)[i + 1] - (*mq)[i + 1],
-                dz = (*mf)[i + 2] - (*mq)[i + 2];
-    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
-  }
-  EXPECT_LE(sum / (mf->size() / 3), 0.1);  // mean vertex difference, mm (issue 5)
+  EXPECT_LE(mean_vertex_diff(*mf, *mq), 0.1);  // mm (issue 5)
   // And the int8 model streams.
   auto a = Animator::create(q, neutral(), {1, false});
   ASSERT_TRUE(a.ok()) << a.error().message();
@@ -513,15 +517,10 @@ TEST(Animator, TheShippedInt8ModelStaysCloseToItsFloatModel) {
   auto mf = f->decode(codes, neutral());
   auto mq = q->decode(codes, neutral());
   ASSERT_TRUE(mf.ok() && mq.ok());
-  double sum = 0;
-  for (size_t i = 0; i < mf->size(); i += 3) {
-    const float dx = (*mf)[i] - (*mq)[i], dy = (*mf)[i + 1] - (*mq)[i + 1],
-                dz = (*mf)[i + 2] - (*mq)[i + 2];
-    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
-  }
-  std::cout << "shipped model, int8 vs float (same codes): mean vertex difference "
-            << sum / double(mf->size() / 3) << " mm\n";
-  EXPECT_LE(sum / double(mf->size() / 3), 0.1);
+  const double mean = mean_vertex_diff(*mf, *mq);
+  std::cout << "shipped model, int8 vs float (same codes): mean vertex difference " << mean
+            << " mm\n";
+  EXPECT_LE(mean, 0.1);
 }
 
 // An int8 file runs the decoder's step natively (inference/src/native_decoder.cpp) on its own
@@ -542,13 +541,7 @@ TEST(Animator, TheInt8NativeDecoderStaysCloseToTheTorchScriptOne) {
   auto want = (*scripted)->decode(codes, neutral());
   auto got = native->decode(codes, neutral());
   ASSERT_TRUE(want.ok() && got.ok());
-  double sum = 0;
-  for (size_t i = 0; i < want->size(); i += 3) {
-    const float dx = (*got)[i] - (*want)[i], dy = (*got)[i + 1] - (*want)[i + 1],
-                dz = (*got)[i + 2] - (*want)[i + 2];
-    sum += std::sqrt(dx * dx + dy * dy + dz * dz);
-  }
-  const double mean = sum / double(want->size() / 3);
+  const double mean = mean_vertex_diff(*got, *want);
   std::cout << "native vs TorchScript int8 decoder: mean " << mean << " mm, max "
             << max_abs_diff(*got, *want) << " mm\n";
   EXPECT_LE(mean, 0.05);
