@@ -137,6 +137,7 @@ void Animator::reset() {
   s.audio_state = s.audio_state_initial;
   // The native step writes the history in place: its own copy.
   s.context = s.heads ? s.context_initial.clone() : s.context_initial;
+  if (s.heads) s.heads->reset();
   s.decoder = s.decoder_initial;
   if (s.decoder_native) s.decoder_native->reset();
   next_frame_ = 0;

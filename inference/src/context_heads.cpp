@@ -32,14 +32,40 @@ void affine(const float* w, int stride, const float* b, const float* x, int n, i
   for (int r = 0; r < rows; ++r) y[r] = b[r] + dot(w + static_cast<size_t>(r) * stride, x, n);
 }
 
+// y[k] += s · q[k] for k < n.
+MT_VECTOR_CLONES void add_scaled(const int8_t* q, float s, int n, float* y) {
+  for (int k = 0; k < n; ++k) y[k] += s * static_cast<float>(q[k]);
+}
+
 }  // namespace
+
+Int8Matrix embedding_table(const Int8Matrix& past, int first_col, const float* embedding,
+                           int heads, int classes, int hidden) {
+  const int n = past.rows;
+  // Row h·C + c, one output k at a time: past's weights on head h's embedding, dequantized,
+  // times that class's embedding.
+  std::vector<float> block(static_cast<size_t>(hidden));
+  return Int8Matrix::quantize_rows(heads * classes, n, [&](int row, float* out) {
+    const int h = row / classes;
+    const float* e = embedding + static_cast<size_t>(row) * hidden;
+    for (int k = 0; k < n; ++k) {
+      const int8_t* w = past.q + static_cast<size_t>(k) * past.ld + first_col + h * hidden;
+      for (int i = 0; i < hidden; ++i)
+        block[static_cast<size_t>(i)] = static_cast<float>(w[i]);
+      out[k] = past.scale[static_cast<size_t>(k)] * dot(block.data(), e, hidden);
+    }
+  });
+}
 
 ContextHeads::ContextHeads(std::shared_ptr<const ContextWeights> w)
     : w_(std::move(w)),
+      past_codes_(static_cast<size_t>(w_->history) * w_->heads, -1),
       e_(static_cast<size_t>(w_->heads + 1) * w_->hidden),
       xs_(static_cast<size_t>(w_->layers + 1) * w_->heads * w_->hidden),
       pin_(2 * static_cast<size_t>(w_->heads) * w_->hidden),
       tmp_(static_cast<size_t>(w_->heads) * w_->hidden) {}
+
+void ContextHeads::reset() { std::fill(past_codes_.begin(), past_codes_.end(), -1); }
 
 void ContextHeads::bases(std::span<const float> audio, std::span<const float> history,
                          std::span<float> bases, std::span<float> oa) {
@@ -54,6 +80,26 @@ void ContextHeads::bases(std::span<const float> audio, std::span<const float> hi
   qaudio_.quantize(audio);
   for (int l = 0; l < w.layers; ++l) {
     const ContextWeights::Tap& tap = w.taps[static_cast<size_t>(l)];
+    float* out = bases.data() + static_cast<size_t>(l) * hd;
+    tap.audio.apply_quantized(qaudio_, tmp_.data());
+    if (w.use_tables) {
+      // The layer's own input at t - d, then one table row per head for its code there.
+      if (tap.first) {
+        for (size_t k = 0; k < hd; ++k) out[k] = tmp_[k] + tap.past.bias[k];
+      } else {
+        qpin_.quantize({frame(l, tap.dilation), hd});
+        tap.past_x.apply_quantized(qpin_, out, {}, tmp_);
+      }
+      const int64_t* codes =
+          past_codes_.data() + static_cast<size_t>(w.history - tap.dilation) * w.heads;
+      for (int h = 0; h < w.heads; ++h) {
+        if (codes[h] < 0) continue;  // before the sequence: a zero embedding
+        const size_t row = static_cast<size_t>(h) * w.classes + static_cast<size_t>(codes[h]);
+        add_scaled(tap.table.q + row * static_cast<size_t>(tap.table.ld), tap.table.scale[row],
+                   static_cast<int>(hd), out);
+      }
+      continue;
+    }
     const float* embedded = frame(0, tap.dilation);
     if (tap.first) {
       qpin_.quantize({embedded, hd});
@@ -62,8 +108,6 @@ void ContextHeads::bases(std::span<const float> audio, std::span<const float> hi
       std::memcpy(pin_.data() + hd, embedded, sizeof(float) * hd);
       qpin_.quantize(pin_);
     }
-    float* out = bases.data() + static_cast<size_t>(l) * hd;
-    tap.audio.apply_quantized(qaudio_, tmp_.data());
     tap.past.apply_quantized(qpin_, out, {}, tmp_);
   }
   w.out_audio.apply_quantized(qaudio_, oa.data());
@@ -125,6 +169,11 @@ void ContextHeads::step(std::span<const float> bases, std::span<const float> oa,
     std::memcpy(e_.data() + static_cast<size_t>(h + 1) * D,
                 w.embedding + (static_cast<size_t>(h) * C + static_cast<size_t>(best)) * D,
                 sizeof(float) * static_cast<size_t>(D));
+  }
+  // This frame's codes join those the tables look up.
+  if (!past_codes_.empty()) {
+    std::copy(past_codes_.begin() + H, past_codes_.end(), past_codes_.begin());
+    std::copy(codes.begin(), codes.begin() + H, past_codes_.end() - H);
   }
   // The frame's layer inputs: layer 0 the embeddings (e_ without its zero row), layer l > 0
   // the output of layer l - 1.

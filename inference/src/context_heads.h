@@ -38,8 +38,14 @@ struct ContextWeights {
     int dilation = 1;
     bool first = false;
     Int8Matrix past, audio;  // past: H*D × (first ? 1 : 2)·H*D; audio: H*D × A
+    // With embedding tables (use_tables): the past tap split into its part on the layer's own
+    // input at t - d (past_x, with the bias; none for the first layer) and its part on the
+    // code embeddings at t - d, precomputed for every head and class (embedding_table): that
+    // part of a frame is then H table rows, not an H·D × H·D product.
+    Int8Matrix past_x, table;
   };
   std::vector<Tap> taps;
+  bool use_tables = false;
   Int8Matrix out_audio;  // H*C × A
   int history = 0;       // frames of history per layer in the state (the largest dilation)
 
@@ -47,9 +53,18 @@ struct ContextWeights {
   bool native_bases() const { return !taps.empty(); }
 };
 
+// The table of a past tap's part on the code embeddings: row h·C + c is
+// past[:, first_col + h·D, + D) · embedding[h·C + c] (H·C × rows, int8 per row).
+Int8Matrix embedding_table(const Int8Matrix& past, int first_col, const float* embedding,
+                           int heads, int classes, int hidden);
+
 class ContextHeads {
  public:
   explicit ContextHeads(std::shared_ptr<const ContextWeights> w);
+
+  // A new sequence: the codes of the frames before are unknown (their embeddings zero, as the
+  // zero history holds). The caller resets the history it passes to bases() with it.
+  void reset();
 
   // The codes-independent part of a frame (native_bases() only): from the audio code [A] and
   // the history [layers, history, H*D] (oldest frame first), bases [layers, H, D] and
@@ -68,6 +83,7 @@ class ContextHeads {
 
  private:
   std::shared_ptr<const ContextWeights> w_;
+  std::vector<int64_t> past_codes_;  // [history, H], oldest first; -1: none (use_tables)
   std::vector<float> e_;    // [(H+1), D]: row 0 zero ("head -1"), row h+1 head h's embedding
   std::vector<float> xs_;   // [layers + 1, H, D]: xs[l] is layer l's input, xs[l+1] its output
   std::vector<float> pin_;  // [2·H*D]: a past tap's input

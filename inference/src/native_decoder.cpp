@@ -38,7 +38,7 @@ bool NativeDecoder::set_template(std::span<const float> code) {
   const float* last = skips_.data() + skips_.size() - n;
   top_.resize(n);
   for (size_t r = 0; r < n; ++r) {
-    const int8_t* row = d.bottleneck.q.data() + r * d.bottleneck.cols + hc;
+    const int8_t* row = d.bottleneck.q + r * d.bottleneck.cols + hc;
     float s = 0.0f;
     for (size_t i = 0; i < n; ++i) s += static_cast<float>(row[i]) * last[i];
     top_[r] = d.bottleneck.bias[r] + d.bottleneck.scale[r] * s;
@@ -64,7 +64,7 @@ void NativeDecoder::step(std::span<const int64_t> codes, std::span<float> mesh) 
   const auto lrelu = [&](float v) { return v > 0.0f ? v : v * d.slope; };
   // Bottleneck on [one-hot codes, last skip]: the one-hot part picks one column per head.
   for (size_t r = 0; r < n; ++r) {
-    const int8_t* row = b.q.data() + r * b.cols;
+    const int8_t* row = b.q + r * b.cols;
     int32_t s = 0;
     for (int h = 0; h < d.heads; ++h)
       s += row[static_cast<size_t>(h) * d.classes + static_cast<size_t>(codes[h])];

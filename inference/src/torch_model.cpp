@@ -54,7 +54,17 @@ void set_blas_threads(int n) {
     f(n);
 }
 
-// An int8 copy of a Linear of the int8 file: dynamic quantization's qint8 weight (per tensor,
+// An Int8Matrix reading a qint8 weight tensor [rows, cols] (per tensor, zero point 0) in place:
+// the tensor the module holds, kept alive by the matrix, not a copy.
+Int8Matrix qint8_matrix(const torch::Tensor& qw, const torch::Tensor& bias) {
+  auto held = std::make_shared<const torch::Tensor>(qw.contiguous());
+  const auto* q = reinterpret_cast<const int8_t*>(held->data_ptr<c10::qint8>());
+  return Int8Matrix::from_qint8(q, static_cast<float>(qw.q_scale()), static_cast<int>(qw.size(0)),
+                                static_cast<int>(qw.size(1)),
+                                bias.defined() ? bias.data_ptr<float>() : nullptr, held);
+}
+
+// A Linear of the int8 file as an Int8Matrix: dynamic quantization's qint8 weight (per tensor,
 // zero point 0) as it is, from the module's packed parameters.
 Int8Matrix int8_linear(const torch::jit::Module& linear, const std::string& what) {
   if (!linear.hasattr("_packed_params"))
@@ -64,13 +74,10 @@ Int8Matrix int8_linear(const torch::jit::Module& linear, const std::string& what
   if (qw.scalar_type() != torch::kQInt8 || qw.qscheme() != at::kPerTensorAffine ||
       qw.q_zero_point() != 0 || qw.dim() != 2)
     throw std::runtime_error(what + ": not a per-tensor symmetric qint8 weight");
-  const torch::Tensor q = qw.int_repr().contiguous();
   torch::Tensor b;
   if (!wb->elements()[1].isNone())
     b = wb->elements()[1].toTensor().to(torch::kFloat32).contiguous();
-  return Int8Matrix::from_qint8(q.data_ptr<int8_t>(), static_cast<float>(qw.q_scale()),
-                                static_cast<int>(qw.size(0)), static_cast<int>(qw.size(1)),
-                                b.defined() ? b.data_ptr<float>() : nullptr);
+  return qint8_matrix(qw, b);
 }
 
 // The native context step's weights (context_heads.h). Float files: the ContextModel's
@@ -181,6 +188,18 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
       return make_error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
     w->history = history;
+    // The past taps' parts on the code embeddings as tables (context_heads.h), when they take
+    // at most 32 MB (H=16, C=128: 8 MB, and 4 MB fewer weights read per frame; H=64 would
+    // need 134 MB and keeps the products).
+    const int64_t table_bytes = l * h * c * hd;
+    w->use_tables = table_bytes <= (int64_t{32} << 20);
+    if (w->use_tables)
+      for (ContextWeights::Tap& tap : w->taps) {
+        const int first_col = tap.first ? 0 : hd;
+        if (!tap.first) tap.past_x = tap.past.columns(0, hd, true);
+        tap.table = embedding_table(tap.past, first_col, w->embedding, w->heads, w->classes,
+                                    w->hidden);
+      }
     const int64_t state = ctx.hasattr("state_size") ? ctx.attr("state_size").toInt() : -1;
     if (state != l * history * hd)
       return make_error(Errc::kCorrupt, path + ": the context state has " +
@@ -217,10 +236,7 @@ Int8Matrix int8_packed(const c10::IValue& packed, const torch::Tensor& bias,
   if (qw.scalar_type() != torch::kQInt8 || qw.qscheme() != at::kPerTensorAffine ||
       qw.q_zero_point() != 0 || qw.dim() != 2)
     throw std::runtime_error(what + ": not a per-tensor symmetric qint8 weight");
-  const torch::Tensor q = qw.int_repr().contiguous();
-  return Int8Matrix::from_qint8(q.data_ptr<int8_t>(), static_cast<float>(qw.q_scale()),
-                                static_cast<int>(qw.size(0)), static_cast<int>(qw.size(1)),
-                                bias.defined() ? bias.data_ptr<float>() : nullptr);
+  return qint8_matrix(qw, bias);
 }
 
 std::vector<float> float_values(const c10::IValue& v) {

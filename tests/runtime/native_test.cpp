@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "context_heads.h"
 #include "int8_matrix.h"
 #include "native_audio.h"
 #include "native_decoder.h"
@@ -289,6 +290,106 @@ TEST(NativeAudio, StreamsAsTheEncoderComputesTheWholeSequence) {
   std::vector<float> s(state.size(), 0.0f);
   for (int i = 0; i < 8; ++i) sut.step(silence, s, {});
   EXPECT_EQ(sut.initial_state(silence, 8), s);
+}
+
+TEST(Int8Matrix, AColumnsViewIsTheProductOverThoseColumns) {
+  std::mt19937 rng(6);
+  const Int8Matrix m = random_matrix(9, 200, rng);
+  const Int8Matrix v = m.columns(37, 100, false);
+  EXPECT_EQ(v.ld, 200);
+  QuantizedVector x;
+  x.quantize(random_floats(100, rng));
+  for (const bool on : {true, false}) {
+    use_int8_dot_instructions(on);
+    std::vector<float> got(9);
+    v.apply_quantized(x, got.data());
+    for (size_t r = 0; r < 9; ++r) {
+      int64_t d = 0;
+      for (size_t i = 0; i < 100; ++i) d += int64_t{m.q[r * 200 + 37 + i]} * (int64_t{x.u[i]} - x.zero);
+      EXPECT_NEAR(got[r], m.scale[r] * x.scale * float(d), 1e-4f * (1 + std::abs(got[r])));
+    }
+  }
+  use_int8_dot_instructions(true);
+}
+
+// The context step's past taps with and without the embedding tables: the same bases up to
+// rounding, frame after frame (the tables read the codes the step drew before).
+TEST(ContextHeads, EmbeddingTablesGiveTheSameBasesAsTheProducts) {
+  std::mt19937 rng(7);
+  const int L = 2, H = 3, D = 4, C = 5, A = 6, hd = H * D;
+  auto w = std::make_shared<ContextWeights>();
+  w->layers = L;
+  w->heads = H;
+  w->hidden = D;
+  w->classes = C;
+  w->audio = A;
+  w->slope = 0.2f;
+  w->history = 2;
+  static const std::vector<float> emb = random_floats(size_t(H * C * D), rng);
+  w->embedding = emb.data();
+  for (int l = 0; l < L; ++l)
+    for (int h = 0; h < H; ++h) w->cur_q.push_back(random_matrix(D, (h + 1) * D, rng));
+  for (int h = 0; h < H; ++h) w->out_q.push_back(random_matrix(C, D, rng));
+  for (int l = 0; l < L; ++l) {
+    ContextWeights::Tap t;
+    t.dilation = l + 1;
+    t.first = l == 0;
+    t.past = random_matrix(hd, (t.first ? 1 : 2) * hd, rng);
+    t.audio = random_matrix(hd, A, rng);
+    w->taps.push_back(std::move(t));
+  }
+  w->out_audio = random_matrix(H * C, A, rng);
+  auto tabled = std::make_shared<ContextWeights>(*w);
+  tabled->use_tables = true;
+  for (auto& t : tabled->taps) {
+    if (!t.first) t.past_x = t.past.columns(0, hd, true);
+    t.table = embedding_table(t.past, t.first ? 0 : hd, emb.data(), H, C, D);
+  }
+  ContextHeads plain(w), sut(tabled);
+  const size_t frame = size_t(L) * hd;
+  std::vector<float> hist_a(frame * 2, 0.0f), hist_b(frame * 2, 0.0f);
+  std::vector<float> ba(frame), bb(frame), oa(size_t(H * C)), ob(size_t(H * C)), lg(size_t(H * C)),
+      now(frame), gumbel(size_t(H * C), 0.0f);
+  std::vector<int64_t> ca(H), cb(H);
+  auto advance = [&](std::vector<float>& hist) {  // as native_context_step shifts it
+    for (int l = 0; l < L; ++l) {
+      float* layer = hist.data() + size_t(l) * 2 * hd;
+      std::copy(layer + hd, layer + 2 * hd, layer);
+      std::copy(now.begin() + l * hd, now.begin() + (l + 1) * hd, layer + hd);
+    }
+  };
+  double worst = 0, largest = 0;
+  for (int t = 0; t < 8; ++t) {
+    const auto audio = random_floats(size_t(A), rng);
+    plain.bases(audio, hist_a, ba, oa);
+    sut.bases(audio, hist_b, bb, ob);
+    for (size_t k = 0; k < frame; ++k) {
+      worst = std::max(worst, double(std::abs(ba[k] - bb[k])));
+      largest = std::max(largest, double(std::abs(ba[k])));
+    }
+    EXPECT_EQ(oa, ob);
+    // Both continue from the plain bases, so that their codes and histories stay equal.
+    plain.step(ba, oa, gumbel, ca, lg, now);
+    advance(hist_a);
+    sut.step(ba, oa, gumbel, cb, lg, now);
+    advance(hist_b);
+    EXPECT_EQ(ca, cb) << "frame " << t;
+  }
+  // 8-bit rounding of different inputs (the embeddings quantized, or the table rows): about
+  // 1 % of the values here; a table row of the wrong head or frame would be ~50 %.
+  std::cout << "largest difference of the bases with tables: " << worst << " (largest value "
+            << largest << ")\n";
+  EXPECT_LT(worst, 0.05 * largest);
+  EXPECT_GT(worst, 0.0);  // the tables were used (they round differently)
+  // After a reset the tables see no code before the sequence, as the zero history holds.
+  sut.reset();
+  std::fill(hist_b.begin(), hist_b.end(), 0.0f);
+  plain.reset();
+  std::fill(hist_a.begin(), hist_a.end(), 0.0f);
+  const auto audio = random_floats(size_t(A), rng);
+  plain.bases(audio, hist_a, ba, oa);
+  sut.bases(audio, hist_b, bb, ob);
+  for (size_t k = 0; k < frame; ++k) EXPECT_NEAR(ba[k], bb[k], 0.05 * largest);
 }
 
 }  // namespace
