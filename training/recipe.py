@@ -1,5 +1,5 @@
-"""The whole recipe in one command: dataset -> step 1 -> step 2 -> baseline -> export (float,
-int8, int8 with the audio encoder float) -> evaluation.
+"""The whole recipe in one command: dataset -> step 1 -> step 2 -> baseline -> export (float
+and int8 of the model and of the baseline) -> evaluation.
 
   /usr/bin/python3 -m training.recipe --config tiny --out runs/tiny
   /usr/bin/python3 -m training.recipe --config default --out runs/default --data DATASET
@@ -9,7 +9,10 @@ Without --data the dataset is generated first with the C++ generator (issue 3):
       --test-identities N --sentences-per-identity M --seed S
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
-RUN/recipe.json, metrics to RUN/eval.json.
+RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
+RUN/eval.json (--eval-sequences N: only the test split's first N sequences; the Python
+evaluation of the default model takes about 6 s per sequence on 2 cores, the whole 1,200-sequence
+test split about 2 hours, which `build/bin/meshtalk eval` does in about 15 minutes in int8).
 """
 from __future__ import annotations
 
@@ -44,11 +47,21 @@ def main(argv=None):
     p.add_argument("--device", default=None, choices=["cpu", "cuda"])
     p.add_argument("--no-baseline", action="store_true")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--eval-sequences", type=int, default=None, metavar="N",
+                   help="evaluate on the test split's first N sequences only")
     args = p.parse_args(argv)
     cfg = apply_overrides(get_config(args.config), args.set)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    # Stage times add up over the runs that resumed this one (a stage that was already done
+    # adds the few seconds it takes to say so).
     times = {}
+    try:
+        prev = json.loads((out / "recipe.json").read_text())
+        if prev.get("config") == cfg.name:
+            times = {k: float(v) for k, v in prev.get("seconds", {}).items()}
+    except (OSError, ValueError, AttributeError):
+        pass
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + (
         [env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
@@ -74,7 +87,7 @@ def main(argv=None):
     def stage(name, fn):
         t = time.time()
         rc = fn()
-        times[name] = round(time.time() - t, 1)
+        times[name] = round(times.get(name, 0.0) + time.time() - t, 1)
         (out / "recipe.json").write_text(json.dumps({"config": cfg.name, "seconds": times},
                                                     indent=1))
         if rc:
@@ -133,6 +146,8 @@ def main(argv=None):
         cmd = py + ["training.eval", "--model", str(out / "model.pt"), "--data", split, "--json"]
         if not args.no_baseline:
             cmd += ["--baseline", str(out / "baseline.pt")]
+        if args.eval_sequences:
+            cmd += ["--max-sequences", str(args.eval_sequences)]
         if args.facekit:
             cmd += ["--facekit", args.facekit]
         with open(out / "eval.json", "w") as f:

@@ -170,8 +170,12 @@ def test_eval_json_keys(exported, dataset_dir):
 def test_recipe_runs_every_stage_on_a_given_dataset(dataset_dir, tmp_path):
     from training.tests.conftest import FAST
     out = tmp_path / "recipe"
+    # As if an earlier run had spent 1000 s in step 1 before being interrupted: the times of
+    # the runs that resume a recipe add up.
+    out.mkdir()
+    (out / "recipe.json").write_text(json.dumps({"config": "tiny", "seconds": {"step1": 1000.0}}))
     cmd = [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
-           str(dataset_dir), "--out", str(out), "--no-progress"]
+           str(dataset_dir), "--out", str(out), "--no-progress", "--eval-sequences", "1"]
     for s in FAST:
         cmd += ["--set", s.replace("12", "4").replace("=6", "=2")]
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -180,4 +184,7 @@ def test_recipe_runs_every_stage_on_a_given_dataset(dataset_dir, tmp_path):
     for f in ("step1.ckpt", "step2.ckpt", "baseline.ckpt", "model.pt", "model_int8.pt",
               "baseline.pt", "eval.json", "recipe.json"):
         assert (out / f).is_file(), f
-    assert "lip_error_mm" in json.loads((out / "eval.json").read_text())
+    res = json.loads((out / "eval.json").read_text())
+    assert "lip_error_mm" in res and res["sequences"] == 1
+    times = json.loads((out / "recipe.json").read_text())["seconds"]
+    assert times["step1"] > 1000.0 and times["step2"] > 0 and times["eval"] > 0
