@@ -5,12 +5,14 @@
 # numbers of models/MODEL.md are measured into OUT:
 #   eval_int8.json    meshtalk eval of the shipped int8 files on the run's test split (sampling
 #                     over 5 seeds, argmax, reconstruction, baseline, perplexity)
-#   eval_float.json   the same for the run's float files
-#   quantcheck.json   meshtalk quantcheck, float against int8
+#   eval_float.json   the same for the run's float files, on the split's first FLOAT_SEQUENCES
+#                     sequences (default 200: the float files take about 4 s per test sequence)
+#   quantcheck.json   meshtalk quantcheck, float against int8, on the same sequences
 #   mouth_NAME.svg/.csv, mouth.json   animate --mouth on the recordings in /usr/share/sounds/alsa
 #   front_center.mp4  the rendered video of one of them
 #   recipe.json       the run's stage timings
-#   scripts/ship-model.sh RUN [OUT]      (needs build/bin/meshtalk)
+#   [FLOAT_SEQUENCES=N] scripts/ship-model.sh RUN [OUT]      (needs build/bin/meshtalk)
+# The int8 evaluation and the float ones run side by side (one core each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 run=${1:?usage: scripts/ship-model.sh RUN [OUT]}
@@ -34,13 +36,21 @@ if [ "$total" -gt 80000000 ]; then
   exit 1
 fi
 split="$run/dataset/test"
-echo "ship-model: evaluating (int8, then float) on $split"
+nf=${FLOAT_SEQUENCES:-200}
+echo "ship-model: evaluating on $split: int8 (all sequences) beside float and quantcheck (first $nf)"
 "$meshtalk" eval --model "$out/model_int8.pt" --baseline "$out/baseline_int8.pt" --data "$split" \
-  --json > "$out/eval_int8.json"
-"$meshtalk" eval --model "$run/model.pt" --baseline "$run/baseline.pt" --data "$split" \
-  --json > "$out/eval_float.json"
-"$meshtalk" quantcheck --float "$run/model.pt" --int8 "$run/model_int8.pt" --data "$split" \
-  --json > "$out/quantcheck.json"
+  --json > "$out/eval_int8.json.tmp" &
+int8=$!
+if ! { "$meshtalk" eval --model "$run/model.pt" --baseline "$run/baseline.pt" --data "$split" \
+         --max-sequences "$nf" --json > "$out/eval_float.json.tmp" &&
+       "$meshtalk" quantcheck --float "$run/model.pt" --int8 "$run/model_int8.pt" --data "$split" \
+         --max-sequences "$nf" --json > "$out/quantcheck.json.tmp"; }; then
+  kill "$int8" 2>/dev/null || true
+  echo "ship-model: the float evaluation failed" >&2
+  exit 1
+fi
+wait "$int8" || { echo "ship-model: the int8 evaluation failed" >&2; exit 1; }
+for f in eval_int8 eval_float quantcheck; do mv "$out/$f.json.tmp" "$out/$f.json"; done
 echo "ship-model: real speech (/usr/share/sounds/alsa)"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
