@@ -32,6 +32,19 @@ std::shared_ptr<const Model> load_or_die(const std::string& path) {
   return m.ok() ? *m : nullptr;
 }
 
+// The file loaded twice: as the device loads it, and with one native step (a LoadOptions
+// flag such as &LoadOptions::native_decoder) left to TorchScript, the reference it is held to.
+struct NativeAndScripted {
+  std::shared_ptr<const Model> native, scripted;
+};
+NativeAndScripted load_both(const std::string& path, bool LoadOptions::*step) {
+  LoadOptions off;
+  off.*step = false;
+  auto scripted = Model::load(path, off);
+  EXPECT_TRUE(scripted.ok()) << scripted.error().message();
+  return {load_or_die(path), scripted.ok() ? *scripted : nullptr};
+}
+
 const facekit::FaceModel& face() {
   static const facekit::FaceModel f = [] {
     auto dir = facekit::find_facekit_dir("");
@@ -328,16 +341,13 @@ TEST(Animator, StreamingEqualsTheWholeSequencePathForTheSameSeed) {
 // The context model's head loop runs natively in C++ (inference/src/context_heads.cpp) on the
 // exported pack_step() weights; TorchScript's context_step is the reference it must equal.
 TEST(Animator, TheNativeContextStepEqualsTheTorchScriptOne) {
-  auto native = load_or_die(kFloat);
-  LoadOptions off;
-  off.native_context = false;
-  auto scripted = Model::load(kFloat, off);
-  ASSERT_TRUE(native && scripted.ok());
+  const auto [native, scripted] = load_both(kFloat, &LoadOptions::native_context);
+  ASSERT_TRUE(native && scripted);
   EXPECT_TRUE(native->native_context());
-  EXPECT_FALSE((*scripted)->native_context());
+  EXPECT_FALSE(scripted->native_context());
   const auto audio = babble(3.0, 12);
   auto a = Animator::create(native, neutral(), {21, false});
-  auto b = Animator::create(*scripted, neutral(), {21, false});
+  auto b = Animator::create(scripted, neutral(), {21, false});
   ASSERT_TRUE(a.ok() && b.ok());
   const Streamed want = stream(**b, audio, 900);
   const Streamed sut = stream(**a, audio, 900);
@@ -354,16 +364,13 @@ TEST(Animator, TheNativeContextStepEqualsTheTorchScriptOne) {
 // changes the heads after it and the frames after it, so agreement is measured over a
 // sequence, with the noise that sampling uses.
 TEST(Animator, TheInt8NativeContextStepStaysCloseToTheFloatLoop) {
-  auto native = load_or_die(kInt8);
-  LoadOptions off;
-  off.native_context = false;
-  auto scripted = Model::load(kInt8, off);
-  ASSERT_TRUE(native && scripted.ok());
+  const auto [native, scripted] = load_both(kInt8, &LoadOptions::native_context);
+  ASSERT_TRUE(native && scripted);
   EXPECT_TRUE(native->native_context());
   const auto audio = babble(3.0, 12);
   for (const bool argmax : {true, false}) {
     auto a = Animator::create(native, neutral(), {21, argmax});
-    auto b = Animator::create(*scripted, neutral(), {21, argmax});
+    auto b = Animator::create(scripted, neutral(), {21, argmax});
     ASSERT_TRUE(a.ok() && b.ok());
     const Streamed want = stream(**b, audio, 900);
     const Streamed sut = stream(**a, audio, 900);
@@ -527,18 +534,15 @@ TEST(Animator, TheShippedInt8ModelStaysCloseToItsFloatModel) {
 // qint8 weights; TorchScript's decode on the same file (whose oneDNN layers quantize their
 // inputs too, differently) is the reference.
 TEST(Animator, TheInt8NativeDecoderStaysCloseToTheTorchScriptOne) {
-  auto native = load_or_die(kInt8);
-  LoadOptions off;
-  off.native_decoder = false;
-  auto scripted = Model::load(kInt8, off);
-  ASSERT_TRUE(native && scripted.ok());
+  const auto [native, scripted] = load_both(kInt8, &LoadOptions::native_decoder);
+  ASSERT_TRUE(native && scripted);
   EXPECT_TRUE(native->native_decoder());
-  EXPECT_FALSE((*scripted)->native_decoder());
+  EXPECT_FALSE(scripted->native_decoder());
   EXPECT_FALSE(load_or_die(kFloat)->native_decoder());  // float files: TorchScript
   const auto audio = babble(2.0, 5);
   std::vector<int64_t> codes;
   (void)offline(*native, audio, neutral(), 3, false, &codes);
-  auto want = (*scripted)->decode(codes, neutral());
+  auto want = scripted->decode(codes, neutral());
   auto got = native->decode(codes, neutral());
   ASSERT_TRUE(want.ok() && got.ok());
   const double mean = mean_vertex_diff(*got, *want);
@@ -564,17 +568,14 @@ TEST(Animator, TheInt8NativeDecoderStaysCloseToTheTorchScriptOne) {
 // An int8 file runs the audio encoder's streaming step natively (native_audio.cpp) on its own
 // qint8 weights, quantizing each layer's input as TorchScript's audio_push does.
 TEST(Animator, TheInt8NativeAudioStepStaysCloseToTheTorchScriptOne) {
-  auto native = load_or_die(kInt8);
-  LoadOptions off;
-  off.native_audio = false;
-  auto scripted = Model::load(kInt8, off);
-  ASSERT_TRUE(native && scripted.ok());
+  const auto [native, scripted] = load_both(kInt8, &LoadOptions::native_audio);
+  ASSERT_TRUE(native && scripted);
   EXPECT_TRUE(native->native_audio());
-  EXPECT_FALSE((*scripted)->native_audio());
+  EXPECT_FALSE(scripted->native_audio());
   EXPECT_FALSE(load_or_die(kFloat)->native_audio());
   const auto audio = babble(3.0, 6);
   auto a = Animator::create(native, neutral(), {8, true});
-  auto b = Animator::create(*scripted, neutral(), {8, true});
+  auto b = Animator::create(scripted, neutral(), {8, true});
   ASSERT_TRUE(a.ok() && b.ok());
   const Streamed want = stream(**b, audio, 900);
   const Streamed sut = stream(**a, audio, 900);
