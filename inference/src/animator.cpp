@@ -215,7 +215,9 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   if (s.audio_native) {
     s.audio_native->step(mel, s.audio_state,
                          frame_due ? std::span<float>(s.audio_code) : std::span<float>());
-    audio_code = float_view(s.audio_code, {static_cast<int64_t>(s.audio_code.size())});
+    // A tensor over the code only when a frame reads it (1 mel frame in 3).
+    if (frame_due)
+      audio_code = float_view(s.audio_code, {static_cast<int64_t>(s.audio_code.size())});
   } else {
     auto pushed =
         impl.call(impl.audio_push, "audio_push", {float_view(mel, {meta.mel.n_mels}), s.audio});
