@@ -85,6 +85,13 @@ class TrainConfig:
     lr_drop_at: float = 0.8           # lr x0.1 after this fraction of the iterations
     warmup: int = 200                 # linear lr warm-up iterations (Adam's first steps move
                                       # every output weight by ~lr: warm-up avoids a spike)
+    grad_clip: float = 0.0            # steps 1 and 2: clip the gradient's global norm to
+                                      # this (0: never); gnorm is logged either way
+    baseline_grad_clip: float = 1.0   # the same for the regression baseline, which diverged
+                                      # without it at the default size (iteration 3,400: loss
+                                      # 1.5 -> 2,000, never back under 5). Adam is blind to a
+                                      # constant gradient scale, so clipping below the usual
+                                      # norm (10-20) only caps the spikes
     gumbel_tau: float = 1.0
     lr_wide: float = 0.05             # lr factor for layers with V*3 inputs (template and
                                       # expression encoders' first layers): Adam moves each of

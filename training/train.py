@@ -346,6 +346,10 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
                disable=not (progress and env.main), dynamic_ncols=True)
     t0 = time.time()
     running = None
+    gnorm_run, skipped = None, 0
+    every_param = [p for g in opt.param_groups for p in g["params"]]   # params may be groups
+    clip = cfg.train.baseline_grad_clip if stage == "baseline" else cfg.train.grad_clip
+    clip = clip if clip > 0 else float("inf")
 
     def checkpoint(it: int, done: bool):
         torch_states = [torch.get_rng_state()]
@@ -372,10 +376,17 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
         loss, parts = wrapped(*batch)
         opt.zero_grad(set_to_none=True)
         loss.backward()
-        opt.step()
+        gnorm = float(torch.nn.utils.clip_grad_norm_(every_param, clip))
+        if math.isfinite(gnorm):
+            opt.step()
+        else:   # a non-finite gradient would make every weight NaN: this batch is skipped
+            skipped += 1
         vals = [float(loss)] + parts.tolist()
         running = vals if running is None else [0.9 * r + 0.1 * v for r, v in zip(running, vals)]
+        if math.isfinite(gnorm):
+            gnorm_run = gnorm if gnorm_run is None else 0.9 * gnorm_run + 0.1 * gnorm
         post = {k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)}
+        post["gnorm"] = f"{gnorm_run or 0.0:.3g}"
         usage = loss_mod.usage_stats() if hasattr(loss_mod, "usage_stats") else None
         if usage is not None:
             post["ppl/head"] = "/".join(f"{x:.1f}" for x in usage["code_perplexity"])
@@ -385,7 +396,8 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
             val = env.mean(val_fn())
             rec = {"iter": it + 1, "train": running[0],
                    **{f"train_{k}": v for k, v in zip(names, running[1:])},
-                   "val": val, "seconds": time.time() - t0}
+                   "val": val, "gnorm": gnorm_run, "skipped": skipped,
+                   "seconds": time.time() - t0}
             if usage is not None:
                 rec.update(usage)
             history.append(rec)

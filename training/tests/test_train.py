@@ -14,8 +14,8 @@ import torch
 from training.config import apply_overrides, tiny
 from training.data import Dataset, DatasetError, SegmentSampler, vertex_stats
 from training.model import MeshTalk
-from training.train import (CheckpointError, Step1Loss, Step2Loss, load_checkpoint,
-                            train_segments)
+from training.train import (CheckpointError, Env, Step1Loss, Step2Loss, load_checkpoint,
+                            run_loop, train_segments)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -62,6 +62,34 @@ def test_step2_loss_falls_on_fixed_codes():
         loss.backward()
         opt.step()
     assert float(sut(codes, audio, mask)[0]) < 0.5 * first
+
+
+def test_a_non_finite_gradient_skips_its_step_and_the_norm_is_clipped(tmp_path):
+    """One bad batch (an inf in its input) must not turn every weight into NaN: its step is
+    skipped and counted; the logged gnorm is the gradient's norm before clipping."""
+    class Toy(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.lin = torch.nn.Linear(3, 1)
+
+        def forward(self, x):
+            return (self.lin(x) ** 2).mean(), torch.zeros(0)
+
+    torch.manual_seed(3)
+    cfg = apply_overrides(tiny(), ["train.warmup=1", "train.baseline_grad_clip=0.5"])
+    toy = Toy()
+    batches = iter([torch.full((4, 3), 10.0), torch.full((4, 3), float("inf")),
+                    torch.full((4, 3), 10.0)])
+    before = [p.detach().clone() for p in toy.parameters()]
+    res = run_loop(Env(None, 1), "baseline", cfg, tmp_path, toy, list(toy.parameters()), 3,
+                   lambda: (next(batches),), lambda: 0.0, [], lambda: {}, None, False,
+                   np.random.default_rng(0))
+    rec = res["history"][-1]
+    assert rec["skipped"] == 1
+    assert all(torch.isfinite(p).all() for p in toy.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, toy.parameters()))
+    # The first batch's gradient norm is far above the clip: logged unclipped.
+    assert rec["gnorm"] > 10 * 0.5
 
 
 def test_checkpoint_resumes(dataset_dir, tmp_path):
