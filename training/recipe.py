@@ -47,6 +47,8 @@ def main(argv=None):
     p.add_argument("--device", default=None, choices=["cpu", "cuda"])
     p.add_argument("--no-baseline", action="store_true")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--sequential", action="store_true",
+                   help="train the baseline after step 2, not beside steps 1 and 2")
     p.add_argument("--eval-sequences", type=int, default=None, metavar="N",
                    help="evaluate on the test split's first N sequences only")
     args = p.parse_args(argv)
@@ -75,8 +77,7 @@ def main(argv=None):
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, end)
 
-    def call(cmd, **kw):
-        child = subprocess.Popen(cmd, **kw)
+    def wait(child):
         try:
             return child.wait()
         except BaseException:   # SystemExit from end(), KeyboardInterrupt
@@ -84,8 +85,11 @@ def main(argv=None):
             child.wait()
             raise
 
-    def stage(name, fn):
-        t = time.time()
+    def call(cmd, **kw):
+        return wait(subprocess.Popen(cmd, **kw))
+
+    def stage(name, fn, started=None):
+        t = time.time() if started is None else started
         rc = fn()
         times[name] = round(times.get(name, 0.0) + time.time() - t, 1)
         (out / "recipe.json").write_text(json.dumps({"config": cfg.name, "seconds": times},
@@ -123,9 +127,45 @@ def main(argv=None):
         common += ["--no-progress"]
     py = [sys.executable, "-m"]
     run = lambda cmd: call(py + cmd, env=env)   # noqa: E731
-    stage("step1", lambda: run(["training.train", "step1"] + common))
-    stage("step2", lambda: run(["training.train", "step2"] + common))
-    if not args.no_baseline:
+    # The baseline needs nothing from steps 1 and 2, and on this project's 2-core machine a
+    # step-1 iteration takes 1.2 s on one core and hardly less on two: so with 2 or more
+    # threads (train.threads, 0: every core) it trains beside them, each on half the threads,
+    # which saves the baseline's 40 minutes at the default size. --sequential: one stage after
+    # the other.
+    cores = cfg.train.threads or os.cpu_count() or 1
+    beside = not args.no_baseline and not args.sequential and cores >= 2
+    lane = common
+    baseline_child, baseline_started = None, None
+    if beside:
+        half = cores // 2
+        lane = common + ["--set", f"train.threads={cores - half}"]
+        log = out / "baseline.out"
+        print(f"recipe: the baseline trains beside steps 1 and 2 on {half} of {cores} threads; "
+              f"its output goes to {log}", flush=True)
+        baseline_started = time.time()
+        with open(log, "ab") as f:
+            baseline_child = subprocess.Popen(
+                py + ["training.train", "baseline"] + common
+                + ["--set", f"train.threads={half}", "--no-progress"],
+                env=env, stdout=f, stderr=subprocess.STDOUT)
+    try:
+        stage("step1", lambda: run(["training.train", "step1"] + lane))
+        stage("step2", lambda: run(["training.train", "step2"] + lane))
+    except BaseException:
+        if baseline_child is not None:
+            baseline_child.terminate()
+            baseline_child.wait()
+        raise
+    if beside:
+        def baseline_done():
+            rc = wait(baseline_child)
+            if rc:
+                tail = (out / "baseline.out").read_text(errors="replace")[-3000:]
+                print(f"recipe: the baseline failed; the end of {out / 'baseline.out'}:\n{tail}",
+                      file=sys.stderr)
+            return rc
+        stage("baseline", baseline_done, started=baseline_started)
+    elif not args.no_baseline:
         stage("baseline", lambda: run(["training.train", "baseline"] + common))
     stage("export", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
                                  "--out", str(out / "model.pt")]))

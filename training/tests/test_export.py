@@ -186,5 +186,7 @@ def test_recipe_runs_every_stage_on_a_given_dataset(dataset_dir, tmp_path):
         assert (out / f).is_file(), f
     res = json.loads((out / "eval.json").read_text())
     assert "lip_error_mm" in res and res["sequences"] == 1
+    # FAST's train.threads=2: the baseline trained beside steps 1 and 2, one thread each.
+    assert "baseline: " in (out / "baseline.out").read_text()
     times = json.loads((out / "recipe.json").read_text())["seconds"]
     assert times["step1"] > 1000.0 and times["step2"] > 0 and times["eval"] > 0

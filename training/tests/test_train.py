@@ -230,11 +230,13 @@ def test_terminating_the_recipe_ends_its_running_stage(dataset_dir, tmp_path):
         out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(recipe.pid)], text=True,
                              capture_output=True).stdout
         return [int(x) for x in out.split()]
+    # With 2 or more cores the baseline trains beside step 1: both must end.
+    expected = 2 if (os.cpu_count() or 1) >= 2 else 1   # train.threads=0: every core
     deadline = time.time() + 60
-    while not children() and time.time() < deadline:
+    while len(children()) < expected and time.time() < deadline:
         time.sleep(0.1)
     stage = children()
-    assert stage, "the recipe started no stage"
+    assert len(stage) == expected, f"the recipe started {len(stage)} stages"
     recipe.send_signal(signal.SIGTERM)
     assert recipe.wait(timeout=60) == 128 + signal.SIGTERM
     for pid in stage:
