@@ -4,8 +4,8 @@
 # reports what a renderer receives, `meshtalk record` keeps the frames and `meshtalk render`
 # turns them into demo.mp4 with the sound.
 #   scripts/demo.sh
-# Model: models/model_int8.pt when the shipped default model is there (issue 7: not yet),
-# otherwise the tiny test model (made once by tests/runtime/make_test_models.sh, about
+# Model: the shipped default model, models/model_int8.pt (models/MODEL.md); in a checkout
+# without it, the tiny test model (made once by tests/runtime/make_test_models.sh, about
 # 2 minutes; it moves the face, but is far from good lips).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +22,7 @@ model=models/model_int8.pt
 if [ ! -f "$model" ]; then
   model=build-test-models/model_int8.pt
   if [ ! -f "$model" ]; then
-    echo "demo: no shipped model yet; training the tiny test model (about 2 minutes)..."
+    echo "demo: $PWD/models/model_int8.pt is missing; training the tiny test model instead (about 2 minutes)..."
     tests/runtime/make_test_models.sh "$PWD/build-test-models" "$PWD/build/bin/meshtalk" >/dev/null
   fi
 fi

@@ -25,8 +25,7 @@ mt_add_gtest(runtime_test
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
   LABELS unit
   FIXTURES test_models TORCH)
-target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
-                           MT_SHIPPED_MODELS="${PROJECT_SOURCE_DIR}/models")
+target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
 # The model commands of the CLI (animate, retarget, dub, eval, quantcheck, bench).
 mt_add_gtest(runtime_cli_test
@@ -36,6 +35,7 @@ mt_add_gtest(runtime_cli_test
   FIXTURES test_models
   RUN_SERIAL TORCH)
 target_compile_definitions(runtime_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+                           MT_SHIPPED_MODELS="${PROJECT_SOURCE_DIR}/models"
                            MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(runtime_cli_test meshtalk)
 mt_slow_when_sanitized(make_test_models)

@@ -207,6 +207,30 @@ TEST(MeshtalkAnimate, PlotsTheMouthsOpeningAgainstTheLoudness) {
   fs::remove_all(dir);
 }
 
+// The shipped default model (models/, issue 7) on real speech no one here made: its mouth is
+// open while the words are spoken and closed in the silences around them, and its opening
+// follows the loudness. The numbers of models/MODEL.md come from the same command.
+TEST(MeshtalkAnimate, TheShippedModelOpensTheMouthInWordsAndClosesItInSilences) {
+  const std::string model = std::string(MT_SHIPPED_MODELS) + "/model_int8.pt";
+  ASSERT_TRUE(fs::exists(model)) << model << ": the shipped model is missing";
+  for (const char* name : {"Front_Center", "Front_Left", "Rear_Right"}) {
+    const fs::path dir = scratch(std::string("shipped-") + name);
+    const Outcome sut = meshtalk({"animate", "--model", model, "--audio",
+                                  std::string("/usr/share/sounds/alsa/") + name + ".wav",
+                                  "--out", (dir / "out").string(), "--mouth",
+                                  (dir / "mouth.svg").string(), "--json"});
+    ASSERT_EQ(sut.exit_code, 0) << sut.err;
+    const auto m = parse(sut.out)["mouth"];
+    SCOPED_TRACE(std::string(name) + ": " + m.dump());
+    // Measured (models/MODEL.md): open 5.5-7.7 mm in the words, 1.9-2.5 mm in the silences,
+    // correlation with the loudness 0.55-0.61.
+    EXPECT_GT(m["open_speech_mm"].get<double>(), m["open_silence_mm"].get<double>() + 2.0);
+    EXPECT_LT(m["open_silence_mm"].get<double>(), 3.0);
+    EXPECT_GT(m["correlation"].get<double>(), 0.4);
+    fs::remove_all(dir);
+  }
+}
+
 TEST(MeshtalkAnimate, AllSilentAudioGivesACalmFaceAndEmptyAudioAClearError) {
   const fs::path dir = scratch("silent");
   fs::create_directories(dir);

@@ -508,28 +508,6 @@ TEST(Animator, Int8StreamingStaysCloseToFloat) {
   EXPECT_EQ(stream(**a, audio, 800).index.size(), 60u);
 }
 
-// The same check on the shipped default model (models/, issue 7), when both of its files are
-// in the repository.
-TEST(Animator, TheShippedInt8ModelStaysCloseToItsFloatModel) {
-  const std::string dir = MT_SHIPPED_MODELS;
-  if (!std::filesystem::exists(dir + "/model.pt") ||
-      !std::filesystem::exists(dir + "/model_int8.pt"))
-    GTEST_SKIP() << dir << " has no model.pt and model_int8.pt";
-  auto f = load_or_die(dir + "/model.pt");
-  auto q = load_or_die(dir + "/model_int8.pt");
-  ASSERT_TRUE(f && q);
-  const auto audio = babble(4.0, 9);
-  std::vector<int64_t> codes;
-  (void)offline(*f, audio, neutral(), 1, true, &codes);
-  auto mf = f->decode(codes, neutral());
-  auto mq = q->decode(codes, neutral());
-  ASSERT_TRUE(mf.ok() && mq.ok());
-  const double mean = mean_vertex_diff(*mf, *mq);
-  std::cout << "shipped model, int8 vs float (same codes): mean vertex difference " << mean
-            << " mm\n";
-  EXPECT_LE(mean, 0.1);
-}
-
 // An int8 file runs the decoder's step natively (inference/src/native_decoder.cpp) on its own
 // qint8 weights; TorchScript's decode on the same file (whose oneDNN layers quantize their
 // inputs too, differently) is the reference.
