@@ -11,8 +11,9 @@ Every stage resumes from its checkpoint, so rerunning the command after an inter
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
 RUN/eval.json (--eval-sequences N: only the test split's first N sequences; the Python
-evaluation of the default model takes about 6 s per sequence on 2 cores, the whole 1,200-sequence
-test split about 2 hours, which `build/bin/meshtalk eval` does in about 15 minutes in int8).
+evaluation of the default model takes about 6 s per sequence on this project's machine, the
+whole 1,200-sequence test split about 2 hours; `build/bin/meshtalk eval` does it in 13 minutes
+with the int8 files).
 """
 from __future__ import annotations
 
