@@ -379,12 +379,15 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
         gnorm = float(torch.nn.utils.clip_grad_norm_(every_param, clip))
         if math.isfinite(gnorm):
             opt.step()
+            # Running averages of good steps only: one inf would stay in them for good.
+            vals = [float(loss)] + parts.tolist()
+            running = vals if running is None else [0.9 * r + 0.1 * v
+                                                    for r, v in zip(running, vals)]
+            gnorm_run = gnorm if gnorm_run is None else 0.9 * gnorm_run + 0.1 * gnorm
         else:   # a non-finite gradient would make every weight NaN: this batch is skipped
             skipped += 1
-        vals = [float(loss)] + parts.tolist()
-        running = vals if running is None else [0.9 * r + 0.1 * v for r, v in zip(running, vals)]
-        if math.isfinite(gnorm):
-            gnorm_run = gnorm if gnorm_run is None else 0.9 * gnorm_run + 0.1 * gnorm
+            if running is None:
+                running = [float("nan")] * (1 + len(names))
         post = {k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)}
         post["gnorm"] = f"{gnorm_run or 0.0:.3g}"
         usage = loss_mod.usage_stats() if hasattr(loss_mod, "usage_stats") else None

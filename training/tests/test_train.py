@@ -86,6 +86,7 @@ def test_a_non_finite_gradient_skips_its_step_and_the_norm_is_clipped(tmp_path):
                    np.random.default_rng(0))
     rec = res["history"][-1]
     assert rec["skipped"] == 1
+    assert np.isfinite(rec["train"])             # the bad batch is not in the running loss
     assert all(torch.isfinite(p).all() for p in toy.parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, toy.parameters()))
     # The first batch's gradient norm is far above the clip: logged unclipped.
