@@ -14,7 +14,7 @@ namespace mt::cli {
 int cmd_dataset(std::span<const std::string> argv) {
   talker::DatasetOptions o;
   std::string topology = "narrow";
-  bool json = false, quiet = false;
+  bool json = false, quiet = false, bank_voices = false;
   Args args("meshtalk dataset --out DIR [--train-identities N] [--val-identities N] "
             "[--test-identities N] [--sentences-per-identity M] [--seed S] [options]",
             "Generate synthetic talking faces: identities of the face model saying generated\n"
@@ -32,10 +32,14 @@ int cmd_dataset(std::span<const std::string> argv) {
               "../shared/facekit)")
       .choice("--topology", &topology, {"narrow", "full"}, "face area (default narrow: 6,706 "
               "vertices)")
+      .flag("--bank-voices", &bank_voices, "training people take the 16 training voices of the "
+            "bank as they are (default: each has a voice of their own: another espeak-ng "
+            "variant, pitch, range and rate)")
       .option("--jobs", &o.jobs, "N", "worker threads (default: one per core)")
       .flag("--quiet", &quiet, "no progress bar")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
+  o.personal_voices = !bank_voices;
   o.topology = topology == "full" ? facekit::Topology::kFull : facekit::Topology::kNarrow;
 
   const uint64_t total = uint64_t{o.train_identities + o.val_identities + o.test_identities} *
@@ -65,12 +69,17 @@ int cmd_dataset(std::span<const std::string> argv) {
         .add("train_hours", summary->audio_s[0] / 3600)
         .add("val_hours", summary->audio_s[1] / 3600)
         .add("test_hours", summary->audio_s[2] / 3600)
+        .add("train_voices", summary->voices[0])
+        .add("val_voices", summary->voices[1])
+        .add("test_voices", summary->voices[2])
         .add("wall_s", summary->wall_s);
     std::cout << j.str() << "\n";
   } else {
     std::fprintf(stderr, "wrote %" PRIu64 " sequences (%.2f h of audio, %" PRIu64
-                         " kept from before) to %s in %.0f s\n",
-                 summary->sequences, hours, summary->resumed, o.out_dir.c_str(), summary->wall_s);
+                         " kept from before; %" PRIu64 "/%" PRIu64 "/%" PRIu64
+                         " train/val/test voices) to %s in %.0f s\n",
+                 summary->sequences, hours, summary->resumed, summary->voices[0],
+                 summary->voices[1], summary->voices[2], o.out_dir.c_str(), summary->wall_s);
   }
   return 0;
 }

@@ -14,6 +14,7 @@
 #include "mt/sim/wav_file.h"
 #include "mt/talker/animation.h"
 #include "mt/talker/dataset.h"
+#include "mt/talker/voices.h"
 
 namespace mt::talker {
 namespace {
@@ -149,6 +150,54 @@ TEST_F(DatasetTest, SplitsShareNoPersonSentenceOrVoice) {
     }
   }
   EXPECT_EQ(ids["train"].size(), 6u);
+}
+
+// The voice of every training person in `dir` (meta.json's "voice"), and of every other one.
+std::map<std::string, std::vector<json>> voices_by_split(const fs::path& dir) {
+  std::map<std::string, std::vector<json>> out;
+  const json ds = read_json(dir / "dataset.json");
+  for (const char* split : {"train", "val", "test"}) {
+    for (const auto& name : ds["splits"][split]) {
+      out[split].push_back(read_json(dir / split / name.get<std::string>() / "meta.json")["voice"]);
+    }
+  }
+  return out;
+}
+
+TEST_F(DatasetTest, EachTrainingPersonSpeaksInAVoiceOfTheirOwnAndTheOthersInBankVoices) {
+  auto o = small(tmp_ / "ds");
+  o.train_identities = 5;
+  o.sentences_per_identity = 1;
+  ASSERT_TRUE(generate_dataset(o).ok());
+  const auto sut = voices_by_split(tmp_ / "ds");
+  std::set<std::string> train;
+  for (const json& v : sut.at("train")) {
+    EXPECT_NE(v["name"].get<std::string>().find('~'), std::string::npos) << v.dump();
+    EXPECT_FALSE(find_voice(v["name"]).ok()) << v.dump();
+    train.insert(v.dump());
+  }
+  EXPECT_EQ(train.size(), 5u);
+  for (const char* split : {"val", "test"}) {
+    for (const json& v : sut.at(split)) EXPECT_TRUE(find_voice(v["name"]).ok()) << v.dump();
+  }
+  const json ds = read_json(tmp_ / "ds/dataset.json");
+  EXPECT_EQ(ds["options"]["voices"], "personal");
+  EXPECT_EQ(ds["voice_counts"]["train"], 5);
+}
+
+TEST_F(DatasetTest, BankVoicesGiveTrainingPeopleTheBanksVoicesAsTheyAre) {
+  auto o = small(tmp_ / "ds");
+  o.sentences_per_identity = 1;
+  o.personal_voices = false;
+  ASSERT_TRUE(generate_dataset(o).ok());
+  for (const auto& [split, voices] : voices_by_split(tmp_ / "ds")) {
+    for (const json& v : voices) {
+      auto bank = find_voice(v["name"]);
+      ASSERT_TRUE(bank.ok()) << v.dump();
+      EXPECT_EQ(v, json::parse(bank->to_json()));
+    }
+  }
+  EXPECT_EQ(read_json(tmp_ / "ds/dataset.json")["options"]["voices"], "bank");
 }
 
 TEST_F(DatasetTest, AnInterruptedRunIsFinishedAndGivesTheSameBytes) {

@@ -205,6 +205,29 @@ TEST(Speech, EveryVoiceSynthesisesAndTheVoicesAreDistinct) {
   EXPECT_GT(hi / lo, 1.8) << "female and male pitch";
 }
 
+// Every variant a training person's own voice may take is one espeak-ng has, and sounds unlike
+// the accent's default voice (espeak-ng falls back to the default for an unknown variant, so
+// synthesising alone would not tell; the synthesis is deterministic, so a fallback measures 0;
+// the least different variant, "max", which only changes formant heights, measures 0.006).
+TEST(Speech, EveryTrainingVariantSynthesisesAndChangesTheVoice) {
+  const std::string text = "The young judge enjoyed a quiet voyage across the northern hills.";
+  Voice plain = voice("us-m1");
+  plain.variant = "";
+  const Fingerprint base = fingerprint(say(text, plain).audio);
+  for (const Variant& var : training_variants()) {
+    Voice v = plain;
+    v.variant = var.name;
+    const Utterance u = say(text, v);
+    ASSERT_GT(u.audio.frames(), 16000u) << v.describe();
+    const Fingerprint sut = fingerprint(u.audio);
+    const double df0 = sut.f0 > 0 && base.f0 > 0 ? std::abs(std::log(sut.f0 / base.f0)) : 1.0;
+    const double d = std::max({df0,
+                               std::abs(std::log(sut.zcr / base.zcr)),
+                               std::abs(std::log(sut.duration / base.duration))});
+    EXPECT_GT(d, 0.002) << v.describe() << " sounds like " << plain.describe();
+  }
+}
+
 TEST(Speech, EveryEmittedSymbolIsInTheInventory) {
   auto gen = SentenceGenerator::create(99, Split::kTrain);
   ASSERT_TRUE(gen.ok()) << gen.error().to_string();

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <set>
 #include <tuple>
 
@@ -96,6 +97,75 @@ TEST(Voice, FindVoiceByName) {
   const auto sut = find_voice("nobody");
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kNotFound);
+}
+
+TEST(TrainingVariants, AreUniqueValidNamesAndNoneIsATestVoicesOrWhispering) {
+  std::set<std::string> test_variants;
+  for (const Voice& v : voices_for_split(Split::kTest)) test_variants.insert(v.variant);
+  std::set<std::string> names;
+  int female = 0;
+  for (const Variant& sut : training_variants()) {
+    EXPECT_TRUE(names.insert(sut.name).second) << sut.name;
+    EXPECT_FALSE(test_variants.count(sut.name)) << sut.name;
+    EXPECT_EQ(std::string(sut.name).find("whisper"), std::string::npos) << sut.name;
+    Voice v = voice_bank().front();
+    v.variant = sut.name;
+    EXPECT_TRUE(validate_voice(v).ok()) << sut.name;
+    female += sut.gender == Gender::kFemale ? 1 : 0;
+  }
+  EXPECT_GE(names.size(), 60u);
+  EXPECT_GE(female, 12);
+}
+
+TEST(PersonalVoice, IsValidDeterministicAndKeepsAccentGenderAndWordGap) {
+  for (const Voice& base : voices_for_split(Split::kTrain)) {
+    for (uint64_t seed = 0; seed < 50; ++seed) {
+      const Voice sut = personal_voice(base, seed);
+      EXPECT_TRUE(validate_voice(sut).ok()) << sut.describe();
+      EXPECT_EQ(sut.language, base.language);
+      EXPECT_EQ(sut.gender, base.gender) << sut.describe();
+      EXPECT_EQ(sut.word_gap, base.word_gap);
+      EXPECT_EQ(sut.split, Split::kTrain);
+      EXPECT_EQ(sut.name, base.name + "~" + sut.variant);
+      EXPECT_LE(std::abs(sut.pitch - base.pitch), 12) << sut.describe();
+      EXPECT_LE(std::abs(sut.range - base.range), 15) << sut.describe();
+      EXPECT_LE(std::abs(sut.rate_wpm - base.rate_wpm), base.rate_wpm * 15 / 100) << sut.describe();
+      EXPECT_EQ(sut.describe(), personal_voice(base, seed).describe());
+      if (base.breathy) {
+        EXPECT_EQ(sut.variant, base.variant);
+      }
+    }
+  }
+}
+
+TEST(PersonalVoice, IsNeverAValOrTestVoiceAndNeverUsesATestVariant) {
+  std::set<std::string> test_variants;
+  for (const Voice& v : voices_for_split(Split::kTest)) test_variants.insert(v.variant);
+  for (const Voice& base : voices_for_split(Split::kTrain)) {
+    for (uint64_t seed = 0; seed < 2000; ++seed) {
+      const Voice sut = personal_voice(base, seed);
+      EXPECT_FALSE(test_variants.count(sut.variant)) << sut.describe();
+      for (const Voice& other : voice_bank()) {
+        if (other.split == Split::kTrain) continue;
+        EXPECT_FALSE(sut.language == other.language && sut.variant == other.variant &&
+                     sut.pitch == other.pitch && sut.range == other.range &&
+                     sut.rate_wpm == other.rate_wpm && sut.word_gap == other.word_gap)
+            << sut.describe() << " is " << other.describe();
+      }
+    }
+  }
+}
+
+TEST(PersonalVoice, OneHundredFiftyPeopleGetManyVariantsAndSettings) {
+  const auto bases = voices_for_split(Split::kTrain);
+  std::set<std::string> variants, settings;
+  for (uint64_t person = 0; person < 150; ++person) {
+    const Voice sut = personal_voice(bases[person % bases.size()], 1000 + person);
+    variants.insert(sut.variant);
+    settings.insert(sut.describe());
+  }
+  EXPECT_GE(variants.size(), 45u);
+  EXPECT_GE(settings.size(), 145u);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <thread>
 #include <vector>
 
@@ -80,7 +81,8 @@ ordered_json options_json(const DatasetOptions& o) {
                       {"val_identities", o.val_identities},
                       {"test_identities", o.test_identities},
                       {"sentences_per_identity", o.sentences_per_identity},
-                      {"topology", o.topology == facekit::Topology::kNarrow ? "narrow" : "full"}};
+                      {"topology", o.topology == facekit::Topology::kNarrow ? "narrow" : "full"},
+                      {"voices", o.personal_voices ? "personal" : "bank"}};
 }
 
 Status write_file(const fs::path& path, const std::string& bytes) {
@@ -172,6 +174,7 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
       p.seed = mix(o.seed, 0x1000000 + next_id);
       p.identity = identity_coefficients(mix(p.seed, 1), model->identity_count());
       p.voice = voices[mix(p.seed, 2) % voices.size()];
+      if (split == Split::kTrain && o.personal_voices) p.voice = personal_voice(p.voice, mix(p.seed, 5));
       SentenceGenerator sentences(mix(p.seed, 3), split, *words);
       for (uint32_t j = 0; j < o.sentences_per_identity; ++j) {
         char name[32];
@@ -296,7 +299,14 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
   ordered_json splits = ordered_json::object();
   ordered_json identities = ordered_json::object();
   ordered_json hours = ordered_json::object();
+  ordered_json voice_counts = ordered_json::object();
   for (int si = 0; si < 3; ++si) {
+    std::set<std::string> voice_names;
+    for (const Person& p : people) {
+      if (p.split == kSplits[si]) voice_names.insert(p.voice.describe());
+    }
+    summary.voices[si] = voice_names.size();
+    voice_counts[split_name(kSplits[si])] = voice_names.size();
     ordered_json names = ordered_json::array();
     for (std::size_t i = 0; i < sequences.size(); ++i) {
       if (people[sequences[i].person].split != kSplits[si]) continue;
@@ -322,6 +332,7 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
                   {"splits", splits},
                   {"identities", identities},
                   {"hours", hours},
+                  {"voice_counts", voice_counts},
                   {"description", "meshtalk-edge synthetic talkers: ICT FaceKit identities c ~ N(0,1), "
                                   "espeak-ng speech, dominance-function visemes, renewal-process "
                                   "blinks; generator format 1"}};

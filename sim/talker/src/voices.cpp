@@ -1,5 +1,7 @@
 #include "mt/talker/voices.h"
 
+#include <algorithm>
+
 #include "mt/core/json.h"
 
 namespace mt::talker {
@@ -59,7 +61,79 @@ std::vector<Voice> build_bank() {
   };
 }
 
+// SplitMix64 (Steele, Lea, Flood 2014): the next state and a well-mixed output.
+uint64_t splitmix(uint64_t& state) {
+  uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+// An integer in [lo, hi], from `state`.
+int uniform_int(uint64_t& state, int lo, int hi) {
+  return lo + static_cast<int>(splitmix(state) % static_cast<uint64_t>(hi - lo + 1));
+}
+
+bool same_settings(const Voice& a, const Voice& b) {
+  return a.language == b.language && a.variant == b.variant && a.pitch == b.pitch &&
+         a.range == b.range && a.rate_wpm == b.rate_wpm && a.word_gap == b.word_gap;
+}
+
 }  // namespace
+
+const std::vector<Variant>& training_variants() {
+  constexpr Gender M = Gender::kMale;
+  constexpr Gender F = Gender::kFemale;
+  static const std::vector<Variant> variants = {
+      {"m1", M}, {"m2", M}, {"m3", M}, {"m4", M}, {"m6", M}, {"m7", M},
+      {"f1", F}, {"f2", F}, {"f3", F}, {"f5", F},
+      {"klatt", M}, {"klatt3", M}, {"klatt4", M}, {"klatt5", M}, {"klatt6", M},
+      {"Alex", M}, {"Alicia", F}, {"Andrea", F}, {"Andy", M}, {"Annie", F},
+      {"AnxiousAndy", M}, {"Denis", M}, {"Diogo", M}, {"Gene", M}, {"Gene2", M},
+      {"Henrique", M}, {"Hugo", M}, {"Jacky", M}, {"Lee", M}, {"Marco", M},
+      {"Mario", M}, {"Michael", M}, {"Mike", M}, {"Nguyen", M}, {"RicishayMax", M},
+      {"RicishayMax2", M}, {"RicishayMax3", M}, {"adam", M}, {"anika", F},
+      {"announcer", M}, {"antonio", M}, {"aunty", F}, {"belinda", F}, {"benjamin", M},
+      {"boris", M}, {"caleb", M}, {"croak", M}, {"david", M}, {"ed", M}, {"edward", M},
+      {"edward2", M}, {"grandma", F}, {"grandpa", M}, {"gustave", M},
+      {"iven", M}, {"iven2", M}, {"iven3", M}, {"iven4", M}, {"john", M},
+      {"kaukovalta", M}, {"linda", F}, {"marcelo", M}, {"max", M}, {"michel", M},
+      {"miguel", M}, {"norbert", M}, {"pablo", M}, {"paul", M}, {"pedro", M},
+      {"quincy", M}, {"rob", M}, {"robert", M}, {"sandro", M}, {"shelby", F},
+      {"steph", F}, {"steph2", F}, {"steph3", F}, {"travis", M}, {"victor", M},
+      {"zac", F},
+  };
+  return variants;
+}
+
+Voice personal_voice(const Voice& base, uint64_t seed) {
+  uint64_t state = seed ^ 0x70e250a1u;
+  Voice v = base;
+  if (!base.breathy) {
+    std::vector<const Variant*> pool;
+    for (const Variant& var : training_variants()) {
+      if (var.gender == base.gender) pool.push_back(&var);
+    }
+    v.variant = pool[splitmix(state) % pool.size()]->name;
+  }
+  v.pitch = std::clamp(base.pitch + uniform_int(state, -12, 12), 0, 99);
+  v.range = std::clamp(base.range + uniform_int(state, -15, 15), 0, 99);
+  const int step = std::max(1, base.rate_wpm * 15 / 100);
+  v.rate_wpm = std::clamp(base.rate_wpm + uniform_int(state, -step, step), 80, 450);
+  v.name = base.name + "~" + v.variant;
+  // Another split's settings exactly: move the pitch (the test variants are never drawn, so
+  // only a VAL voice can be met, and only when its variant was drawn).
+  for (bool clash = true; clash;) {
+    clash = false;
+    for (const Voice& other : voice_bank()) {
+      if (other.split != Split::kTrain && same_settings(v, other)) {
+        v.pitch = (v.pitch + 1) % 100;
+        clash = true;
+      }
+    }
+  }
+  return v;
+}
 
 std::string Voice::espeak_name() const {
   // espeak-ng 1.51 calls its British English voice file "en"; "en-gb" is not a voice name.

@@ -3,7 +3,8 @@
 //
 // Splits are disjoint in identities (global ids: train first, then val, then test), in
 // sentences (talker/sentences.h hashes each sentence into one split) and in voices (the test
-// split's voices use settings no training voice has, talker/voices.h).
+// split's voices use settings no training voice has, talker/voices.h; each training person
+// has a voice of their own unless DatasetOptions::personal_voices is off).
 //
 // Determinism: every sequence depends only on the options' seed and its own indices, so the
 // same options give the same bytes, whatever the number of worker threads.
@@ -33,6 +34,11 @@ struct DatasetOptions {
   std::string facekit_dir;  // "" finds it (facekit::find_facekit_dir)
   facekit::Topology topology = facekit::Topology::kNarrow;
   unsigned jobs = 0;  // worker threads; 0: one per core
+  // Each training person speaks in a voice of their own (talker::personal_voice: a bank
+  // voice's accent with another espeak-ng variant, pitch, range and rate); false: every person
+  // takes a bank voice as it is (16 training voices; the data of the first shipped model).
+  // VAL and TEST people always take bank voices.
+  bool personal_voices = true;
 };
 
 struct DatasetProgress {
@@ -45,6 +51,7 @@ struct DatasetSummary {
   uint64_t sequences = 0;
   uint64_t resumed = 0;           // sequences found complete and kept
   double audio_s[3] = {0, 0, 0};  // per split: train, val, test (whole dataset)
+  uint64_t voices[3] = {0, 0, 0};  // distinct voice settings per split
   uint64_t frames = 0;
   double wall_s = 0;
 };

@@ -9,6 +9,7 @@
 // No (language, variant, pitch, range, rate) tuple appears in two splits.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -51,5 +52,27 @@ const std::vector<Voice>& voice_bank();
 std::vector<Voice> voices_for_split(Split split);
 // The bank's voice called `name`; kNotFound naming it otherwise.
 Expected<Voice> find_voice(const std::string& name);
+
+// An espeak-ng voice variant a training person's own voice may use (personal_voice).
+struct Variant {
+  const char* name;  // the file name in espeak-ng-data/voices/!v
+  Gender gender;     // the file's "gender" line; for files without one, by its base pitch
+};
+
+// The variants of training people's own voices: every human-sounding variant of espeak-ng
+// 1.51 except the TEST voices' (m5 m8 f4 klatt2 whisperf) and the whispering ones (the bank's
+// us-whisper keeps its own). Left out as well: the robot and effect voices (robosoft*,
+// UniRobot, anikaRobot, Demonic, Storm, Tweaky), "fast" (only a speed setting, which the
+// voice's rate overrides) and "Mr serious" (a space in its name).
+const std::vector<Variant>& training_variants();
+
+// A training person's own voice (why: 16 bank voices were too few; a model trained on them
+// followed unseen voices' lips badly, models/MODEL.md "Known limits"). From `base`, a TRAIN
+// voice of the bank, it keeps the accent (language) and word gap; it takes a variant of the
+// same gender from training_variants() (a breathy base keeps its variant), and moves pitch by
+// up to ±12, range by up to ±15 and rate by up to ±15 %, all drawn from `seed` alone. Its
+// (language, variant, pitch, range, rate, word gap) is never a VAL or TEST voice's. Its name
+// is base.name + "~" + variant, e.g. "us-m1~Alex"; find_voice does not know it.
+Voice personal_voice(const Voice& base, uint64_t seed);
 
 }  // namespace mt::talker
