@@ -112,6 +112,11 @@ class TrainConfig:
     w_eyelid: float = 1.0
     w_recon: float = 1.0
     w_usage: float = 1.0              # code-usage (diversity) term, see train.Step1Loss
+    aug_warp: float = 0.1             # training audio: vocal tract length factor drawn from
+                                      # U[1 - aug_warp, 1 + aug_warp] per segment
+                                      # (mel.augment_log_mel; 0: off); the test voices'
+                                      # speakers are unseen, and 16 voices were too few
+    aug_gain_db: float = 6.0          # and a level change drawn from U[-6, 6] dB (0: off)
     val_every: int = 500
     ckpt_every: int = 500
     val_batches: int = 8

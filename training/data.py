@@ -15,7 +15,7 @@ import torch
 from . import DATASET_FORMAT_VERSION
 from .config import Config, MelConfig
 from .facemodel import FaceModel
-from .mel import log_mel, read_wav, silence_value, visual_to_mel
+from .mel import augment_log_mel, log_mel, read_wav, silence_value, visual_to_mel
 
 
 class DatasetError(ValueError):
@@ -188,10 +188,13 @@ def padded_mel(mel: torch.Tensor, m0: int, length: int, cfg: MelConfig,
 class SegmentSampler:
     """Random training segments: meshes composed on the fly, the mel window each segment's
     audio encoder pass needs (one pass per segment, not per frame), templates once per
-    segment."""
+    segment. With `augment`, each segment's audio gets its own vocal tract length and level
+    (cfg.train.aug_warp, aug_gain_db; mel.augment_log_mel), drawn from the same generator."""
 
-    def __init__(self, ds: Dataset, cfg: Config, seed: int, rank: int = 0, world: int = 1):
+    def __init__(self, ds: Dataset, cfg: Config, seed: int, rank: int = 0, world: int = 1,
+                 augment: bool = False):
         self.ds, self.cfg = ds, cfg
+        self.augment = augment and (cfg.train.aug_warp > 0 or cfg.train.aug_gain_db > 0)
         self.seg = cfg.train.segment
         self.ok = [i for i, s in enumerate(ds.sequences) if s.frames >= self.seg]
         if not self.ok:
@@ -205,9 +208,11 @@ class SegmentSampler:
         rng = rng or self.rng
         idx = rng.choice(self.ok, size=batch)
         return self.make(idx, [int(rng.integers(0, self.ds.sequences[i].frames - self.seg + 1))
-                               for i in idx])
+                               for i in idx], rng if self.augment else None)
 
-    def make(self, idx, starts):
+    def make(self, idx, starts, augment_rng: Optional[np.random.Generator] = None):
+        """The segments of sequences `idx` from visual frames `starts`; with `augment_rng`,
+        each segment's mel augmented (see the class)."""
         fps = self.cfg.model.fps
         mels, ends, meshes, temps = [], [], [], []
         tt = torch.arange(self.seg)
@@ -215,7 +220,13 @@ class SegmentSampler:
             m = visual_to_mel(tt + t0, fps, self.cfg.mel)
             m0 = int(m[0])
             length = int(m[-1]) - m0 + self.window
-            mels.append(padded_mel(self.ds.sequences[i].mel, m0, length, self.cfg.mel, self.ctx))
+            x = padded_mel(self.ds.sequences[i].mel, m0, length, self.cfg.mel, self.ctx)
+            if augment_rng is not None:
+                t = self.cfg.train
+                x = augment_log_mel(x, float(augment_rng.uniform(1 - t.aug_warp, 1 + t.aug_warp)),
+                                    float(augment_rng.uniform(-t.aug_gain_db, t.aug_gain_db)),
+                                    self.cfg.mel)
+            mels.append(x)
             ends.append(m - m0 + self.window - 1)
             meshes.append(self.ds.meshes(i, t0, t0 + self.seg))
             temps.append(self.ds.template(i))

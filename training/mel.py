@@ -120,3 +120,31 @@ def write_wav(path, samples: np.ndarray, rate: int = 16000) -> None:
         w.setsampwidth(2)
         w.setframerate(rate)
         w.writeframes(pcm.tobytes())
+
+
+def augment_log_mel(x: torch.Tensor, alpha: float, gain_db: float,
+                    cfg: MelConfig = MelConfig()) -> torch.Tensor:
+    """A training-time speaker and level change of a log-mel [T, n_mels] (ln(mel + offset)).
+
+    Vocal tract length perturbation (Jaitly and Hinton, "Vocal Tract Length Perturbation
+    (VTLP) improves speech recognition", ICML 2013 workshop): the spectrum's frequency axis is
+    scaled by `alpha`, so formants (and harmonics) move by that factor, as between a longer and
+    a shorter vocal tract. Done here on the mel bands: band k takes the value the unwarped
+    spectrum has at centre_k / alpha, interpolated linearly in log power between band centres
+    (held at the first and last band outside them). Then the power is multiplied by
+    10^(gain_db / 10), exactly in the ln(mel + offset) domain, so silence stays silence.
+    """
+    out = x
+    if alpha != 1.0:
+        centres = mel_edges_hz(cfg)[1:-1]
+        pos = np.interp(centres / alpha, centres, np.arange(cfg.n_mels, dtype=np.float64))
+        i0 = np.floor(pos).astype(np.int64)
+        i1 = np.minimum(i0 + 1, cfg.n_mels - 1)
+        w = torch.from_numpy(pos - i0).to(x.dtype)
+        out = out[:, i0] * (1 - w) + out[:, i1] * w
+    if gain_db != 0.0:
+        g = 10.0 ** (gain_db / 10.0)
+        power = torch.clamp(torch.exp(out) - cfg.log_offset, min=0.0)
+        out = torch.log(power * g + cfg.log_offset)
+    return out
+

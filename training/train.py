@@ -499,7 +499,7 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         loss_mod = BaselineLoss(model, train_ds.masks, cfg)
         names = ["rec", "mouth"]
         iters = cfg.train.baseline_iters
-    sampler = SegmentSampler(train_ds, cfg, cfg.train.seed, env.rank, env.world)
+    sampler = SegmentSampler(train_ds, cfg, cfg.train.seed, env.rank, env.world, augment=True)
     val_sampler = SegmentSampler(val_ds, cfg, cfg.train.seed)
     params = param_groups(loss_mod, cfg)
 

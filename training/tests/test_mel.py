@@ -19,8 +19,8 @@ import pytest
 import torch
 
 from training.config import MelConfig
-from training.mel import (frame_count, log_mel, mel_edges_hz, mel_filterbank, silence_value,
-                          visual_to_mel)
+from training.mel import (augment_log_mel, frame_count, log_mel, mel_edges_hz, mel_filterbank,
+                          silence_value, visual_to_mel)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -139,3 +139,35 @@ def test_matches_cpp_when_built(tmp_path):
     sut = log_mel(x).numpy()
     assert sut.shape == ref.shape
     assert np.abs(sut - ref).max() < 5e-5
+
+
+def test_augmentation_off_is_the_identity_and_silence_stays_silence():
+    cfg = MelConfig()
+    x = log_mel(np.random.default_rng(3).normal(0, 0.1, 16000).astype(np.float32), cfg)
+    x[:10] = silence_value(cfg)
+    assert torch.equal(augment_log_mel(x, 1.0, 0.0, cfg), x)
+    sut = augment_log_mel(x, 1.1, 6.0, cfg)
+    assert sut.shape == x.shape
+    assert torch.allclose(sut[:10], x[:10], atol=1e-5)
+
+
+def test_augmentation_gain_multiplies_the_power_exactly():
+    cfg = MelConfig()
+    x = log_mel(np.random.default_rng(4).normal(0, 0.1, 8000).astype(np.float32), cfg).double()
+    sut = augment_log_mel(x, 1.0, -6.0, cfg)
+    want = torch.log((torch.exp(x) - cfg.log_offset) * 10 ** -0.6 + cfg.log_offset)
+    assert torch.allclose(sut, want, atol=1e-9)
+    loud = x > -2
+    assert torch.allclose((sut - x)[loud], torch.full_like(x[loud], np.log(10 ** -0.6)), atol=1e-4)
+
+
+def test_augmentation_warp_moves_a_formant_by_the_factor():
+    cfg = MelConfig()
+    t = np.arange(16000) / 16000
+    x = log_mel((0.3 * np.sin(2 * np.pi * 1000 * t)).astype(np.float32), cfg)
+    centres = mel_edges_hz(cfg)[1:-1]
+    for alpha in (0.9, 1.1):
+        sut = augment_log_mel(x, alpha, 0.0, cfg)
+        peak = centres[int(sut[50].argmax())]
+        # The band nearest 1000 Hz x alpha, within the bands' spacing there (~5 %).
+        assert abs(peak / (1000 * alpha) - 1) < 0.06, (alpha, peak)

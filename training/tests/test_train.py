@@ -243,3 +243,17 @@ def test_terminating_the_recipe_ends_its_running_stage(dataset_dir, tmp_path):
     for pid in stage:
         assert not os.path.exists(f"/proc/{pid}") or \
             open(f"/proc/{pid}/stat").read().split()[2] == "Z", f"stage {pid} still runs"
+
+
+def test_training_segments_are_augmented_reproducibly_and_validation_ones_are_not(dataset_dir,
+                                                                                  face):
+    cfg = tiny()
+    ds = Dataset(dataset_dir, "train", cfg, face)
+    plain = SegmentSampler(ds, cfg, 7).batch(3)
+    a = SegmentSampler(ds, cfg, 7, augment=True).batch(3)
+    b = SegmentSampler(ds, cfg, 7, augment=True).batch(3)
+    assert torch.equal(a["mel"], b["mel"])
+    assert torch.equal(a["meshes"], plain["meshes"])  # the same segments
+    assert not torch.allclose(a["mel"], plain["mel"])
+    off = apply_overrides(cfg, ["train.aug_warp=0", "train.aug_gain_db=0"])
+    assert torch.equal(SegmentSampler(ds, off, 7, augment=True).batch(3)["mel"], plain["mel"])
