@@ -169,6 +169,7 @@ Expected<EvalSplit::Item> EvalSplit::load(size_t i) const {
   if (!audio) return audio.error();
   item.audio = std::move(*audio);
   item.frames = seq->frames;
+  item.voice = seq->voice;
   const size_t stride = size_t{face_->vertex_count()} * 3;
   item.templ.resize(stride);
   MT_RETURN_IF_ERROR(face_->identity_face(seq->identity, item.templ));

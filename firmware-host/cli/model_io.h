@@ -65,6 +65,7 @@ class EvalSplit {
     std::vector<float> templ;     // the person's neutral face, V×3
     std::vector<float> truth;     // T×V×3
     uint32_t frames = 0;
+    std::string voice;            // the speaker's voice name (meta.json), "" if none
   };
   Expected<Item> load(size_t i) const;
 

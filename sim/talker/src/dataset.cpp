@@ -371,6 +371,8 @@ Expected<SequenceData> read_sequence(const std::string& seq_dir) {
     out.channels = static_cast<uint32_t>(ds->at("expression_names").size());
     out.frames = meta->at("frames").get<uint32_t>();
     out.text = meta->at("text").get<std::string>();
+    if (meta->contains("voice") && meta->at("voice").contains("name"))
+      out.voice = meta->at("voice").at("name").get<std::string>();
     out.identity = meta->at("identity").get<std::vector<float>>();
   } catch (const std::exception& e) {
     return Error(Errc::kCorrupt, meta_path.string() + " or " + ds_path.string() +

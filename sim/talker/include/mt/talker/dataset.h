@@ -61,6 +61,7 @@ struct SequenceData {
   std::string dir;
   std::string audio_path;          // dir/audio.wav
   std::string text;
+  std::string voice;               // meta.json's voice name ("" when it names none)
   facekit::Topology topology = facekit::Topology::kNarrow;  // from the dataset's dataset.json
   uint32_t frames = 0;
   uint32_t channels = 0;           // blendshapes per frame (53)
