@@ -6,7 +6,7 @@ and int8 of the model and of the baseline) -> evaluation.
 
 Without --data the dataset is generated first with the C++ generator (issue 3):
   build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
-      --test-identities N --sentences-per-identity M --seed S
+      --test-identities N --sentences-per-identity M --seed S [--bank-voices]
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
@@ -33,6 +33,14 @@ from .facemodel import REPO_ROOT
 DATASET_SIZES = {"tiny": (6, 2, 2, 6), "default": (150, 20, 40, 30)}
 
 
+def dataset_command(exe, out, sizes, seed: int, bank_voices: bool):
+    """The generator's command line for identities train/val/test and sentences `sizes`."""
+    cmd = [str(exe), "dataset", "--out", str(out), "--train-identities", str(sizes[0]),
+           "--val-identities", str(sizes[1]), "--test-identities", str(sizes[2]),
+           "--sentences-per-identity", str(sizes[3]), "--seed", str(seed)]
+    return cmd + (["--bank-voices"] if bank_voices else [])
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m training.recipe", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -44,6 +52,9 @@ def main(argv=None):
                    help="the C++ CLI that generates datasets")
     p.add_argument("--identities", default=None, metavar="TRAIN,VAL,TEST,SENTENCES")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--bank-voices", action="store_true",
+                   help="generate the dataset with `meshtalk dataset --bank-voices` (training "
+                        "people in the bank's 16 voices, as for the first shipped model)")
     p.add_argument("--facekit", default=None)
     p.add_argument("--device", default=None, choices=["cpu", "cuda"])
     p.add_argument("--no-baseline", action="store_true")
@@ -111,9 +122,7 @@ def main(argv=None):
                 print(f"error: {exe}: dataset generator not built (build the C++ tree or pass "
                       f"--data DIR)", file=sys.stderr)
                 return 2
-            cmd = [str(exe), "dataset", "--out", data, "--train-identities", str(sizes[0]),
-                   "--val-identities", str(sizes[1]), "--test-identities", str(sizes[2]),
-                   "--sentences-per-identity", str(sizes[3]), "--seed", str(args.seed)]
+            cmd = dataset_command(exe, data, sizes, args.seed, args.bank_voices)
             print("recipe:", " ".join(cmd))
             stage("dataset", lambda: call(cmd, env=env))
 

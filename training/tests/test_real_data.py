@@ -1,6 +1,7 @@
 """The real synthetic dataset generator (build*/bin/meshtalk dataset, docs/dataset-format.md)
 feeds the pipeline: the reader accepts it, step 1 runs on it and reports code usage. Skipped
 when the generator is not built."""
+import json
 import subprocess
 from pathlib import Path
 
@@ -47,3 +48,19 @@ def test_real_dataset_loads_and_step1_reports_usage(real_dataset, face):
     assert torch.isfinite(loss) and parts.shape == (5,)
     u = sut.usage_stats()
     assert len(u["codes_used"]) == cfg.model.heads and min(u["codes_used"]) >= 1
+
+
+@pytest.mark.parametrize("bank", [False, True])
+def test_the_recipes_dataset_command_gives_training_people_their_own_or_bank_voices(tmp_path,
+                                                                                   bank):
+    if not GENERATOR.is_file():
+        pytest.skip(f"{GENERATOR} not built")
+    from training.recipe import dataset_command
+    out = tmp_path / "dataset"
+    subprocess.run(dataset_command(GENERATOR, out, (2, 0, 0, 1), 5, bank) + ["--jobs", "1"],
+                   check=True, capture_output=True, timeout=120)
+    ds = json.loads((out / "dataset.json").read_text())
+    assert ds["options"]["voices"] == ("bank" if bank else "personal")
+    names = [json.loads((out / "train" / s / "meta.json").read_text())["voice"]["name"]
+             for s in ds["splits"]["train"]]
+    assert len(names) == 2 and all(("~" in n) != bank for n in names), names
