@@ -346,7 +346,8 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
                disable=not (progress and env.main), dynamic_ncols=True)
     t0 = time.time()
     running = None
-    gnorm_run, skipped = None, 0
+    gnorm_run = None
+    skipped = ck.get("skipped", 0) if ck is not None else 0   # over every run of this stage
     every_param = [p for g in opt.param_groups for p in g["params"]]   # params may be groups
     clip = cfg.train.baseline_grad_clip if stage == "baseline" else cfg.train.grad_clip
     clip = clip if clip > 0 else float("inf")
@@ -361,7 +362,7 @@ def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
             np_states = [g[1] for g in gathered]
         if env.main:
             payload = {"kind": stage, "config": cfg.to_dict(), "iter": it, "done": done,
-                       "optim": opt.state_dict(), "history": history,
+                       "optim": opt.state_dict(), "history": history, "skipped": skipped,
                        "rng": {"torch": torch_states, "numpy": np_states}}
             payload.update(save_extra())
             save_checkpoint(out / f"{stage}.ckpt", payload)

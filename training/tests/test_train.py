@@ -91,6 +91,13 @@ def test_a_non_finite_gradient_skips_its_step_and_the_norm_is_clipped(tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(before, toy.parameters()))
     # The first batch's gradient norm is far above the clip: logged unclipped.
     assert rec["gnorm"] > 10 * 0.5
+    # Resumed, the count goes on from the checkpoint's.
+    batches = iter([torch.full((4, 3), float("inf")), torch.full((4, 3), 10.0)])
+    ck = load_checkpoint(tmp_path / "baseline.ckpt", "baseline")
+    res = run_loop(Env(None, 1), "baseline", cfg, tmp_path, toy, list(toy.parameters()), 5,
+                   lambda: (next(batches),), lambda: 0.0, [], lambda: {}, ck, False,
+                   np.random.default_rng(0))
+    assert res["history"][-1]["iter"] == 5 and res["history"][-1]["skipped"] == 2
 
 
 def test_checkpoint_resumes(dataset_dir, tmp_path):
