@@ -71,7 +71,8 @@ const std::vector<Variant>& training_variants();
 // voice of the bank, it keeps the accent (language) and word gap; it takes a variant of the
 // same gender from training_variants() (a breathy base keeps its variant), and moves pitch by
 // up to ±12, range by up to ±15 and rate by up to ±15 %, all drawn from `seed` alone. Its
-// (language, variant, pitch, range, rate, word gap) is never a VAL or TEST voice's. Its name
+// (language, variant, pitch, range, rate, word gap) is never a VAL or TEST voice's (on such a
+// clash the pitch goes up by one more, until it is none). Its name
 // is base.name + "~" + variant, e.g. "us-m1~Alex"; find_voice does not know it.
 Voice personal_voice(const Voice& base, uint64_t seed);
 
