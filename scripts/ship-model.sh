@@ -4,7 +4,7 @@
 # over the 80 MB that all shipped models may take, and the recipe remakes them), and the
 # numbers of models/MODEL.md are measured into OUT:
 #   eval_int8.json    meshtalk eval of the shipped int8 files on the run's test split (sampling
-#                     over 5 seeds, argmax, reconstruction, baseline, perplexity)
+#                     over 5 seeds, argmax, reconstruction, baseline, perplexity, lip errors per voice)
 #   eval_float.json   the same for the run's float files, on the split's first FLOAT_SEQUENCES
 #                     sequences (default 200: the float files take about 4 s per test sequence)
 #   quantcheck.json   meshtalk quantcheck, float against int8, on the same sequences
