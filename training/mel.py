@@ -147,4 +147,3 @@ def augment_log_mel(x: torch.Tensor, alpha: float, gain_db: float,
         power = torch.clamp(torch.exp(out) - cfg.log_offset, min=0.0)
         out = torch.log(power * g + cfg.log_offset)
     return out
-
