@@ -199,6 +199,40 @@ def test_ddp_two_cpu_processes_gloo(dataset_dir, tmp_path):
     assert all(np.isfinite(h["val"]) for h in ck["history"])
 
 
+def test_the_recipes_ranks_share_the_batch_and_a_share_that_does_not_divide_is_refused():
+    from training.recipe import rank_args
+    cfg = tiny()                                   # batch 4
+    assert rank_args(cfg, 1) == []
+    assert rank_args(cfg, 2) == ["--nproc", "2", "--set", "train.batch=2"]
+    for bad in (0, 3):
+        with pytest.raises(ValueError, match=f"--nproc {bad}"):
+            rank_args(cfg, bad)
+    r = subprocess.run([sys.executable, "-m", "training.recipe", "--config", "tiny", "--out",
+                        "/nonexistent/run", "--nproc", "3"], cwd=REPO, capture_output=True,
+                       text=True, env=dict(os.environ, PYTHONPATH=str(REPO)), timeout=60)
+    assert r.returncode == 2 and "does not divide train.batch=4" in r.stderr, r.stderr
+
+
+def test_the_recipe_with_two_ranks_trains_every_stage_in_both(dataset_dir, tmp_path):
+    from training.tests.conftest import FAST
+    out = tmp_path / "ranks"
+    cmd = [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
+           str(dataset_dir), "--out", str(out), "--no-progress", "--eval-sequences", "1",
+           "--nproc", "2"]
+    for s in FAST:
+        if not s.startswith("train.threads"):
+            cmd += ["--set", s.replace("12", "4").replace("=6", "=2")]
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert not (out / "baseline.out").exists()     # not beside: after step 2, in both ranks
+    for stage in ("step1", "step2", "baseline"):
+        ck = load_checkpoint(out / f"{stage}.ckpt", stage)
+        assert ck["done"] and ck["config"]["train"]["batch"] == 2, stage
+        assert len(ck["rng"]["torch"]) == 2, stage
+    assert (out / "model_int8.pt").is_file() and (out / "eval.json").is_file()
+
+
 def test_keep_freed_memory_keeps_large_blocks_mapped_for_reuse():
     """The allocator setting of training (train.keep_freed_memory): a freed 100 MB tensor's
     pages stay resident for the next iteration's tensors instead of going back to the kernel
