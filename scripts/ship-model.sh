@@ -11,7 +11,9 @@
 #   mouth_NAME.svg/.csv, mouth.json   animate --mouth on the recordings in /usr/share/sounds/alsa
 #   front_center.mp4  the rendered video of one of them
 #   recipe.json       the run's stage timings
-#   [FLOAT_SEQUENCES=N] scripts/ship-model.sh RUN [OUT]      (needs build/bin/meshtalk)
+#   [FLOAT_SEQUENCES=N] [KEEP_BASELINE=1] scripts/ship-model.sh RUN [OUT]   (needs build/bin/meshtalk)
+# KEEP_BASELINE=1: the run has no baseline (recipe --no-baseline); OUT's baseline_int8.pt
+# stays and is the baseline of both evaluations (the float one too).
 # The int8 evaluation and the float ones run side by side (one core each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,15 +21,25 @@ run=${1:?usage: scripts/ship-model.sh RUN [OUT]}
 out=${2:-models}
 meshtalk=build/bin/meshtalk
 [ -x "$meshtalk" ] || { echo "ship-model: $meshtalk missing: build first" >&2; exit 1; }
-for f in model.pt model_int8.pt baseline.pt baseline.ckpt recipe.json dataset/test; do
+keep=${KEEP_BASELINE:-0}
+need=(model.pt model_int8.pt recipe.json dataset/test)
+[ "$keep" = 1 ] || need+=(baseline.pt baseline.ckpt)
+for f in "${need[@]}"; do
   [ -e "$run/$f" ] || { echo "ship-model: $run/$f missing: run the whole recipe first" >&2; exit 1; }
 done
-if [ ! -f "$run/baseline_int8.pt" ]; then
-  /usr/bin/python3 -m training.export --ckpt "$run/baseline.ckpt" --out "$run/baseline_int8.pt" --int8
-fi
 mkdir -p "$out"
+if [ "$keep" = 1 ]; then
+  [ -f "$out/baseline_int8.pt" ] || { echo "ship-model: KEEP_BASELINE=1 but $out/baseline_int8.pt is missing" >&2; exit 1; }
+  echo "ship-model: keeping $out/baseline_int8.pt as the baseline (KEEP_BASELINE=1)"
+  float_baseline="$out/baseline_int8.pt"
+else
+  if [ ! -f "$run/baseline_int8.pt" ]; then
+    /usr/bin/python3 -m training.export --ckpt "$run/baseline.ckpt" --out "$run/baseline_int8.pt" --int8
+  fi
+  cp "$run/baseline_int8.pt" "$out/baseline_int8.pt"
+  float_baseline="$run/baseline.pt"
+fi
 cp "$run/model_int8.pt" "$out/model_int8.pt"
-cp "$run/baseline_int8.pt" "$out/baseline_int8.pt"
 cp "$run/recipe.json" "$out/recipe.json"
 total=$(du -cb "$out"/*.pt | tail -1 | cut -f1)
 echo "ship-model: $out/*.pt: $((total / 1000000)) MB"
@@ -41,7 +53,7 @@ echo "ship-model: evaluating on $split: int8 (all sequences) beside float and qu
 "$meshtalk" eval --model "$out/model_int8.pt" --baseline "$out/baseline_int8.pt" --data "$split" \
   --json > "$out/eval_int8.json.tmp" &
 int8=$!
-if ! { "$meshtalk" eval --model "$run/model.pt" --baseline "$run/baseline.pt" --data "$split" \
+if ! { "$meshtalk" eval --model "$run/model.pt" --baseline "$float_baseline" --data "$split" \
          --max-sequences "$nf" --json > "$out/eval_float.json.tmp" &&
        "$meshtalk" quantcheck --float "$run/model.pt" --int8 "$run/model_int8.pt" --data "$split" \
          --max-sequences "$nf" --json > "$out/quantcheck.json.tmp"; }; then
