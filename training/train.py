@@ -32,6 +32,7 @@ from tqdm import tqdm
 from .config import Config, apply_overrides, get_config
 from .data import Dataset, SegmentSampler, sequence_mel, vertex_stats
 from .facemodel import FaceModel
+from .mel import augment_log_mel
 from .model import MeshTalk, RegressionBaseline, gumbel_softmax_st
 
 CKPT_MAGIC = "meshtalk-edge-checkpoint"
@@ -296,12 +297,22 @@ class BaselineLoss(nn.Module):
 
 
 class Step2Loss(nn.Module):
-    def __init__(self, context):
+    """Teacher-forced cross-entropy of the context model. In training mode, `code_noise` of
+    the input codes are replaced by uniformly drawn classes; the targets stay the true codes,
+    so the model learns to predict from a history that is not always right, as when it
+    samples its own."""
+
+    def __init__(self, context, code_noise: float = 0.0):
         super().__init__()
         self.context = context
+        self.code_noise = code_noise
 
     def forward(self, codes, audio, mask):
-        logits = self.context(codes, audio)                    # [B, T, H, C]
+        inputs = codes
+        if self.training and self.code_noise > 0:
+            flip = torch.rand(codes.shape, device=codes.device) < self.code_noise
+            inputs = torch.where(flip, torch.randint_like(codes, self.context.classes), codes)
+        logits = self.context(inputs, audio)                   # [B, T, H, C]
         ce = F.cross_entropy(logits.flatten(0, 2), codes.flatten(), reduction="none")
         ce = ce.view(codes.shape)
         m = mask.unsqueeze(-1).expand_as(ce)
@@ -531,6 +542,51 @@ def encode_dataset(model: MeshTalk, ds: Dataset, cfg: Config, progress=True
     return out
 
 
+@torch.no_grad()
+def augmented_audio_codes(model: MeshTalk, ds: Dataset, cfg: Config, variant: int,
+                          progress=True) -> List[Tensor]:
+    """Audio codes [T, A] of every sequence of ds with its audio augmented as in step 1
+    (mel.augment_log_mel, cfg.train.aug_warp and aug_gain_db). The vocal tract factor and the
+    level of sequence i in variant k are drawn from generator [seed + 3, k, i], whichever rank
+    or process encodes it."""
+    model.eval()
+    t = cfg.train
+    out = []
+    for i in tqdm(range(len(ds)), desc=f"encode {ds.split} audio variant {variant}",
+                  disable=not progress, leave=False):
+        r = np.random.default_rng([t.seed + 3, variant, i])
+        alpha = float(r.uniform(1 - t.aug_warp, 1 + t.aug_warp))
+        gain = float(r.uniform(-t.aug_gain_db, t.aug_gain_db))
+        s = ds.sequences[i]
+        out.append(model.audio_codes(augment_log_mel(s.mel, alpha, gain, cfg.mel), s.frames))
+    return out
+
+
+def _ppl(ce: float) -> float:
+    """exp(ce), inf where that overflows (a diverged run's CE is in the thousands)."""
+    return math.exp(ce) if ce < 700 else float("inf")
+
+
+def keep_best_context(path: Path, cfg: Config) -> Optional[Dict]:
+    """With train.ctx_keep_best, makes the finished step-2 checkpoint's model carry the
+    context model of the lowest validation cross-entropy (saved beside it as `best_context`).
+    Idempotent: returns what was kept ({"iter", "val"}), None when nothing is to be done."""
+    if not cfg.train.ctx_keep_best:
+        return None
+    ck = load_checkpoint(path, "step2", cfg)
+    if not ck.get("done") or ck.get("best_context") is None:
+        return None
+    if ck.get("kept") is not None:
+        return ck["kept"]
+    model = dict(ck["model"])
+    for k, v in ck["best_context"].items():
+        model["context." + k] = v
+    ck["model"] = model
+    ck["kept"] = {"iter": ck["best_iter"], "val": ck["best_val"]}
+    save_checkpoint(path, ck)
+    return ck["kept"]
+
+
 def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, restart=False,
                 progress=True) -> Path:
     out.mkdir(parents=True, exist_ok=True)
@@ -539,6 +595,7 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
     ck = _resume(out, "step2", cfg, restart)
     if ck is not None and ck.get("done"):
         if env.main:
+            keep_best_context(out / "step2.ckpt", cfg)   # a run stopped just before it
             print(f"{out / 'step2.ckpt'}: already finished, skipping (--restart to redo)")
         return out / "step2.ckpt"
     s1 = load_checkpoint(out / "step1.ckpt", "step1", cfg)
@@ -553,9 +610,16 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
     # Step 2 uses the frozen step-1 encoder's argmax codes (paper §3.2).
     train_codes = encode_dataset(model, train_ds, cfg, progress and env.main)
     val_codes = encode_dataset(model, val_ds, cfg, progress and env.main)
+    # Augmented audio (train.ctx_aug_variants): rank r of N encodes variants r+1, r+1+N, ...
+    # (all of them when there are fewer variants than ranks).
+    n_aug = cfg.train.ctx_aug_variants
+    mine = [k for k in range(1, n_aug + 1) if (k - 1) % env.world == env.rank] \
+        or list(range(1, n_aug + 1))
+    aug_codes = [augmented_audio_codes(model, train_ds, cfg, k, progress and env.main)
+                 for k in (mine if n_aug > 0 else [])]
     ctx = model.context
     ctx.train()
-    loss_mod = Step2Loss(ctx)
+    loss_mod = Step2Loss(ctx, cfg.train.ctx_code_noise)
     rng = np.random.default_rng([cfg.train.seed + 2, env.rank])
     warm = 1 + sum(cfg.model.ctx_dilations)   # context receptive field in frames
     seg = cfg.train.ctx_segment
@@ -579,30 +643,60 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
 
     def nxt():
         idx = rng.integers(0, len(train_codes), size=cfg.train.batch)
-        return make([train_codes[i] for i in idx], rng)
+        items = []
+        for i in idx:
+            c, a = train_codes[i]
+            if aug_codes and rng.random() >= 1.0 / (n_aug + 1):   # the clean audio 1 in n+1
+                a = aug_codes[int(rng.integers(0, len(aug_codes)))][i]
+            items.append((c, a))
+        return make(items, rng)
 
     val_items = [make([v], None) for v in val_codes]
+    # The lowest validation CE so far and its context model (train.ctx_keep_best); every rank
+    # validates on the whole split, so all agree.
+    best = {"val": float("inf"), "iter": 0, "state": None, "calls": 0}
+    if ck is not None and ck.get("best_context") is not None:
+        best.update(val=ck["best_val"], iter=ck["best_iter"], state=ck["best_context"])
+    if ck is not None:
+        best["calls"] = len(ck.get("history", []))
+    val_iters = sorted({min(i, cfg.train.step2_iters) for i in
+                        range(cfg.train.val_every, cfg.train.step2_iters + cfg.train.val_every,
+                              cfg.train.val_every)})
 
     def val():
-        ctx.eval()
+        loss_mod.eval()
         with torch.no_grad():
             tot, n = 0.0, 0.0
             for c, a, m in val_items:
                 tot += float(loss_mod(c, a, m)[0]) * float(m.sum())
                 n += float(m.sum())
-        ctx.train()
-        return tot / max(n, 1.0)
+        loss_mod.train()
+        v = tot / max(n, 1.0)
+        it = val_iters[min(best["calls"], len(val_iters) - 1)]
+        best["calls"] += 1
+        if cfg.train.ctx_keep_best and v < best["val"]:
+            best.update(val=v, iter=it,
+                        state={k: t.detach().cpu().clone() for k, t in ctx.state_dict().items()})
+        return v
 
     def extra():
-        return {"model": {k: v.cpu() for k, v in model.state_dict().items()},
-                "data": data_description(train_ds), "fingerprint": face.fingerprint,
-                "step1": s1.get("history", [])}
+        e = {"model": {k: v.cpu() for k, v in model.state_dict().items()},
+             "data": data_description(train_ds), "fingerprint": face.fingerprint,
+             "step1": s1.get("history", [])}
+        if best["state"] is not None:
+            e.update(best_context=best["state"], best_val=best["val"], best_iter=best["iter"])
+        return e
     res = run_loop(env, "step2", cfg, out, loss_mod, list(ctx.parameters()),
                    cfg.train.step2_iters, nxt, val, ["ce"], extra, ck, progress, rng)
     if env.main:
         v = res["history"][-1]["val"] if res["history"] else float("nan")
         print(f"step2: {cfg.train.step2_iters} iterations in {res['seconds']:.1f} s, val CE "
-              f"{v:.4f} (perplexity {math.exp(v):.3f}) -> {out / 'step2.ckpt'}")
+              f"{v:.4f} (perplexity {_ppl(v):.3f}) -> {out / 'step2.ckpt'}")
+        kept = keep_best_context(out / "step2.ckpt", cfg)
+        if kept is not None:
+            print(f"step2: kept the context model of iteration {kept['iter']} (val CE "
+                  f"{kept['val']:.4f}, perplexity {_ppl(kept['val']):.3f})")
+    env.barrier()
     return out / "step2.ckpt"
 
 

@@ -14,8 +14,8 @@ import torch
 from training.config import apply_overrides, tiny
 from training.data import Dataset, DatasetError, SegmentSampler, vertex_stats
 from training.model import MeshTalk
-from training.train import (CheckpointError, Env, Step1Loss, Step2Loss, load_checkpoint,
-                            run_loop, train_segments)
+from training.train import (CheckpointError, Env, Step1Loss, Step2Loss, augmented_audio_codes,
+                            load_checkpoint, run_loop, train_segments, train_step2)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -62,6 +62,70 @@ def test_step2_loss_falls_on_fixed_codes():
         loss.backward()
         opt.step()
     assert float(sut(codes, audio, mask)[0]) < 0.5 * first
+
+
+def test_step2_code_noise_corrupts_the_input_codes_in_training_only():
+    torch.manual_seed(2)
+    cfg = tiny()
+    ctx = MeshTalk(cfg).context
+    seen = []
+    ctx.register_forward_pre_hook(lambda mod, args: seen.append(args[0].clone()))
+    sut = Step2Loss(ctx, code_noise=0.5)
+    codes = torch.randint(0, cfg.model.classes, (4, 50, cfg.model.heads))
+    audio = torch.randn(4, 50, cfg.model.audio_code)
+    mask = torch.ones(4, 50)
+
+    sut.train()
+    noisy = float(sut(codes, audio, mask)[0])
+    sut.eval()
+    clean = float(sut(codes, audio, mask)[0])
+
+    changed = float((seen[0] != codes).float().mean())
+    expected = 0.5 * (1 - 1 / cfg.model.classes)
+    assert abs(changed - expected) < 0.03, (changed, expected)
+    assert torch.equal(seen[1], codes)
+    # The targets are the true codes: the loss is their CE under the corrupted inputs' logits.
+    with torch.no_grad():
+        logits = ctx(seen[0], audio)
+    want = float(torch.nn.functional.cross_entropy(logits.flatten(0, 2), codes.flatten()))
+    assert noisy == pytest.approx(want, rel=1e-5)
+    assert clean != pytest.approx(noisy)
+
+
+def test_step2_audio_variants_are_reproducible_and_differ_from_the_clean_audio(dataset_dir,
+                                                                              face):
+    cfg = tiny()
+    ds = Dataset(dataset_dir, "train", cfg, face)
+    model = MeshTalk(cfg)
+    first = augmented_audio_codes(model, ds, cfg, 1, progress=False)
+    again = augmented_audio_codes(model, ds, cfg, 1, progress=False)
+    other = augmented_audio_codes(model, ds, cfg, 2, progress=False)
+    clean = [model.audio_codes(s.mel, s.frames).detach() for s in ds.sequences]
+    assert len(first) == len(ds)
+    assert all(torch.equal(a, b) for a, b in zip(first, again))
+    assert all(a.shape == c.shape for a, c in zip(first, clean))
+    assert not torch.allclose(first[0], other[0])
+    assert not torch.allclose(first[0], clean[0])
+
+
+def test_step2_keeps_the_context_model_of_the_lowest_validation_loss(dataset_dir, tmp_path,
+                                                                     trained_run, fast_cfg):
+    shutil.copy(trained_run / "step1.ckpt", tmp_path / "step1.ckpt")
+    cfg = apply_overrides(fast_cfg, ["train.step2_iters=10", "train.val_every=2",
+                                     "train.lr=1.0", "train.warmup=1", "train.ctx_keep_best=true",
+                                     "train.ctx_aug_variants=2", "train.ctx_code_noise=0.1"])
+    train_step2(cfg, str(dataset_dir), tmp_path, progress=False)
+    sut = load_checkpoint(tmp_path / "step2.ckpt", "step2")
+    vals = {h["iter"]: h["val"] for h in sut["history"]}
+    assert sorted(vals) == [2, 4, 6, 8, 10]
+    best_iter = min(vals, key=vals.get)
+    assert best_iter < 10, vals   # lr 1.0 makes it wander: the last is not the best
+    assert sut["kept"] == {"iter": best_iter, "val": pytest.approx(vals[best_iter])}
+    for k, v in sut["best_context"].items():
+        assert torch.equal(sut["model"]["context." + k], v), k
+    # Asked again, the finished run is left as it is.
+    train_step2(cfg, str(dataset_dir), tmp_path, progress=False)
+    assert load_checkpoint(tmp_path / "step2.ckpt", "step2")["kept"] == sut["kept"]
 
 
 def test_a_non_finite_gradient_skips_its_step_and_the_norm_is_clipped(tmp_path):
