@@ -8,6 +8,12 @@ and int8 of the model and of the baseline) -> evaluation.
 Without --data the dataset is generated first with the C++ generator (issue 3):
   build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
       --test-identities N --sentences-per-identity M --seed S [--bank-voices]
+With --step2-people N (default per config, STEP2_PEOPLE) N more people for step 2 alone:
+  build/bin/meshtalk dataset --out RUN/dataset_step2 --train-identities N --val-identities 0
+      --test-identities 0 --sentences-per-identity M --seed S+1 [--bank-voices]
+with M, S and the voices the dataset's own (read from its dataset.json): other people, drawn from another
+seed; the generator keeps the train split's sentences and voices apart from the test split's
+whatever the seed.
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
@@ -32,6 +38,9 @@ from .facemodel import REPO_ROOT
 
 # Dataset sizes per config (identities train/val/test, sentences per identity).
 DATASET_SIZES = {"tiny": (6, 2, 2, 6), "default": (150, 20, 40, 30)}
+# More training people for step 2 alone, per config (--step2-people): the context model
+# overfits the step-1 training set, and the frozen step-1 encoder labels new people for free.
+STEP2_PEOPLE = {"tiny": 0, "default": 0}
 
 
 def dataset_command(exe, out, sizes, seed: int, bank_voices: bool):
@@ -82,6 +91,11 @@ def main(argv=None):
                         "data-parallel ranks with train.batch/N segments per rank (on this "
                         "project's 2-core machine --nproc 2 trains step 1 in 0.7 s per "
                         "iteration instead of 1.2)")
+    p.add_argument("--step2-people", type=int, default=None, metavar="N",
+                   help="step 2 also trains on N more people (RUN/dataset_step2: train split "
+                        "only, the dataset's seed + 1, as many sentences each as its people; "
+                        "default per config: " + ", ".join(f"{k} {v}" for k, v in
+                                                          STEP2_PEOPLE.items()) + ")")
     p.add_argument("--eval-sequences", type=int, default=None, metavar="N",
                    help="evaluate on the test split's first N sequences only")
     args = p.parse_args(argv)
@@ -152,6 +166,37 @@ def main(argv=None):
             print("recipe:", " ".join(cmd))
             stage("dataset", lambda: call(cmd, env=env))
 
+    people = args.step2_people
+    if people is None:
+        people = STEP2_PEOPLE.get(cfg.name, 0)
+    more = []
+    if people < 0:
+        print(f"error: --step2-people {people}: must be 0 or more", file=sys.stderr)
+        return 2
+    if people > 0:
+        more_dir = out / "dataset_step2"
+        more = ["--more-train", str(more_dir)]
+        if not (more_dir / "dataset.json").is_file():
+            # The dataset's own seed + 1, whichever made it: with its seed, the new people
+            # would be the dataset's own (person n of every split has the seed's n-th face).
+            sentences = DATASET_SIZES.get(cfg.name, DATASET_SIZES["default"])[3]
+            seed, bank = args.seed, args.bank_voices
+            try:
+                info = json.loads((Path(data) / "dataset.json").read_text())
+                sentences = int(info["options"]["sentences_per_identity"])
+                seed = int(info["seed"])
+                bank = info["options"]["voices"] == "bank"
+            except (OSError, ValueError, KeyError, TypeError):
+                pass
+            exe = Path(args.meshtalk)
+            if not exe.is_file():
+                print(f"error: {exe}: dataset generator not built (needed for --step2-people "
+                      f"{people}; 0 skips it)", file=sys.stderr)
+                return 2
+            cmd = dataset_command(exe, more_dir, (people, 0, 0, sentences), seed + 1, bank)
+            print("recipe:", " ".join(cmd))
+            stage("dataset_step2", lambda: call(cmd, env=env))
+
     common = ["--config", args.config, "--data", data, "--out", str(out)]
     for s in args.set:
         common += ["--set", s]
@@ -187,7 +232,7 @@ def main(argv=None):
                 env=env, stdout=f, stderr=subprocess.STDOUT)
     try:
         stage("step1", lambda: run(["training.train", "step1"] + lane))
-        stage("step2", lambda: run(["training.train", "step2"] + lane))
+        stage("step2", lambda: run(["training.train", "step2"] + lane + more))
     except BaseException:
         if baseline_child is not None:
             baseline_child.terminate()

@@ -20,7 +20,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -544,17 +544,18 @@ def encode_dataset(model: MeshTalk, ds: Dataset, cfg: Config, progress=True
 
 @torch.no_grad()
 def augmented_audio_codes(model: MeshTalk, ds: Dataset, cfg: Config, variant: int,
-                          progress=True) -> List[Tensor]:
+                          progress=True, first: int = 0) -> List[Tensor]:
     """Audio codes [T, A] of every sequence of ds with its audio augmented as in step 1
     (mel.augment_log_mel, cfg.train.aug_warp and aug_gain_db). The vocal tract factor and the
-    level of sequence i in variant k are drawn from generator [seed + 3, k, i], whichever rank
-    or process encodes it."""
+    level of sequence i in variant k are drawn from generator [seed + 3, k, first + i],
+    whichever rank or process encodes it (`first`: the number of ds's first sequence among
+    all of step 2's training sets)."""
     model.eval()
     t = cfg.train
     out = []
     for i in tqdm(range(len(ds)), desc=f"encode {ds.split} audio variant {variant}",
                   disable=not progress, leave=False):
-        r = np.random.default_rng([t.seed + 3, variant, i])
+        r = np.random.default_rng([t.seed + 3, variant, first + i])
         alpha = float(r.uniform(1 - t.aug_warp, 1 + t.aug_warp))
         gain = float(r.uniform(-t.aug_gain_db, t.aug_gain_db))
         s = ds.sequences[i]
@@ -588,7 +589,10 @@ def keep_best_context(path: Path, cfg: Config) -> Optional[Dict]:
 
 
 def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, restart=False,
-                progress=True) -> Path:
+                progress=True, extra_data: Sequence[str] = ()) -> Path:
+    """Step 2 on the train split of `data` and of every dataset in `extra_data` (more people
+    for the context model than step 1 saw: the frozen step-1 encoder labels them; their val and
+    test splits are not used). Validation is `data`'s val split."""
     out.mkdir(parents=True, exist_ok=True)
     env = Env(device, cfg.train.threads)
     seed_everything(cfg.train.seed + 1, env.rank)
@@ -606,16 +610,22 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
     load_state(model, (ck or s1)["model"], out / ("step2.ckpt" if ck else "step1.ckpt"))
     face = FaceModel(facekit, cfg.model.vertex_count)
     train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
+    more_ds = [Dataset(d, "train", cfg, face, progress=progress and env.main)
+               for d in extra_data]
     val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
     # Step 2 uses the frozen step-1 encoder's argmax codes (paper §3.2).
-    train_codes = encode_dataset(model, train_ds, cfg, progress and env.main)
+    train_sets = [train_ds] + more_ds
+    train_codes = [x for d in train_sets for x in encode_dataset(model, d, cfg,
+                                                                 progress and env.main)]
     val_codes = encode_dataset(model, val_ds, cfg, progress and env.main)
     # Augmented audio (train.ctx_aug_variants): rank r of N encodes variants r+1, r+1+N, ...
     # (all of them when there are fewer variants than ranks).
     n_aug = cfg.train.ctx_aug_variants
     mine = [k for k in range(1, n_aug + 1) if (k - 1) % env.world == env.rank] \
         or list(range(1, n_aug + 1))
-    aug_codes = [augmented_audio_codes(model, train_ds, cfg, k, progress and env.main)
+    firsts = np.cumsum([0] + [len(d) for d in train_sets])   # global sequence numbers
+    aug_codes = [[x for d, f in zip(train_sets, firsts)
+                  for x in augmented_audio_codes(model, d, cfg, k, progress and env.main, int(f))]
                  for k in (mine if n_aug > 0 else [])]
     ctx = model.context
     ctx.train()
@@ -680,8 +690,11 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
         return v
 
     def extra():
+        desc = data_description(train_ds)
+        if more_ds:
+            desc["step2_more_train"] = [data_description(d) for d in more_ds]
         e = {"model": {k: v.cpu() for k, v in model.state_dict().items()},
-             "data": data_description(train_ds), "fingerprint": face.fingerprint,
+             "data": desc, "fingerprint": face.fingerprint,
              "step1": s1.get("history", [])}
         if best["state"] is not None:
             e.update(best_context=best["state"], best_val=best["val"], best_iter=best["iter"])
@@ -754,6 +767,9 @@ def main(argv=None):
     p.add_argument("--data", required=True, help="dataset folder (with dataset.json)")
     p.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     p.add_argument("--restart", action="store_true", help="ignore existing checkpoints")
+    p.add_argument("--more-train", action="append", default=[], metavar="DATASET",
+                   help="step 2 only: this dataset's train split joins the training sequences "
+                        "(more people for the context model; repeatable)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--nproc", type=int, default=1,
                    help="data-parallel processes on this machine (spawned here with "
@@ -769,7 +785,9 @@ def main(argv=None):
               progress=not args.no_progress)
     try:
         if args.stage == "step2":
-            train_step2(cfg, args.data, out, **kw)
+            train_step2(cfg, args.data, out, extra_data=args.more_train, **kw)
+        elif args.more_train:
+            raise ValueError(f"--more-train is for step 2, not {args.stage}")
         else:
             train_segments(args.stage, cfg, args.data, out, **kw)
     except (CheckpointError, ValueError, FileNotFoundError) as e:

@@ -64,3 +64,28 @@ def test_the_recipes_dataset_command_gives_training_people_their_own_or_bank_voi
     names = [json.loads((out / "train" / s / "meta.json").read_text())["voice"]["name"]
              for s in ds["splits"]["train"]]
     assert len(names) == 2 and all(("~" in n) != bank for n in names), names
+
+
+def test_the_recipe_trains_step2_on_more_people_it_generates(real_dataset, tmp_path):
+    import os
+    import sys
+    from training.tests.conftest import FAST
+    from training.train import load_checkpoint
+    out = tmp_path / "recipe"
+    cmd = [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
+           str(real_dataset), "--out", str(out), "--no-progress", "--no-baseline",
+           "--eval-sequences", "1", "--step2-people", "1"]
+    for s in FAST:
+        cmd += ["--set", s.replace("12", "4").replace("=6", "=2")]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+
+    r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=400)
+
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    more = json.loads((out / "dataset_step2" / "dataset.json").read_text())
+    assert more["identities"] == {"train": 1, "val": 0, "test": 0}
+    # As many sentences each as the given dataset's people say, another seed: other people.
+    assert more["options"]["sentences_per_identity"] == 2 and more["options"]["seed"] == 6   # real_dataset: 5
+    ck = load_checkpoint(out / "step2.ckpt", "step2")
+    assert [Path(d["root"]).name for d in ck["data"]["step2_more_train"]] == ["dataset_step2"]
+    assert "dataset_step2" in json.loads((out / "recipe.json").read_text())["seconds"]

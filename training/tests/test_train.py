@@ -15,7 +15,8 @@ from training.config import apply_overrides, tiny
 from training.data import Dataset, DatasetError, SegmentSampler, vertex_stats
 from training.model import MeshTalk
 from training.train import (CheckpointError, Env, Step1Loss, Step2Loss, augmented_audio_codes,
-                            load_checkpoint, run_loop, train_segments, train_step2)
+                            keep_best_context, load_checkpoint, run_loop, save_checkpoint,
+                            train_segments, train_step2)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -108,24 +109,43 @@ def test_step2_audio_variants_are_reproducible_and_differ_from_the_clean_audio(d
     assert not torch.allclose(first[0], clean[0])
 
 
-def test_step2_keeps_the_context_model_of_the_lowest_validation_loss(dataset_dir, tmp_path,
-                                                                     trained_run, fast_cfg):
+def test_step2_keeps_the_context_model_of_the_lowest_validation_loss_and_trains_on_more_data(
+        dataset_dir, tmp_path, trained_run, fast_cfg):
     shutil.copy(trained_run / "step1.ckpt", tmp_path / "step1.ckpt")
     cfg = apply_overrides(fast_cfg, ["train.step2_iters=10", "train.val_every=2",
-                                     "train.lr=1.0", "train.warmup=1", "train.ctx_keep_best=true",
+                                     "train.ctx_keep_best=true",
                                      "train.ctx_aug_variants=2", "train.ctx_code_noise=0.1"])
-    train_step2(cfg, str(dataset_dir), tmp_path, progress=False)
+    train_step2(cfg, str(dataset_dir), tmp_path, progress=False, extra_data=[str(dataset_dir)])
     sut = load_checkpoint(tmp_path / "step2.ckpt", "step2")
+    assert [d["root"] for d in sut["data"]["step2_more_train"]] == [sut["data"]["root"]]
     vals = {h["iter"]: h["val"] for h in sut["history"]}
     assert sorted(vals) == [2, 4, 6, 8, 10]
     best_iter = min(vals, key=vals.get)
-    assert best_iter < 10, vals   # lr 1.0 makes it wander: the last is not the best
     assert sut["kept"] == {"iter": best_iter, "val": pytest.approx(vals[best_iter])}
     for k, v in sut["best_context"].items():
         assert torch.equal(sut["model"]["context." + k], v), k
     # Asked again, the finished run is left as it is.
     train_step2(cfg, str(dataset_dir), tmp_path, progress=False)
     assert load_checkpoint(tmp_path / "step2.ckpt", "step2")["kept"] == sut["kept"]
+
+
+def test_a_finished_step2_gets_its_best_context_model_once(tmp_path, trained_run, fast_cfg):
+    ck = load_checkpoint(trained_run / "step2.ckpt", "step2")
+    best = {k[len("context."):]: v + 1.0 for k, v in ck["model"].items()
+            if k.startswith("context.") and v.is_floating_point()}
+    ck.update(best_context=best, best_val=0.5, best_iter=6)
+    save_checkpoint(tmp_path / "step2.ckpt", ck)
+    cfg = apply_overrides(fast_cfg, ["train.ctx_keep_best=true"])
+
+    assert keep_best_context(tmp_path / "step2.ckpt", fast_cfg) is None   # not asked for
+    kept = keep_best_context(tmp_path / "step2.ckpt", cfg)
+    again = keep_best_context(tmp_path / "step2.ckpt", cfg)
+
+    assert kept == again == {"iter": 6, "val": 0.5}
+    sut = load_checkpoint(tmp_path / "step2.ckpt", "step2")
+    for k, v in best.items():
+        assert torch.equal(sut["model"]["context." + k], v), k
+    assert torch.equal(sut["model"]["decoder.bias"], ck["model"]["decoder.bias"])   # the rest stays
 
 
 def test_a_non_finite_gradient_skips_its_step_and_the_norm_is_clipped(tmp_path):
@@ -362,3 +382,13 @@ def test_training_segments_are_augmented_reproducibly_and_validation_ones_are_no
     assert not torch.allclose(a["mel"], plain["mel"])
     off = apply_overrides(cfg, ["train.aug_warp=0", "train.aug_gain_db=0"])
     assert torch.equal(SegmentSampler(ds, off, 7, augment=True).batch(3)["mel"], plain["mel"])
+
+
+def test_more_training_data_is_refused_for_a_stage_other_than_step2(dataset_dir, tmp_path,
+                                                                     capsys):
+    from training.train import main
+    rc = main(["step1", "--config", "tiny", "--data", str(dataset_dir), "--out", str(tmp_path),
+               "--more-train", str(dataset_dir)])
+    assert rc == 2
+    assert "--more-train is for step 2, not step1" in capsys.readouterr().err
+    assert not (tmp_path / "step1.ckpt").exists()
