@@ -40,7 +40,7 @@ from .facemodel import REPO_ROOT
 DATASET_SIZES = {"tiny": (6, 2, 2, 6), "default": (150, 20, 40, 30)}
 # More training people for step 2 alone, per config (--step2-people): the context model
 # overfits the step-1 training set, and the frozen step-1 encoder labels new people for free.
-STEP2_PEOPLE = {"tiny": 0, "default": 0}
+STEP2_PEOPLE = {"tiny": 0, "default": 300}
 
 
 def dataset_command(exe, out, sizes, seed: int, bank_voices: bool):
