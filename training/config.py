@@ -124,8 +124,9 @@ class TrainConfig:
     ctx_segment: int = 96             # step 2: frames per teacher-forced crop
     ctx_aug_variants: int = 0         # step 2: audio codes of this many augmented copies of
                                       # each training sequence's audio (aug_warp, aug_gain_db)
-                                      # beside the clean one, a crop's drawn uniformly; the
-                                      # codes to predict stay the clean audio's
+                                      # beside the clean one; a crop takes the clean audio 1
+                                      # time in K + 1, else a copy; the codes to predict stay
+                                      # the clean audio's
     ctx_code_noise: float = 0.0       # step 2: this fraction of the context model's input codes
                                       # replaced by uniformly drawn classes (targets unchanged)
     ctx_keep_best: bool = False       # step 2: the finished model is the context model of the

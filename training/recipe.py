@@ -11,9 +11,9 @@ Without --data the dataset is generated first with the C++ generator (issue 3):
 With --step2-people N (default per config, STEP2_PEOPLE) N more people for step 2 alone:
   build/bin/meshtalk dataset --out RUN/dataset_step2 --train-identities N --val-identities 0
       --test-identities 0 --sentences-per-identity M --seed S+1 [--bank-voices]
-with M, S and the voices the dataset's own (read from its dataset.json): other people, drawn from another
-seed; the generator keeps the train split's sentences and voices apart from the test split's
-whatever the seed.
+with M, S and the voices the dataset's own (read from its dataset.json): other people, drawn
+from another seed; the generator keeps the train split's sentences and voices apart from the
+test split's whatever the seed.
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
