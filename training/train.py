@@ -651,7 +651,12 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
                 mask[k, :min(warm, n)] = 0
         return codes.to(dev), audio.to(dev), mask.to(dev)
 
+    # The iterations done so far: run_loop draws one batch per iteration and validates after
+    # the iteration's step.
+    done = {"iter": ck["iter"] if ck is not None else 0}
+
     def nxt():
+        done["iter"] += 1
         idx = rng.integers(0, len(train_codes), size=cfg.train.batch)
         items = []
         for i in idx:
@@ -664,14 +669,9 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
     val_items = [make([v], None) for v in val_codes]
     # The lowest validation CE so far and its context model (train.ctx_keep_best); every rank
     # validates on the whole split, so all agree.
-    best = {"val": float("inf"), "iter": 0, "state": None, "calls": 0}
+    best = {"val": float("inf"), "iter": 0, "state": None}
     if ck is not None and ck.get("best_context") is not None:
         best.update(val=ck["best_val"], iter=ck["best_iter"], state=ck["best_context"])
-    if ck is not None:
-        best["calls"] = len(ck.get("history", []))
-    val_iters = sorted({min(i, cfg.train.step2_iters) for i in
-                        range(cfg.train.val_every, cfg.train.step2_iters + cfg.train.val_every,
-                              cfg.train.val_every)})
 
     def val():
         loss_mod.eval()
@@ -682,10 +682,8 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
                 n += float(m.sum())
         loss_mod.train()
         v = tot / max(n, 1.0)
-        it = val_iters[min(best["calls"], len(val_iters) - 1)]
-        best["calls"] += 1
         if cfg.train.ctx_keep_best and v < best["val"]:
-            best.update(val=v, iter=it,
+            best.update(val=v, iter=done["iter"],
                         state={k: t.detach().cpu().clone() for k, t in ctx.state_dict().items()})
         return v
 
