@@ -173,6 +173,25 @@ class Dataset:
     def __len__(self):
         return len(self.sequences)
 
+    def join(self, other: "Dataset") -> None:
+        """Appends other's sequences to this split (more training people from another
+        dataset of the same face model and masks). Other's people stay other people: their
+        identity ids are moved past this dataset's, as two datasets number theirs alike."""
+        where = f"{other.root / other.split} joining {self.root / self.split}"
+        if other.n_weights != self.n_weights or other.vertex_count != self.vertex_count:
+            raise DatasetError(f"{where}: another face model ({other.vertex_count} vertices, "
+                               f"{other.n_weights} weights; here {self.vertex_count}, "
+                               f"{self.n_weights})")
+        for k, v in self.masks.items():
+            if not torch.equal(v, other.masks[k]):
+                raise DatasetError(f"{other.root / 'masks.json'}: '{k}' differs from "
+                                   f"{self.root / 'masks.json'}")
+        offset = 1 + max([s.identity_id for s in self.sequences] + [-1])
+        for s in other.sequences:
+            self.sequences.append(Sequence(s.name, s.path, s.identity_id + offset
+                                           if s.identity_id >= 0 else -1, s.identity,
+                                           s.weights, s.mel, s.frames))
+
 
 def padded_mel(mel: torch.Tensor, m0: int, length: int, cfg: MelConfig,
                context_frames: int) -> torch.Tensor:

@@ -13,7 +13,9 @@ With --step2-people N (default per config, STEP2_PEOPLE) N more people for step 
       --test-identities 0 --sentences-per-identity M --seed S+1 [--bank-voices]
 with M, S and the voices the dataset's own (read from its dataset.json): other people, drawn
 from another seed; the generator keeps the train split's sentences and voices apart from the
-test split's whatever the seed.
+test split's whatever the seed. With them, --step1-more-iters N (default per config,
+STEP1_MORE_ITERS) fine-tunes the finished step 1 (then in RUN/step1_first/) on both datasets
+for N iterations into RUN/step1.ckpt, which step 2 builds on; the baseline trains on both.
 Every stage resumes from its checkpoint, so rerunning the command after an interruption
 continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timings go to
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
@@ -41,6 +43,9 @@ DATASET_SIZES = {"tiny": (6, 2, 2, 6), "default": (150, 20, 40, 30)}
 # More training people for step 2 alone, per config (--step2-people): the context model
 # overfits the step-1 training set, and the frozen step-1 encoder labels new people for free.
 STEP2_PEOPLE = {"tiny": 0, "default": 300}
+# Iterations of step 1 fine-tuned on those people too (--step1-more-iters): more voices for the
+# audio encoder, from the finished step 1 (a cheaper way there than step 1 from scratch on all).
+STEP1_MORE_ITERS = {"tiny": 0, "default": 3000}
 
 
 def dataset_command(exe, out, sizes, seed: int, bank_voices: bool):
@@ -96,6 +101,11 @@ def main(argv=None):
                         "only, the dataset's seed + 1, as many sentences each as its people; "
                         "default per config: " + ", ".join(f"{k} {v}" for k, v in
                                                           STEP2_PEOPLE.items()) + ")")
+    p.add_argument("--step1-more-iters", type=int, default=None, metavar="N",
+                   help="with --step2-people: fine-tune step 1 on both datasets for N "
+                        "iterations before step 2 (default per config: " + ", ".join(
+                            f"{k} {v}" for k, v in STEP1_MORE_ITERS.items()) + "; 0: step 1 "
+                        "on the dataset alone)")
     p.add_argument("--eval-sequences", type=int, default=None, metavar="N",
                    help="evaluate on the test split's first N sequences only")
     args = p.parse_args(argv)
@@ -173,6 +183,27 @@ def main(argv=None):
     if people < 0:
         print(f"error: --step2-people {people}: must be 0 or more", file=sys.stderr)
         return 2
+    fine_iters = args.step1_more_iters
+    if fine_iters is None:
+        fine_iters = STEP1_MORE_ITERS.get(cfg.name, 0) if people > 0 else 0
+    if fine_iters < 0 or (fine_iters > 0 and people == 0):
+        print(f"error: --step1-more-iters {fine_iters}: must be 0 or more, and needs "
+              f"--step2-people (now {people})", file=sys.stderr)
+        return 2
+    if fine_iters > 0 and (out / "step1.ckpt").is_file() and not (
+            out / "step1_first" / "step1.ckpt").is_file():
+        from .train import CheckpointError, load_checkpoint
+        try:
+            old = load_checkpoint(out / "step1.ckpt", "step1")
+        except CheckpointError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        if old.get("init_from") is None:   # a run of the recipe before it fine-tuned
+            print(f"error: {out / 'step1.ckpt'} is a step 1 on the dataset alone, and "
+                  f"--step1-more-iters {fine_iters} fine-tunes step 1 into that file: move it "
+                  f"to {out / 'step1_first' / 'step1.ckpt'} to fine-tune it, or pass "
+                  f"--step1-more-iters 0", file=sys.stderr)
+            return 2
     if people > 0:
         more_dir = out / "dataset_step2"
         more = ["--more-train", str(more_dir)]
@@ -215,6 +246,8 @@ def main(argv=None):
     # the other.
     # With --nproc the ranks take every core and the stages run one after the other.
     cores = cfg.train.threads or os.cpu_count() or 1
+    # The baseline sees the people the model's audio encoder and decoder saw.
+    baseline_more = more if fine_iters > 0 else []
     beside = not args.no_baseline and not args.sequential and cores >= 2 and args.nproc == 1
     lane = common + ranks
     baseline_child, baseline_started = None, None
@@ -227,11 +260,24 @@ def main(argv=None):
         baseline_started = time.time()
         with open(log, "ab") as f:
             baseline_child = subprocess.Popen(
-                py + ["training.train", "baseline"] + common
+                py + ["training.train", "baseline"] + common + baseline_more
                 + ["--set", f"train.threads={half}", "--no-progress"],
                 env=env, stdout=f, stderr=subprocess.STDOUT)
     try:
-        stage("step1", lambda: run(["training.train", "step1"] + lane))
+        if fine_iters > 0:
+            # Step 1 on the dataset, then on both datasets from there; step 2 reads the
+            # fine-tuned RUN/step1.ckpt.
+            first = out / "step1_first"
+            at = lane.index("--out") + 1
+            first_lane = lane[:at] + [str(first)] + lane[at + 1:]
+            stage("step1", lambda: run(["training.train", "step1"] + first_lane))
+            stage("step1_more", lambda: run(
+                ["training.train", "step1"] + lane + more
+                + ["--init-from", str(first / "step1.ckpt"),
+                   "--set", f"train.step1_iters={fine_iters}",
+                   "--set", "train.gumbel_anneal=0"]))
+        else:
+            stage("step1", lambda: run(["training.train", "step1"] + lane))
         stage("step2", lambda: run(["training.train", "step2"] + lane + more))
     except BaseException:
         if baseline_child is not None:
@@ -248,7 +294,7 @@ def main(argv=None):
             return rc
         stage("baseline", baseline_done, started=baseline_started)
     elif not args.no_baseline:
-        stage("baseline", lambda: run(["training.train", "baseline"] + lane))
+        stage("baseline", lambda: run(["training.train", "baseline"] + lane + baseline_more))
     stage("export", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),
                                  "--out", str(out / "model.pt")]))
     stage("export_int8", lambda: run(["training.export", "--ckpt", str(out / "step2.ckpt"),

@@ -474,8 +474,13 @@ def _segment_val(env, loss_mod, val_sampler, cfg):
 
 
 def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, device=None,
-                   restart=False, progress=True) -> Path:
-    """step1 or baseline."""
+                   restart=False, progress=True, extra_data: Sequence[str] = (),
+                   init_from: Optional[str] = None) -> Path:
+    """step1 or baseline, on the train split of `data` and of every dataset in `extra_data`
+    (their val and test splits are not used; validation is `data`'s). With `init_from` (a
+    finished checkpoint of the same stage and model config) the weights, including the
+    vertex and mel normalisation, start from that checkpoint's instead of from scratch; the
+    optimizer and the iteration count start afresh (fine-tuning)."""
     out.mkdir(parents=True, exist_ok=True)
     env = Env(device, cfg.train.threads)
     seed_everything(cfg.train.seed, env.rank)
@@ -486,10 +491,23 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         return out / f"{stage}.ckpt"
     face = FaceModel(facekit, cfg.model.vertex_count)
     train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
+    more = [data_description(train_ds)]
+    for d in extra_data:
+        ds = Dataset(d, "train", cfg, face, progress=progress and env.main)
+        more.append(data_description(ds))
+        train_ds.join(ds)
     val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
     model = MeshTalk(cfg) if stage == "step1" else RegressionBaseline(cfg)
+    init = None
+    if init_from is not None:
+        init = load_checkpoint(init_from, stage, cfg)
+        if not init.get("done"):
+            raise CheckpointError(f"{init_from}: not finished ({init['iter']} iterations), "
+                                  f"not a model to fine-tune")
     if ck is not None:
         load_state(model, ck["model"], out / f"{stage}.ckpt")
+    elif init is not None:
+        load_state(model, init["model"], init_from)
     else:
         mean, std = vertex_stats(train_ds, cfg.train.stats_frames, cfg.train.seed)
         model.vertex_mean.copy_(mean)
@@ -516,8 +534,15 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
     params = param_groups(loss_mod, cfg)
 
     def extra():
-        return {"model": {k: v.cpu() for k, v in model.state_dict().items()},
-                "data": data_description(train_ds), "fingerprint": face.fingerprint}
+        desc = data_description(train_ds)
+        if extra_data:
+            desc["joined"] = more   # each dataset joined; the split counts above are --data's
+        e = {"model": {k: v.cpu() for k, v in model.state_dict().items()},
+             "data": desc, "fingerprint": face.fingerprint}
+        if init is not None:
+            e["init_from"] = {"path": str(init_from), "iter": init["iter"],
+                              "data": init.get("data"), "history": init.get("history", [])}
+        return e
     res = run_loop(env, stage, cfg, out, loss_mod, params, iters,
                    _segment_batches(env, sampler, cfg),
                    _segment_val(env, loss_mod, val_sampler, cfg), names, extra, ck, progress,
@@ -766,8 +791,11 @@ def main(argv=None):
     p.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     p.add_argument("--restart", action="store_true", help="ignore existing checkpoints")
     p.add_argument("--more-train", action="append", default=[], metavar="DATASET",
-                   help="step 2 only: this dataset's train split joins the training sequences "
-                        "(more people for the context model; repeatable)")
+                   help="this dataset's train split joins the training sequences (more "
+                        "people; repeatable; validation stays --data's)")
+    p.add_argument("--init-from", default=None, metavar="CKPT",
+                   help="step 1 or baseline: start from this finished checkpoint's weights "
+                        "(fine-tuning; fresh optimizer, iterations from 0)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--nproc", type=int, default=1,
                    help="data-parallel processes on this machine (spawned here with "
@@ -783,11 +811,13 @@ def main(argv=None):
               progress=not args.no_progress)
     try:
         if args.stage == "step2":
+            if args.init_from:
+                raise ValueError("--init-from is for step 1 and the baseline (step 2 starts "
+                                 "from the run's step1.ckpt)")
             train_step2(cfg, args.data, out, extra_data=args.more_train, **kw)
-        elif args.more_train:
-            raise ValueError(f"--more-train is for step 2, not {args.stage}")
         else:
-            train_segments(args.stage, cfg, args.data, out, **kw)
+            train_segments(args.stage, cfg, args.data, out, extra_data=args.more_train,
+                           init_from=args.init_from, **kw)
     except (CheckpointError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

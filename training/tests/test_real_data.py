@@ -74,7 +74,7 @@ def test_the_recipe_trains_step2_on_more_people_it_generates(real_dataset, tmp_p
     out = tmp_path / "recipe"
     cmd = [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
            str(real_dataset), "--out", str(out), "--no-progress", "--no-baseline",
-           "--eval-sequences", "1", "--step2-people", "1"]
+           "--eval-sequences", "1", "--step2-people", "1", "--step1-more-iters", "2"]
     for s in FAST:
         cmd += ["--set", s.replace("12", "4").replace("=6", "=2")]
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -88,4 +88,33 @@ def test_the_recipe_trains_step2_on_more_people_it_generates(real_dataset, tmp_p
     assert more["options"]["sentences_per_identity"] == 2 and more["options"]["seed"] == 6   # real_dataset: 5
     ck = load_checkpoint(out / "step2.ckpt", "step2")
     assert [Path(d["root"]).name for d in ck["data"]["step2_more_train"]] == ["dataset_step2"]
-    assert "dataset_step2" in json.loads((out / "recipe.json").read_text())["seconds"]
+    seconds = json.loads((out / "recipe.json").read_text())["seconds"]
+    assert {"dataset_step2", "step1", "step1_more", "step2"} <= set(seconds)
+    # Step 1 on the dataset, then 2 iterations more on both, which step 2 built on.
+    first = load_checkpoint(out / "step1_first" / "step1.ckpt", "step1")
+    assert first["done"] and "joined" not in first["data"]
+    s1 = load_checkpoint(out / "step1.ckpt", "step1")
+    assert s1["done"] and s1["iter"] == 2
+    assert s1["init_from"]["path"] == str(out / "step1_first" / "step1.ckpt")
+    assert [Path(d["root"]).name for d in s1["data"]["joined"]] == [real_dataset.name,
+                                                                    "dataset_step2"]
+    assert ck["step1"] == s1["history"]
+
+
+def test_the_recipe_will_not_fine_tune_over_an_older_runs_step1(dataset_dir, trained_run,
+                                                                tmp_path):
+    import os
+    import shutil
+    import sys
+    out = tmp_path / "old"
+    out.mkdir()
+    shutil.copy(trained_run / "step1.ckpt", out / "step1.ckpt")
+    (out / "dataset_step2").symlink_to(dataset_dir)
+    r = subprocess.run([sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
+                        str(dataset_dir), "--out", str(out), "--no-progress", "--step2-people",
+                        "1", "--step1-more-iters", "2"], cwd=REPO, capture_output=True,
+                       text=True, timeout=120, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode == 2
+    assert f"{out / 'step1.ckpt'} is a step 1 on the dataset alone" in r.stderr
+    assert f"move it to {out / 'step1_first' / 'step1.ckpt'}" in r.stderr
+    assert not (out / "step1_first").exists() and not (out / "step2.ckpt").exists()

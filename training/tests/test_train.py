@@ -384,11 +384,63 @@ def test_training_segments_are_augmented_reproducibly_and_validation_ones_are_no
     assert torch.equal(SegmentSampler(ds, off, 7, augment=True).batch(3)["mel"], plain["mel"])
 
 
-def test_more_training_data_is_refused_for_a_stage_other_than_step2(dataset_dir, tmp_path,
-                                                                     capsys):
+@pytest.fixture(scope="module")
+def other_dataset(tmp_path_factory, face):
+    """Other people (another seed) of the same face model."""
+    from training.tests.fixture_data import write_dataset
+    return write_dataset(tmp_path_factory.mktemp("ds2") / "dataset", seed=4,
+                         counts=(2, 1, 1), sentences=2, face=face)
+
+
+def test_joined_people_stay_other_people(dataset_dir, other_dataset, face):
+    cfg = tiny()
+    sut = Dataset(dataset_dir, "train", cfg, face)
+    other = Dataset(other_dataset, "train", cfg, face)
+    n = len(sut)
+    sut.join(other)
+    assert len(sut) == n + len(other)
+    ours = {s.identity_id for s in sut.sequences[:n]}
+    theirs = {s.identity_id for s in sut.sequences[n:]}
+    assert ours.isdisjoint(theirs)
+    # Both datasets number their people from 0; person 0 of the other is another face.
+    assert {s.identity_id for s in other.sequences} & {s.identity_id for s in
+                                                        sut.sequences[:n]}
+    assert not torch.allclose(sut.template(0), sut.template(n))
+    assert torch.equal(sut.template(n), other.template(0))
+    assert torch.equal(sut.meshes(n + 1), other.meshes(1))
+
+
+def test_step1_fine_tunes_a_finished_model_on_more_people(dataset_dir, other_dataset,
+                                                           trained_run, fast_cfg, tmp_path):
+    init = load_checkpoint(trained_run / "step1.ckpt", "step1")
+    cfg = apply_overrides(fast_cfg, ["train.step1_iters=4", "train.val_every=2"])
+    train_segments("step1", cfg, str(dataset_dir), tmp_path, progress=False,
+                   extra_data=[str(other_dataset)], init_from=str(trained_run / "step1.ckpt"))
+    sut = load_checkpoint(tmp_path / "step1.ckpt", "step1")
+    assert sut["done"] and sut["iter"] == 4
+    assert sut["init_from"]["path"] == str(trained_run / "step1.ckpt")
+    assert sut["init_from"]["iter"] == init["iter"]
+    assert [Path(d["root"]) for d in sut["data"]["joined"]] == [dataset_dir, other_dataset]
+    # The normalisation comes from the fine-tuned model, not from the joined data.
+    for k in ("vertex_mean", "vertex_std", "expr_mean", "audio.mel_mean"):
+        assert torch.equal(sut["model"][k], init["model"][k]), k
+    moved = [k for k in init["model"] if init["model"][k].is_floating_point()
+             and not torch.equal(init["model"][k], sut["model"][k])]
+    assert moved   # it trained
+
+
+def test_fine_tuning_refuses_an_unfinished_model_or_step2(dataset_dir, trained_run, tmp_path,
+                                                          capsys):
     from training.train import main
-    rc = main(["step1", "--config", "tiny", "--data", str(dataset_dir), "--out", str(tmp_path),
-               "--more-train", str(dataset_dir)])
+    ck = load_checkpoint(trained_run / "step1.ckpt", "step1")
+    ck["done"] = False
+    save_checkpoint(tmp_path / "half.ckpt", ck)
+    rc = main(["step1", "--config", "tiny", "--data", str(dataset_dir), "--out",
+               str(tmp_path / "run"), "--init-from", str(tmp_path / "half.ckpt")])
     assert rc == 2
-    assert "--more-train is for step 2, not step1" in capsys.readouterr().err
-    assert not (tmp_path / "step1.ckpt").exists()
+    assert f"{tmp_path / 'half.ckpt'}: not finished" in capsys.readouterr().err
+    assert not (tmp_path / "run" / "step1.ckpt").exists()
+    rc = main(["step2", "--config", "tiny", "--data", str(dataset_dir), "--out",
+               str(tmp_path / "run"), "--init-from", str(trained_run / "step1.ckpt")])
+    assert rc == 2
+    assert "--init-from is for step 1 and the baseline" in capsys.readouterr().err
