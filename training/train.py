@@ -489,6 +489,16 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         if env.main:
             print(f"{out / (stage + '.ckpt')}: already finished, skipping (--restart to redo)")
         return out / f"{stage}.ckpt"
+    # The model to fine-tune, checked before the minutes of loading data; a resumed
+    # fine-tuning has its weights in ck and the record of where they came from.
+    init, init_record = None, (ck or {}).get("init_from")
+    if init_from is not None and ck is None:
+        init = load_checkpoint(init_from, stage, cfg)
+        if not init.get("done"):
+            raise CheckpointError(f"{init_from}: not finished ({init['iter']} iterations), "
+                                  f"not a model to fine-tune")
+        init_record = {"path": str(init_from), "iter": init["iter"], "data": init.get("data"),
+                       "history": init.get("history", [])}
     face = FaceModel(facekit, cfg.model.vertex_count)
     train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
     more = [data_description(train_ds)]
@@ -498,16 +508,11 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         train_ds.join(ds)
     val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
     model = MeshTalk(cfg) if stage == "step1" else RegressionBaseline(cfg)
-    init = None
-    if init_from is not None:
-        init = load_checkpoint(init_from, stage, cfg)
-        if not init.get("done"):
-            raise CheckpointError(f"{init_from}: not finished ({init['iter']} iterations), "
-                                  f"not a model to fine-tune")
     if ck is not None:
         load_state(model, ck["model"], out / f"{stage}.ckpt")
     elif init is not None:
         load_state(model, init["model"], init_from)
+        init = None   # its optimizer state and the rest are not needed while training
     else:
         mean, std = vertex_stats(train_ds, cfg.train.stats_frames, cfg.train.seed)
         model.vertex_mean.copy_(mean)
@@ -539,9 +544,8 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
             desc["joined"] = more   # each dataset joined; the split counts above are --data's
         e = {"model": {k: v.cpu() for k, v in model.state_dict().items()},
              "data": desc, "fingerprint": face.fingerprint}
-        if init is not None:
-            e["init_from"] = {"path": str(init_from), "iter": init["iter"],
-                              "data": init.get("data"), "history": init.get("history", [])}
+        if init_record is not None:
+            e["init_from"] = init_record
         return e
     res = run_loop(env, stage, cfg, out, loss_mod, params, iters,
                    _segment_batches(env, sampler, cfg),
