@@ -235,7 +235,7 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
         }
       }
       if (!reused) {
-        auto u = (*synth)->synthesize(seq.text, person.voice);
+        auto u = synthesize(seq.text, person.voice);
         if (!u.ok()) return fail(u.error().context(final_dir.string()));
         auto anim = animator->animate(*u, person.identity, SpeakerStyle::random(mix(person.seed, 4)),
                                       seq.seed);

@@ -345,4 +345,34 @@ std::vector<std::string> core_phonemes_en_us() {
   return out;
 }
 
+std::span<const CmuPhone> cmu_phone_table() {
+  // General American values (the CMU dictionary's own documentation gives each phone's IPA);
+  // espeak-ng's en-us writes the same sounds with these mnemonics.
+  static const CmuPhone table[] = {
+      {"aa", "A:", "A:"},  {"ae", "a", "a"},    {"ah", "V", "@"},   {"ao", "O:", "O:"},
+      {"aw", "aU", "aU"},  {"ax", "@", "@"},    {"axr", "3", "3"},  {"ay", "aI", "aI"},
+      {"b", "b", "b"},     {"ch", "tS", "tS"},  {"d", "d", "d"},    {"dh", "D", "D"},
+      {"dx", "t#", "t#"},  {"eh", "E", "E"},    {"el", "@L", "@L"}, {"em", "m-", "m-"},
+      {"en", "n-", "n-"},  {"er", "3:", "3"},   {"ey", "eI", "eI"}, {"f", "f", "f"},
+      {"g", "g", "g"},     {"hh", "h", "h"},    {"hv", "h", "h"},   {"ih", "I", "I"},
+      {"iy", "i:", "i"},   {"jh", "dZ", "dZ"},  {"k", "k", "k"},    {"l", "l", "l"},
+      {"m", "m", "m"},     {"n", "n", "n"},     {"ng", "N", "N"},   {"nx", "N", "N"},
+      {"ow", "oU", "oU"},  {"oy", "OI", "OI"},  {"p", "p", "p"},    {"r", "r", "r"},
+      {"s", "s", "s"},     {"sh", "S", "S"},    {"t", "t", "t"},    {"th", "T", "T"},
+      {"uh", "U", "U"},    {"uw", "u:", "u:"},  {"v", "v", "v"},    {"w", "w", "w"},
+      {"y", "j", "j"},     {"z", "z", "z"},     {"zh", "Z", "Z"},   {"pau", "_", "_"},
+      {"sil", "_", "_"},   {"h#", "_", "_"},    {"brth", "_", "_"},
+  };
+  return table;
+}
+
+Expected<std::string> cmu_phone_symbol(const std::string& phone, int stress) {
+  std::string lower = phone;
+  for (char& c : lower) c = static_cast<char>(c >= 'A' && c <= 'Z' ? c - 'A' + 'a' : c);
+  for (const CmuPhone& p : cmu_phone_table()) {
+    if (lower == p.cmu) return std::string(stress > 0 ? p.stressed : p.unstressed);
+  }
+  return Error(Errc::kNotFound, "phone \"" + phone + "\" is not in the CMU phone set");
+}
+
 }  // namespace mt::talker

@@ -1,5 +1,6 @@
 #include "mt/talker/speech.h"
 
+#include <dirent.h>
 #include <espeak-ng/speak_lib.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -15,7 +16,6 @@
 #include <cstring>
 #include <mutex>
 
-#include "mt/core/json.h"
 #include "mt/core/log.h"
 #include "mt/core/posix.h"
 #include "mt/talker/phonemes.h"
@@ -447,6 +447,10 @@ Expected<Synthesizer*> Synthesizer::instance(const SpeechConfig& config) {
 
 Expected<Utterance> Synthesizer::synthesize(const std::string& text, const Voice& voice) const {
   MT_RETURN_IF_ERROR(validate_voice(voice));
+  if (voice.engine != Engine::kEspeak) {
+    return Error(Errc::kInvalidArgument, "voice \"" + voice.name + "\" is a " +
+                                             engine_name(voice.engine) + " voice, not espeak-ng's");
+  }
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
     return Error(Errc::kInvalidArgument, "nothing to say: empty text for voice " + voice.name);
   }
@@ -539,26 +543,17 @@ Expected<Utterance> Synthesizer::synthesize(const std::string& text, const Voice
   return u;
 }
 
-std::string Utterance::phonemes_json() const {
-  std::string s = "[";
-  for (std::size_t i = 0; i < phonemes.size(); ++i) {
-    const Phoneme& p = phonemes[i];
-    JsonObject o;
-    o.add("p", p.symbol)
-        .add("s", p.start_s)
-        .add("e", p.end_s)
-        .add("st", p.stress)
-        .add("w", p.word_start);
-    if (i > 0) s += ',';
-    s += o.str();
+std::vector<std::string> Synthesizer::speakers() const {
+  std::vector<std::string> out;
+  const std::string dir = data_path_ + "/voices/!v";
+  if (DIR* d = ::opendir(dir.c_str())) {
+    while (const dirent* e = ::readdir(d)) {
+      if (e->d_name[0] != '.' && is_regular_file(dir + "/" + e->d_name)) out.emplace_back(e->d_name);
+    }
+    ::closedir(d);
   }
-  return s + "]";
-}
-
-Expected<Utterance> synthesize(const std::string& text, const Voice& voice) {
-  auto s = Synthesizer::instance();
-  if (!s.ok()) return s.error();
-  return (*s)->synthesize(text, voice);
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 }  // namespace mt::talker

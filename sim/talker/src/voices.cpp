@@ -1,6 +1,7 @@
 #include "mt/talker/voices.h"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "mt/core/json.h"
 
@@ -75,8 +76,9 @@ int uniform_int(uint64_t& state, int lo, int hi) {
 }
 
 bool same_settings(const Voice& a, const Voice& b) {
-  return a.language == b.language && a.variant == b.variant && a.pitch == b.pitch &&
-         a.range == b.range && a.rate_wpm == b.rate_wpm && a.word_gap == b.word_gap;
+  return a.engine == b.engine && a.language == b.language && a.variant == b.variant &&
+         a.pitch == b.pitch && a.range == b.range && a.rate_wpm == b.rate_wpm &&
+         a.word_gap == b.word_gap && a.shift == b.shift;
 }
 
 }  // namespace
@@ -135,6 +137,36 @@ Voice personal_voice(const Voice& base, uint64_t seed) {
   return v;
 }
 
+const char* engine_name(Engine engine) {
+  switch (engine) {
+    case Engine::kEspeak:
+      return "espeak-ng";
+    case Engine::kFlite:
+      return "flite";
+    case Engine::kFestival:
+      return "festival";
+  }
+  return "?";
+}
+
+Expected<Engine> parse_engine(const std::string& name) {
+  for (Engine e : {Engine::kEspeak, Engine::kFlite, Engine::kFestival}) {
+    if (name == engine_name(e)) return e;
+  }
+  return Error(Errc::kInvalidArgument,
+               "no speech engine \"" + name + "\" (the engines: espeak-ng, flite, festival)");
+}
+
+std::string Voice::speaker() const {
+  if (engine == Engine::kEspeak) return std::string("espeak-ng:") + variant;
+  // The same recorded person in both engines (the voices' own documentation: kal and
+  // kal_diphone are Ken Lenzo's diphones, slt and cmu_us_slt_arctic_hts CMU ARCTIC's slt).
+  if (variant == "kal" || variant == "kal16" || variant == "kal_diphone") return "kal";
+  if (variant == "slt" || variant == "cmu_us_slt_arctic_hts") return "slt";
+  if (variant == "ked_diphone") return "ked";
+  return variant;
+}
+
 std::string Voice::espeak_name() const {
   // espeak-ng 1.51 calls its British English voice file "en"; "en-gb" is not a voice name.
   const std::string base = language == "en-gb" ? "en" : language;
@@ -142,15 +174,23 @@ std::string Voice::espeak_name() const {
 }
 
 std::string Voice::describe() const {
-  std::string s = name + " (" + espeak_name() + ", pitch " + std::to_string(pitch) + ", range " +
+  const std::string who =
+      engine == Engine::kEspeak ? espeak_name() : std::string(engine_name(engine)) + " " + variant;
+  std::string s = name + " (" + who + ", pitch " + std::to_string(pitch) + ", range " +
                   std::to_string(range) + ", " + std::to_string(rate_wpm) + " wpm";
   if (word_gap > 0) s += ", word gap " + std::to_string(word_gap * 10) + " ms";
+  if (shift != 1.0) {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), ", shift %.3g", shift);
+    s += buf;
+  }
   return s + ")";
 }
 
 std::string Voice::to_json() const {
   JsonObject o;
   o.add("name", name)
+      .add("engine", engine_name(engine))
       .add("language", language)
       .add("variant", variant)
       .add("gender", gender == Gender::kMale ? "male" : "female")
@@ -158,6 +198,7 @@ std::string Voice::to_json() const {
       .add("range", range)
       .add("rate_wpm", rate_wpm)
       .add("word_gap", word_gap)
+      .add("shift", shift)
       .add("breathy", breathy)
       .add("split", split_name(split));
   return o.str();
@@ -176,6 +217,18 @@ Status validate_voice(const Voice& v) {
   }
   if (v.word_gap < 0 || v.word_gap > 20) {
     return bad("word gap " + std::to_string(v.word_gap) + " not in 0..20");
+  }
+  if (!(v.shift >= 0.85 && v.shift <= 1.20)) {  // NaN fails too
+    return bad("shift " + std::to_string(v.shift) + " not in 0.85..1.20");
+  }
+  const double engine_rate = v.rate_wpm / v.shift;
+  if (engine_rate < 80 || engine_rate > 450) {
+    return bad("rate " + std::to_string(v.rate_wpm) + " wpm with shift " + std::to_string(v.shift) +
+               " asks the engine for " + std::to_string(engine_rate) + " wpm, not in 80..450");
+  }
+  if (v.engine != Engine::kEspeak) {
+    if (v.variant.empty()) return bad(std::string("no ") + engine_name(v.engine) + " speaker");
+    if (v.word_gap != 0) return bad("a word gap is espeak-ng's alone");
   }
   for (const std::string* s : {&v.language, &v.variant}) {
     for (char c : *s) {

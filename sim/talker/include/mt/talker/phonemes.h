@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "mt/core/error.h"
+
 namespace mt::talker {
 
 enum class Place {
@@ -84,6 +86,22 @@ bool is_known_phoneme(const std::string& symbol);
 
 // True for espeak-ng's pause symbols: "_" and anything starting with "_", and "||".
 bool is_pause_symbol(const std::string& symbol);
+
+// The CMU / radio phone set (the CMU Pronouncing Dictionary's 39 phones, lower case, plus the
+// extra phones of flite's and festival's US English lexicons: ax axr dx el em en nx hv, and
+// their pauses pau, sil, h#, brth) mapped onto this inventory, so that visemes, coarticulation
+// and bilabial closure work the same for every engine (speech_engine.h). pocketsphinx writes
+// the same phones in upper case with SIL; case is ignored.
+struct CmuPhone {
+  const char* cmu;        // "aa", "ah", ...
+  const char* stressed;   // the inventory symbol for a stressed (or stress-free) phone
+  const char* unstressed; // for an unstressed vowel (ah0 -> "@", er0 -> "3"); = stressed otherwise
+};
+std::span<const CmuPhone> cmu_phone_table();
+// The inventory symbol of a CMU phone: `stress` 0 unstressed, 1 or 2 stressed (the dictionary's
+// digit, or the syllable's stress for flite / festival). Pauses give "_". kNotFound naming the
+// phone when it is not in the table.
+Expected<std::string> cmu_phone_symbol(const std::string& phone, int stress = 1);
 
 // The core_en_us symbols: 25 consonants (the 24 of English and the flap t#) and 24 vowels,
 // diphthongs and r-coloured vowels of General American as espeak-ng's en-us writes them. Rarer

@@ -1,5 +1,5 @@
-// Speech synthesis for the synthetic talker: text → 16 kHz mono audio and phoneme timings,
-// with espeak-ng's C library (1.51, classic espeak_* API).
+// The espeak-ng speech engine of the synthetic talker (speech_engine.h): text → 16 kHz mono
+// audio and phoneme timings, with espeak-ng's C library (1.51, classic espeak_* API).
 //
 // How the timings relate to the audio (measured with espeak-ng 1.51, see
 // tests/talker/speech_test.cpp "StopClosureLinesUpWithSilence"): espeak-ng synthesises at
@@ -38,37 +38,13 @@
 #include <vector>
 
 #include "mt/core/error.h"
-#include "mt/sim/wav_file.h"
+#include "mt/talker/speech_engine.h"
+#include "mt/talker/utterance.h"
 #include "mt/talker/voices.h"
 
 namespace mt::talker {
 
-inline constexpr int kSpeechSampleRate = 16000;
 inline constexpr int kEspeakSampleRate = 22050;
-
-struct Phoneme {
-  std::string symbol;       // espeak-ng mnemonic (phonemes.h); "_" for every pause
-  double start_s = 0.0;     // start in the utterance's audio, seconds
-  double end_s = 0.0;       // end (the next phoneme's start), seconds
-  double event_s = 0.0;     // espeak-ng's reported position; > start_s only for a moved stop
-  int stress = 0;           // vowels: 0 unstressed, 1 secondary, 2 primary; consonants 0
-  bool word_start = false;  // first phoneme of a word
-};
-
-struct Utterance {
-  sim::AudioClip audio;  // 16 kHz mono
-  std::vector<Phoneme> phonemes;
-  std::string text;
-  Voice voice;
-  std::string phoneme_string;     // espeak_TextToPhonemes() output, with stress marks
-  std::size_t espeak_frames = 0;  // length of espeak-ng's 22050 Hz output; audio has
-                                  // round(espeak_frames * 16000 / 22050) frames
-  double duration_s() const {
-    return audio.sample_rate > 0 ? static_cast<double>(audio.frames()) / audio.sample_rate : 0.0;
-  }
-  // meta.json form of the timings: [{"p":"h","s":0.052,"e":0.101,"st":0,"w":true},...].
-  std::string phonemes_json() const;
-};
 
 struct SpeechConfig {
   // The espeak-ng-data folder, or the folder that contains it; "" for espeak-ng's own search
@@ -77,9 +53,13 @@ struct SpeechConfig {
   std::string data_path;
 };
 
-// The process-wide synthesizer.
-class Synthesizer {
+// The process-wide espeak-ng engine.
+class Synthesizer final : public SpeechEngine {
  public:
+  Engine engine() const override { return Engine::kEspeak; }
+  // espeak-ng's voice variants (the files of data_path()/voices/!v), sorted.
+  std::vector<std::string> speakers() const override;
+
   // Initialises espeak-ng on the first successful call. Errors: kNotFound naming the path when
   // `config.data_path` holds no espeak-ng data (phontab) or espeak-ng cannot initialise from it;
   // kBusy when espeak-ng is already initialised from another path (it cannot be re-initialised
@@ -93,7 +73,9 @@ class Synthesizer {
   // 60 KiB, voice out of range: validate_voice()), kNotFound naming the voice (espeak-ng has
   // no such language, or no such variant file), kInternal (the worker or the helper process
   // failed), kIo (pipe/socket).
-  Expected<Utterance> synthesize(const std::string& text, const Voice& voice) const;
+  // voice.engine must be kEspeak (kInvalidArgument otherwise); voice.shift is not applied
+  // here (talker::synthesize() does that).
+  Expected<Utterance> synthesize(const std::string& text, const Voice& voice) const override;
 
   // The espeak-ng-data folder in use.
   const std::string& data_path() const { return data_path_; }
@@ -103,8 +85,5 @@ class Synthesizer {
   std::string data_path_;
   int helper_fd_ = -1;  // our end of the socket to the helper process
 };
-
-// Synthesizer::instance() with the default configuration, then synthesize().
-Expected<Utterance> synthesize(const std::string& text, const Voice& voice);
 
 }  // namespace mt::talker

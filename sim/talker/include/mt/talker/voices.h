@@ -1,5 +1,7 @@
-// The voice bank of the synthetic talker: espeak-ng voices (an English accent and a voice
-// variant from espeak-ng-data/voices/!v) with prosody settings, and their split assignment.
+// The voice bank of the synthetic talker: voices of its speech engines (speech_engine.h) with
+// prosody settings, and their split assignment. An espeak-ng voice is an English accent and a
+// voice variant from espeak-ng-data/voices/!v; a flite or festival voice is one of the engine's
+// recorded speakers (Voice::variant) with pitch, rate and a frequency shift.
 //
 // Split rule (DESIGN.md, "Dataset on disk"): the TEST voices use voice variants (espeak-ng's
 // speaker definitions: formants, pitch contour, breathiness) that no TRAIN voice uses, each
@@ -20,30 +22,52 @@ namespace mt::talker {
 
 enum class Gender { kMale, kFemale };
 
+// The speech engines (speech_engine.h).
+enum class Engine { kEspeak, kFlite, kFestival };
+// "espeak-ng", "flite", "festival": the names meta.json and the command line use.
+const char* engine_name(Engine engine);
+// The engine called `name` (engine_name's spelling); kInvalidArgument naming it otherwise.
+Expected<Engine> parse_engine(const std::string& name);
+
 struct Voice {
   std::string name;      // unique in the bank, e.g. "us-m1"
+  Engine engine = Engine::kEspeak;
   std::string language;  // espeak-ng language: en-us, en-gb, en-gb-scotland, en-gb-x-rp,
-                         // en-029, en-us-nyc, en-gb-x-gbclan, en-gb-x-gbcwmd
+                         // en-029, en-us-nyc, en-gb-x-gbclan, en-gb-x-gbcwmd; for flite and
+                         // festival the speaker's accent (informational)
   std::string variant;   // espeak-ng variant: m1..m8, f1..f5, klatt..klatt4, whisper, whisperf;
-                         // "" for the language's default voice
+                         // "" for the language's default voice. flite / festival: the speaker
+                         // (SpeechEngine::speakers()), never empty
   Gender gender = Gender::kMale;
-  int pitch = 50;        // espeak-ng base pitch, 0..99 (espeakPITCH)
-  int range = 50;        // pitch range, 0..99 (espeakRANGE); 0 is monotone
-  int rate_wpm = 175;    // words per minute, 80..450 (espeakRATE)
-  int word_gap = 0;      // extra pause between words, units of 10 ms, 0..20 (espeakWORDGAP)
+  int pitch = 50;        // base pitch, 0..99: espeak-ng's espeakPITCH; the other engines map
+                         // 50 to the speaker's own and each step to 1 % of its f0
+  int range = 50;        // pitch range, 0..99 (espeakRANGE); 0 is monotone; 50 the speaker's own
+  int rate_wpm = 175;    // words per minute, 80..450 (espeakRATE); the other engines stretch
+                         // their durations by 175 / rate_wpm
+  int word_gap = 0;      // extra pause between words, units of 10 ms, 0..20 (espeakWORDGAP;
+                         // espeak-ng only, 0 for the others)
+  double shift = 1.0;    // every frequency (pitch and formants) times this, 0.85..1.20
+                         // (speech_engine.h, synthesize()); 1 leaves the engine's sound as is
   bool breathy = false;  // a whispering/breathy variant (informational; the variant does it)
   Split split = Split::kTrain;
 
   // espeak-ng's voice name: the language's voice file ("en" for en-gb) plus "+variant".
   std::string espeak_name() const;
-  // One line for logs and meta.json: "us-m1 (en-us+m1, pitch 40, range 50, 170 wpm)".
+  // The recorded person behind the voice, the same across engines: "flite:kal16" and
+  // "festival:kal_diphone" are both "kal" (Ken Lenzo), flite's "slt" and festival's
+  // "cmu_us_slt_arctic_hts" both "slt"; espeak-ng voices are "espeak-ng:" + variant. Splits
+  // are disjoint in it for the recorded engines (voices.cpp).
+  std::string speaker() const;
+  // One line for logs and meta.json: "us-m1 (en-us+m1, pitch 40, range 50, 170 wpm)",
+  // "fl-awb (flite awb, pitch 50, range 50, 175 wpm, shift 1.05)".
   std::string describe() const;
-  // meta.json form: {"name":..,"language":..,"variant":..,"gender":..,"pitch":..,...}.
+  // meta.json form: {"name":..,"engine":..,"language":..,"variant":..,"gender":..,...}.
   std::string to_json() const;
 };
 
-// Checks ranges (pitch, range, rate, word gap) and that language and name are set; errors are
-// kInvalidArgument naming the voice. Does not ask espeak-ng (speech.h does that).
+// Checks ranges (pitch, range, rate, word gap, shift; rate_wpm / shift in 80..450 too) and
+// that language and name (and for flite / festival the speaker) are set; errors are
+// kInvalidArgument naming the voice. Does not ask the engine (speech_engine.h does that).
 Status validate_voice(const Voice& voice);
 
 // The whole bank (25 voices: 16 train, 4 val, 5 test, in a fixed order; names unique).

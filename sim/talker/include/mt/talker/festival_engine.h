@@ -1,0 +1,12 @@
+// The festival speech engine of the synthetic talker (speech_engine.h). PLACEHOLDER: being written.
+#pragma once
+
+#include "mt/core/error.h"
+#include "mt/talker/speech_engine.h"
+
+namespace mt::talker {
+
+// The process-wide festival engine, made on first use (thread-safe).
+Expected<const SpeechEngine*> festival_engine();
+
+}  // namespace mt::talker
