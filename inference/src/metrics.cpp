@@ -192,4 +192,139 @@ MetricResult mean_results(std::span<const MetricResult> rs) {
   return m;
 }
 
+// ---------------------------------------------------------------- lips on aligned phones
+
+namespace {
+
+enum class LipClass { kNone, kBilabial, kOpenVowel, kRounded, kSpread, kLabiodental };
+
+LipClass lip_class(const std::string& phone) {
+  static const std::array<std::pair<const char*, LipClass>, 16> kTable = {{
+      {"p", LipClass::kBilabial},   {"b", LipClass::kBilabial},   {"m", LipClass::kBilabial},
+      {"aa", LipClass::kOpenVowel}, {"ae", LipClass::kOpenVowel}, {"ah", LipClass::kOpenVowel},
+      {"ao", LipClass::kOpenVowel}, {"aw", LipClass::kOpenVowel}, {"ay", LipClass::kOpenVowel},
+      {"uw", LipClass::kRounded},   {"ow", LipClass::kRounded},   {"w", LipClass::kRounded},
+      {"iy", LipClass::kSpread},    {"eh", LipClass::kSpread},
+      {"f", LipClass::kLabiodental}, {"v", LipClass::kLabiodental},
+  }};
+  for (const auto& [name, c] : kTable)
+    if (phone == name) return c;
+  return LipClass::kNone;
+}
+
+// Frames [first, last] whose time t / fps lies in [start, end); the nearest frame to the
+// middle when none does. Unclamped.
+std::pair<int64_t, int64_t> frames_of(double start, double end, int fps) {
+  const int64_t first = static_cast<int64_t>(std::ceil(start * fps - 1e-9));
+  const int64_t last = static_cast<int64_t>(std::ceil(end * fps - 1e-9)) - 1;
+  if (last >= first) return {first, last};
+  const int64_t mid = static_cast<int64_t>(std::lround(0.5 * (start + end) * fps));
+  return {mid, mid};
+}
+
+std::optional<double> mean_of(const std::vector<double>& v) {
+  if (v.empty()) return std::nullopt;
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+}  // namespace
+
+LipShape lip_shape(std::span<const float> mesh, std::span<const uint32_t, 68> lm) {
+  LipShape s;
+  s.gap_mm = std::min({dist(mesh, lm[61], lm[67]), dist(mesh, lm[62], lm[66]),
+                       dist(mesh, lm[63], lm[65])});
+  s.opening_mm = dist(mesh, lm[62], lm[66]);
+  s.width_mm = dist(mesh, lm[48], lm[54]);
+  return s;
+}
+
+void LipCheckAccumulator::add(std::span<const LipShape> frames, int fps,
+                              std::span<const PhoneSpan> phones) {
+  const int64_t n = static_cast<int64_t>(frames.size());
+  frames_ += n;
+  if (n == 0 || fps <= 0) return;
+  const auto clamp = [&](int64_t t) { return std::clamp<int64_t>(t, 0, n - 1); };
+  // Smallest gap over frames [a, b] (clamped), largest gap, mean of a field.
+  const auto min_gap = [&](int64_t a, int64_t b) {
+    double m = frames[static_cast<size_t>(clamp(a))].gap_mm;
+    for (int64_t t = clamp(a); t <= clamp(b); ++t) m = std::min(m, frames[static_cast<size_t>(t)].gap_mm);
+    return m;
+  };
+  const auto max_gap = [&](int64_t a, int64_t b) {
+    double m = frames[static_cast<size_t>(clamp(a))].gap_mm;
+    for (int64_t t = clamp(a); t <= clamp(b); ++t) m = std::max(m, frames[static_cast<size_t>(t)].gap_mm);
+    return m;
+  };
+  const auto mean = [&](int64_t a, int64_t b, double LipShape::*field) {
+    double s = 0;
+    for (int64_t t = clamp(a); t <= clamp(b); ++t) s += frames[static_cast<size_t>(t)].*field;
+    return s / static_cast<double>(clamp(b) - clamp(a) + 1);
+  };
+  for (const PhoneSpan& p : phones) {
+    const LipClass c = lip_class(p.phone);
+    if (p.phone == "sil" || p.end_s <= p.start_s) continue;
+    const auto [first, last] = frames_of(p.start_s, p.end_s, fps);
+    if (first > n - 1 || last < 0) continue;  // outside the frames: not measured
+    ++phones_;
+    switch (c) {
+      case LipClass::kBilabial: {
+        const double gap = min_gap(first - 1, last + 1);
+        bilabial_gap_.push_back(gap);
+        if (gap <= options_.closed_mm) {
+          ++low_gap_;
+          const auto [wa, wb] = frames_of(p.start_s - options_.release_window_s,
+                                          p.end_s + options_.release_window_s, fps);
+          if (max_gap(wa, wb) >= options_.closed_mm + options_.release_mm) ++closed_;
+        }
+        break;
+      }
+      case LipClass::kOpenVowel: open_.push_back(mean(first, last, &LipShape::opening_mm)); break;
+      case LipClass::kRounded: rounded_.push_back(mean(first, last, &LipShape::width_mm)); break;
+      case LipClass::kSpread: spread_.push_back(mean(first, last, &LipShape::width_mm)); break;
+      case LipClass::kLabiodental: fv_.push_back(min_gap(first - 1, last + 1)); break;
+      case LipClass::kNone: break;
+    }
+  }
+}
+
+LipCheck LipCheckAccumulator::result() const {
+  LipCheck r;
+  r.frames = frames_;
+  r.phones = phones_;
+  r.bilabials = static_cast<int64_t>(bilabial_gap_.size());
+  r.closed = closed_;
+  r.low_gap = low_gap_;
+  r.open_vowels = static_cast<int64_t>(open_.size());
+  r.rounded = static_cast<int64_t>(rounded_.size());
+  r.spread = static_cast<int64_t>(spread_.size());
+  r.fv = static_cast<int64_t>(fv_.size());
+  if (r.bilabials > 0) {
+    r.closure_rate = static_cast<double>(closed_) / static_cast<double>(r.bilabials);
+    r.low_gap_rate = static_cast<double>(low_gap_) / static_cast<double>(r.bilabials);
+    std::vector<double> g = bilabial_gap_;
+    std::sort(g.begin(), g.end());
+    const size_t h = g.size() / 2;
+    r.gap_median_mm = g.size() % 2 ? g[h] : 0.5 * (g[h - 1] + g[h]);
+  }
+  r.open_vowel_mm = mean_of(open_);
+  if (r.open_vowel_mm && r.gap_median_mm) r.contrast_mm = *r.open_vowel_mm - *r.gap_median_mm;
+  r.rounded_width_mm = mean_of(rounded_);
+  r.spread_width_mm = mean_of(spread_);
+  if (r.rounded_width_mm && r.spread_width_mm && *r.spread_width_mm > 0)
+    r.rounding_ratio = *r.rounded_width_mm / *r.spread_width_mm;
+  r.fv_gap_mm = mean_of(fv_);
+  if (r.fv_gap_mm && r.open_vowel_mm && *r.open_vowel_mm > 0)
+    r.fv_open_ratio = *r.fv_gap_mm / *r.open_vowel_mm;
+  return r;
+}
+
+LipCheck lip_check(std::span<const LipShape> frames, int fps, std::span<const PhoneSpan> phones,
+                   const LipCheckOptions& options) {
+  LipCheckAccumulator acc(options);
+  acc.add(frames, fps, phones);
+  return acc.result();
+}
+
 }  // namespace mt::inference

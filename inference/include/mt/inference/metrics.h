@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace mt::inference {
@@ -84,6 +85,78 @@ struct MouthFollowsSound {
 MouthFollowsSound mouth_follows_sound(std::span<const double> opening_mm,
                                       std::span<const double> loudness_db,
                                       double speech_db = 20.0, double silence_db = 40.0);
+
+// ---- lips on aligned phones (issue 16 §3: `meshtalk eval-real`, real recordings) ----
+// The lips of a mesh sequence measured on the phones of a forced alignment, with the ICT
+// landmarks (68-point scheme; 48-59 outer lip contour, 60-67 inner). Phones are the CMU
+// dictionary's, lower case without stress ("p", "aa"); any other label ("sil") is ignored.
+//
+// Per frame (lip_shape):
+//   gap      the smallest inner-lip gap: min of |61-67|, |62-66|, |63-65| (upper inner lip
+//            against the lower, left of centre, centre, right of centre)
+//   opening  the inner-lip opening at the centre, |62-66| (as `animate --mouth`)
+//   width    the mouth-corner distance, |48-54|
+// Mesh frame t shows time t / fps. A phone [start, end) covers the frames whose time is in it
+// (the nearest frame when it falls between two); "±1 frame" widens that by a frame each side.
+// Per phone, by class:
+//   /p b m/ (bilabial)     smallest gap over the phone ±1 frame. CLOSED when it is
+//                          <= closed_mm AND the lips open to at least closed_mm + release_mm
+//                          within release_window_s of the phone (a closure is a movement: the
+//                          ICT neutral mouth is shut, gap 0.8 mm, so without the second
+//                          condition a face that never moves would close on every bilabial)
+//   /aa ae ah ao aw ay/    mean opening over the phone (open vowels)
+//   /uw ow w/, /iy eh/     mean width over the phone (rounded, spread)
+//   /f v/                  smallest gap over the phone ±1 frame (lower lip to the upper teeth)
+// Results pool the phones of every recording added (not a mean of per-recording numbers).
+struct LipShape {
+  double gap_mm = 0, opening_mm = 0, width_mm = 0;
+};
+LipShape lip_shape(std::span<const float> mesh, std::span<const uint32_t, 68> landmarks);
+
+struct PhoneSpan {
+  std::string phone;
+  double start_s = 0, end_s = 0;
+};
+
+struct LipCheckOptions {
+  double closed_mm = 1.5;          // a bilabial's smallest gap at most this: the lips touch
+  double release_mm = 1.0;         // ... and they open this much more nearby
+  double release_window_s = 0.15;  // "nearby": this long before the phone and after it
+};
+
+struct LipCheck {
+  int64_t frames = 0, phones = 0;  // phones: non-silent aligned phones
+  int64_t bilabials = 0, closed = 0, low_gap = 0, open_vowels = 0, rounded = 0, spread = 0,
+          fv = 0;
+  // Empty when the class has no phone.
+  std::optional<double> closure_rate;   // closed / bilabials
+  std::optional<double> low_gap_rate;   // bilabials with gap <= closed_mm, moving or not
+  std::optional<double> gap_median_mm;  // median smallest gap over the bilabials
+  std::optional<double> open_vowel_mm;  // mean opening over the open vowels
+  std::optional<double> contrast_mm;    // open_vowel_mm - gap_median_mm
+  std::optional<double> rounded_width_mm, spread_width_mm;
+  std::optional<double> rounding_ratio;  // rounded / spread width (< 1: rounding narrows)
+  std::optional<double> fv_gap_mm;       // mean smallest gap over /f v/
+  std::optional<double> fv_open_ratio;   // fv_gap_mm / open_vowel_mm (< 1: the lip rises)
+};
+
+class LipCheckAccumulator {
+ public:
+  explicit LipCheckAccumulator(LipCheckOptions options = {}) : options_(options) {}
+  // One recording: its frames' shapes (frame t at t / fps s) and its aligned phones. Phones
+  // past the last frame are not measured (nor counted).
+  void add(std::span<const LipShape> frames, int fps, std::span<const PhoneSpan> phones);
+  LipCheck result() const;
+
+ private:
+  LipCheckOptions options_;
+  int64_t frames_ = 0, phones_ = 0, closed_ = 0, low_gap_ = 0;
+  std::vector<double> bilabial_gap_, open_, rounded_, spread_, fv_;
+};
+
+// One recording on its own.
+LipCheck lip_check(std::span<const LipShape> frames, int fps, std::span<const PhoneSpan> phones,
+                   const LipCheckOptions& options = {});
 
 // Mean of results over seeds as training/eval.py's _mean_dicts (optional values averaged over
 // the seeds that have them).
