@@ -22,6 +22,10 @@ PACKAGES=(
   libtorch-dev
   # meshtalkd: TOML configuration, systemd notifications
   libtomlplusplus-dev libsystemd-dev
+  # sim/align (meshtalk eval-real): pocketsphinx forced phone alignment, its US-English
+  # acoustic model and CMU dictionary, and the recordings of the development list
+  # (docs/real-speech/dev.tsv) and of tests/runtime/align_test
+  libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us pocketsphinx-testdata
 )
 
 missing=()

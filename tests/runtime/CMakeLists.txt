@@ -20,6 +20,12 @@ mt_add_gtest(metrics_test
   LIBS mt::metrics
   LABELS unit)
 
+# mt::align (pocketsphinx, no libtorch): forced phone alignment on pocketsphinx-testdata.
+mt_add_gtest(align_test
+  SOURCES align_test.cpp
+  LIBS mt::align
+  LABELS unit)
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
