@@ -1,4 +1,5 @@
 // meshtalk dataset: the synthetic training data (sim/talker/dataset.h, docs/dataset-format.md).
+#include <algorithm>
 #include <cinttypes>
 #include <cstdio>
 #include <iostream>
@@ -15,10 +16,12 @@ int cmd_dataset(std::span<const std::string> argv) {
   talker::DatasetOptions o;
   std::string topology = "narrow";
   bool json = false, quiet = false, bank_voices = false;
+  std::string engines = "espeak-ng,flite,festival";
   Args args("meshtalk dataset --out DIR [--train-identities N] [--val-identities N] "
             "[--test-identities N] [--sentences-per-identity M] [--seed S] [options]",
             "Generate synthetic talking faces: identities of the face model saying generated\n"
-            "sentences in espeak-ng voices, with phoneme-driven lips and a free upper face.\n"
+            "sentences in the voices of its speech engines (espeak-ng, and flite and festival\n"
+            "voices of recorded speakers), with phoneme-driven lips and a free upper face.\n"
             "Splits are disjoint in people, sentences and voices. The same options give the\n"
             "same bytes; running again on an interrupted folder finishes it.");
   args.option("--out", &o.out_dir, "DIR", "dataset folder (created)", Args::kRequired)
@@ -32,14 +35,28 @@ int cmd_dataset(std::span<const std::string> argv) {
               "../shared/facekit)")
       .choice("--topology", &topology, {"narrow", "full"}, "face area (default narrow: 6,706 "
               "vertices)")
-      .flag("--bank-voices", &bank_voices, "training people take the 16 training voices of the "
+      .flag("--bank-voices", &bank_voices, "training people take the training voices of the "
             "bank as they are (default: each has a voice of their own: another espeak-ng "
-            "variant, pitch, range and rate)")
+            "variant, or a recorded speaker's with another shift, and pitch, range and rate)")
+      .option("--engines", &engines, "LIST", "comma-separated speech engines whose voices people "
+              "take (default espeak-ng,flite,festival; --engines espeak-ng --bank-voices: the "
+              "first shipped model's 16 voices)")
       .option("--jobs", &o.jobs, "N", "worker threads (default: one per core)")
       .flag("--quiet", &quiet, "no progress bar")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
   o.personal_voices = !bank_voices;
+  o.engines.clear();
+  for (std::size_t at = 0; at <= engines.size();) {
+    const std::size_t comma = std::min(engines.find(',', at), engines.size());
+    auto e = talker::parse_engine(engines.substr(at, comma - at));
+    if (!e.ok()) {
+      std::cerr << "meshtalk dataset: --engines " << engines << ": " << e.error().message() << "\n";
+      return 2;
+    }
+    if (std::find(o.engines.begin(), o.engines.end(), *e) == o.engines.end()) o.engines.push_back(*e);
+    at = comma + 1;
+  }
   o.topology = topology == "full" ? facekit::Topology::kFull : facekit::Topology::kNarrow;
 
   const uint64_t total = uint64_t{o.train_identities + o.val_identities + o.test_identities} *

@@ -200,6 +200,33 @@ TEST_F(DatasetTest, BankVoicesGiveTrainingPeopleTheBanksVoicesAsTheyAre) {
   EXPECT_EQ(read_json(tmp_ / "ds/dataset.json")["options"]["voices"], "bank");
 }
 
+TEST_F(DatasetTest, EnginesChooseWhoseVoicesPeopleTakeAndMetaRecordsTheEngine) {
+  auto o = small(tmp_ / "ds");
+  o.train_identities = 12;
+  o.test_identities = 8;
+  o.sentences_per_identity = 1;
+  ASSERT_TRUE(generate_dataset(o).ok());
+  std::set<std::string> engines;
+  for (const auto& [split, voices] : voices_by_split(tmp_ / "ds")) {
+    for (const json& v : voices) {
+      ASSERT_TRUE(v.contains("engine")) << v.dump();
+      engines.insert(v["engine"].get<std::string>());
+      auto seq = read_sequence((tmp_ / "ds" / split / "seq_000000").string());
+      ASSERT_TRUE(seq.ok());
+    }
+  }
+  EXPECT_EQ(engines.size(), 3u) << "12 + 1 + 8 people, three engines in every split";
+
+  auto only = small(tmp_ / "espeak");
+  only.sentences_per_identity = 1;
+  only.engines = {Engine::kEspeak};
+  ASSERT_TRUE(generate_dataset(only).ok());
+  for (const auto& [split, voices] : voices_by_split(tmp_ / "espeak")) {
+    for (const json& v : voices) EXPECT_EQ(v["engine"], "espeak-ng") << v.dump();
+  }
+  EXPECT_EQ(read_json(tmp_ / "espeak/dataset.json")["options"]["engines"], json::array({"espeak-ng"}));
+}
+
 TEST_F(DatasetTest, AnInterruptedRunIsFinishedAndGivesTheSameBytes) {
   ASSERT_TRUE(generate_dataset(small(tmp_ / "ds")).ok());
   const auto before = snapshot(tmp_ / "ds");

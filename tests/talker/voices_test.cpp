@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <set>
 #include <tuple>
@@ -36,30 +37,99 @@ TEST(VoiceBank, CoversGendersAccentsAndBreathiness) {
 }
 
 TEST(VoiceBank, SettingsArePairwiseDifferent) {
-  std::set<std::tuple<std::string, std::string, int, int, int, int>> settings;
+  std::set<std::tuple<Engine, std::string, std::string, int, int, int, int, double>> settings;
   for (const Voice& v : voice_bank()) {
-    EXPECT_TRUE(
-        settings.emplace(v.language, v.variant, v.pitch, v.range, v.rate_wpm, v.word_gap).second)
+    EXPECT_TRUE(settings
+                    .emplace(v.engine, v.language, v.variant, v.pitch, v.range, v.rate_wpm,
+                             v.word_gap, v.shift)
+                    .second)
         << v.describe();
   }
 }
 
-TEST(VoiceBank, TestSplitUsesVariantsUnseenInTraining) {
-  std::set<std::string> seen;  // variants of train and val
+TEST(VoiceBank, TestSplitUsesSpeakersUnseenInTraining) {
+  std::set<std::string> seen;  // speakers of train and val, across engines
   for (const Voice& v : voice_bank()) {
-    if (v.split != Split::kTest) seen.insert(v.variant);
+    if (v.split != Split::kTest) seen.insert(v.speaker());
   }
   const auto sut = voices_for_split(Split::kTest);
   ASSERT_GE(sut.size(), 3u);
-  for (const Voice& v : sut) EXPECT_FALSE(seen.count(v.variant)) << v.describe();
+  for (const Voice& v : sut) EXPECT_FALSE(seen.count(v.speaker())) << v.describe();
+}
+
+TEST(VoiceBank, EveryEngineSpeaksInTrainingAndHasUnseenTestSpeakers) {
+  for (Engine e : {Engine::kEspeak, Engine::kFlite, Engine::kFestival}) {
+    int train = 0, test = 0;
+    for (const Voice& v : voice_bank()) {
+      if (v.engine != e) continue;
+      train += v.split == Split::kTrain ? 1 : 0;
+      test += v.split == Split::kTest ? 1 : 0;
+    }
+    EXPECT_GE(train, 2) << engine_name(e);
+    EXPECT_GE(test, 1) << engine_name(e);
+  }
+  // The hold-out: flite's rms and slt (and festival's slt, the same speaker) are heard
+  // in the test split only.
+  std::set<std::string> test_speakers;
+  for (const Voice& v : voices_for_split(Split::kTest)) test_speakers.insert(v.speaker());
+  EXPECT_TRUE(test_speakers.count("rms"));
+  EXPECT_TRUE(test_speakers.count("slt"));
 }
 
 TEST(VoiceBank, ValSplitCombinationsAreNotInTraining) {
   std::set<std::tuple<std::string, std::string>> train;
-  for (const Voice& v : voices_for_split(Split::kTrain)) train.emplace(v.language, v.variant);
+  std::set<std::tuple<std::string, int, int, double>> train_recorded;
+  for (const Voice& v : voices_for_split(Split::kTrain)) {
+    train.emplace(v.language, v.variant);
+    train_recorded.emplace(v.variant, v.pitch, v.rate_wpm, v.shift);
+  }
   const auto sut = voices_for_split(Split::kVal);
   ASSERT_GE(sut.size(), 2u);
-  for (const Voice& v : sut) EXPECT_FALSE(train.count({v.language, v.variant})) << v.describe();
+  for (const Voice& v : sut) {
+    if (v.engine == Engine::kEspeak) {
+      EXPECT_FALSE(train.count({v.language, v.variant})) << v.describe();
+    } else {  // a recorded speaker has one accent: its pitch, rate and shift differ instead
+      EXPECT_FALSE(train_recorded.count({v.variant, v.pitch, v.rate_wpm, v.shift})) << v.describe();
+    }
+  }
+}
+
+TEST(Voice, RecordedSpeakersAreTheSamePersonAcrossEngines) {
+  Voice a, b;
+  a.engine = Engine::kFlite;
+  a.variant = "kal16";
+  b.engine = Engine::kFestival;
+  b.variant = "kal_diphone";
+  EXPECT_EQ(a.speaker(), b.speaker());
+  a.variant = "slt";
+  b.variant = "cmu_us_slt_arctic_hts";
+  EXPECT_EQ(a.speaker(), b.speaker());
+  b.variant = "ked_diphone";
+  EXPECT_NE(a.speaker(), b.speaker());
+}
+
+TEST(Voice, ValidateChecksTheShiftAndTheEnginesRate) {
+  Voice v = *find_voice("fl-awb");
+  EXPECT_TRUE(validate_voice(v).ok());
+  v.shift = 1.3;
+  EXPECT_FALSE(validate_voice(v).ok());
+  v.shift = std::nan("");
+  EXPECT_FALSE(validate_voice(v).ok());
+  v.shift = 0.85;
+  v.rate_wpm = 440;  // the engine would be asked for 518 wpm
+  EXPECT_FALSE(validate_voice(v).ok());
+  v = *find_voice("fl-awb");
+  v.word_gap = 2;
+  EXPECT_FALSE(validate_voice(v).ok());
+  v = *find_voice("fl-awb");
+  v.variant = "";
+  EXPECT_FALSE(validate_voice(v).ok());
+}
+
+TEST(Voice, JsonNamesTheEngineAndShift) {
+  const std::string sut = find_voice("fe-ked-up")->to_json();
+  EXPECT_NE(sut.find("\"engine\":\"festival\""), std::string::npos) << sut;
+  EXPECT_NE(sut.find("\"shift\":1.18"), std::string::npos) << sut;
 }
 
 TEST(VoiceBank, SplitsPartitionTheBank) {
@@ -126,7 +196,15 @@ TEST(PersonalVoice, IsValidDeterministicAndKeepsAccentGenderAndWordGap) {
       EXPECT_EQ(sut.gender, base.gender) << sut.describe();
       EXPECT_EQ(sut.word_gap, base.word_gap);
       EXPECT_EQ(sut.split, Split::kTrain);
-      EXPECT_EQ(sut.name, base.name + "~" + sut.variant);
+      EXPECT_EQ(sut.engine, base.engine);
+      if (base.engine == Engine::kEspeak) {
+        EXPECT_EQ(sut.name, base.name + "~" + sut.variant);
+        EXPECT_EQ(sut.shift, base.shift);
+      } else {  // a recorded speaker keeps its speaker and moves its shift
+        EXPECT_EQ(sut.variant, base.variant);
+        EXPECT_LE(std::abs(sut.shift - base.shift), 0.08 * base.shift + 0.005) << sut.describe();
+        EXPECT_EQ(sut.name.rfind(base.name + "~p", 0), 0u) << sut.name;
+      }
       EXPECT_LE(std::abs(sut.pitch - base.pitch), 12) << sut.describe();
       EXPECT_LE(std::abs(sut.range - base.range), 15) << sut.describe();
       EXPECT_LE(std::abs(sut.rate_wpm - base.rate_wpm), base.rate_wpm * 15 / 100) << sut.describe();
@@ -147,9 +225,10 @@ TEST(PersonalVoice, IsNeverAValOrTestVoiceAndNeverUsesATestVariant) {
       EXPECT_FALSE(test_variants.count(sut.variant)) << sut.describe();
       for (const Voice& other : voice_bank()) {
         if (other.split == Split::kTrain) continue;
-        EXPECT_FALSE(sut.language == other.language && sut.variant == other.variant &&
-                     sut.pitch == other.pitch && sut.range == other.range &&
-                     sut.rate_wpm == other.rate_wpm && sut.word_gap == other.word_gap)
+        EXPECT_FALSE(sut.engine == other.engine && sut.language == other.language &&
+                     sut.variant == other.variant && sut.pitch == other.pitch &&
+                     sut.range == other.range && sut.rate_wpm == other.rate_wpm &&
+                     sut.word_gap == other.word_gap && sut.shift == other.shift)
             << sut.describe() << " is " << other.describe();
       }
     }
@@ -164,7 +243,7 @@ TEST(PersonalVoice, OneHundredFiftyPeopleGetManyVariantsAndSettings) {
     variants.insert(sut.variant);
     settings.insert(sut.describe());
   }
-  EXPECT_GE(variants.size(), 45u);
+  EXPECT_GE(variants.size(), 40u);
   EXPECT_GE(settings.size(), 145u);
 }
 

@@ -1,5 +1,6 @@
 #include "mt/talker/dataset.h"
 
+#include <algorithm>
 #include <atomic>
 #include <bit>
 #include <chrono>
@@ -19,7 +20,7 @@
 #include "mt/sim/wav_file.h"
 #include "mt/talker/animation.h"
 #include "mt/talker/sentences.h"
-#include "mt/talker/speech.h"
+#include "mt/talker/speech_engine.h"
 #include "mt/talker/voices.h"
 
 namespace mt::talker {
@@ -75,6 +76,12 @@ struct Sequence {
   uint64_t seed;
 };
 
+ordered_json engine_list(const std::vector<Engine>& engines) {
+  ordered_json a = ordered_json::array();
+  for (Engine e : engines) a.push_back(engine_name(e));
+  return a;
+}
+
 ordered_json options_json(const DatasetOptions& o) {
   return ordered_json{{"seed", o.seed},
                       {"train_identities", o.train_identities},
@@ -82,7 +89,8 @@ ordered_json options_json(const DatasetOptions& o) {
                       {"test_identities", o.test_identities},
                       {"sentences_per_identity", o.sentences_per_identity},
                       {"topology", o.topology == facekit::Topology::kNarrow ? "narrow" : "full"},
-                      {"voices", o.personal_voices ? "personal" : "bank"}};
+                      {"voices", o.personal_voices ? "personal" : "bank"},
+                      {"engines", engine_list(o.engines)}};
 }
 
 Status write_file(const fs::path& path, const std::string& bytes) {
@@ -152,8 +160,7 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
   if (!animator.ok()) return animator.error();
   auto words = WordList::load();
   if (!words.ok()) return words.error();
-  auto synth = Synthesizer::instance();
-  if (!synth.ok()) return synth.error();
+  if (o.engines.empty()) return Error(Errc::kInvalidArgument, "dataset: no speech engine given");
 
   // The plan: people, then their sentences, all from the seed alone.
   std::vector<Person> people;
@@ -162,9 +169,16 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
   uint32_t next_id = 0;
   for (int si = 0; si < 3; ++si) {
     const Split split = kSplits[si];
-    const std::vector<Voice> voices = voices_for_split(split);
+    std::vector<Voice> voices;
+    for (const Voice& v : voices_for_split(split)) {
+      if (std::find(o.engines.begin(), o.engines.end(), v.engine) != o.engines.end()) {
+        voices.push_back(v);
+      }
+    }
     if (counts[si] > 0 && voices.empty()) {
-      return Error(Errc::kInternal, std::string("no voices for split ") + split_name(split));
+      return Error(Errc::kInvalidArgument, std::string("dataset: the bank has no ") +
+                                               split_name(split) + " voice of the engines " +
+                                               engine_list(o.engines).dump());
     }
     uint32_t seq_in_split = 0;
     for (uint32_t i = 0; i < counts[si]; ++i, ++next_id) {
@@ -183,6 +197,16 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
       }
       people.push_back(std::move(p));
     }
+  }
+
+  // Start every engine the people use before the workers start (each keeps its own helper
+  // processes; speech.h: fork before threads), and fail early when one is not installed.
+  for (Engine e : o.engines) {
+    const bool used = std::any_of(people.begin(), people.end(),
+                                  [&](const Person& p) { return p.voice.engine == e; });
+    if (!used) continue;
+    auto engine = speech_engine(e);
+    if (!engine.ok()) return engine.error().context("dataset");
   }
 
   const fs::path out(o.out_dir);
@@ -334,8 +358,9 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
                   {"hours", hours},
                   {"voice_counts", voice_counts},
                   {"description", "meshtalk-edge synthetic talkers: ICT FaceKit identities c ~ N(0,1), "
-                                  "espeak-ng speech, dominance-function visemes, renewal-process "
-                                  "blinks; generator format 1"}};
+                                  "speech of " + engine_list(o.engines).dump() +
+                                  ", dominance-function visemes, renewal-process blinks; "
+                                  "generator format 1"}};
   MT_RETURN_IF_ERROR(write_dataset_json(out, ds));
   summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return summary;
@@ -373,6 +398,9 @@ Expected<SequenceData> read_sequence(const std::string& seq_dir) {
     out.text = meta->at("text").get<std::string>();
     if (meta->contains("voice") && meta->at("voice").contains("name"))
       out.voice = meta->at("voice").at("name").get<std::string>();
+    out.engine = "espeak-ng";
+    if (meta->contains("voice") && meta->at("voice").contains("engine"))
+      out.engine = meta->at("voice").at("engine").get<std::string>();
     out.identity = meta->at("identity").get<std::vector<float>>();
   } catch (const std::exception& e) {
     return Error(Errc::kCorrupt, meta_path.string() + " or " + ds_path.string() +

@@ -1,6 +1,7 @@
 #include "mt/talker/voices.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "mt/core/json.h"
@@ -24,12 +25,24 @@ Voice make(const char* name, const char* language, const char* variant, Gender g
   return v;
 }
 
+// A voice of a recorded speaker (flite, festival): the speaker's accent, pitch and range as
+// voices.h maps them, a rate, and a frequency shift.
+Voice recorded(const char* name, Engine engine, const char* language, const char* speaker,
+               Gender gender, int pitch, int range, int rate, double shift, Split split) {
+  Voice v = make(name, language, speaker, gender, pitch, range, rate, split);
+  v.engine = engine;
+  v.shift = shift;
+  return v;
+}
+
 std::vector<Voice> build_bank() {
   constexpr Gender M = Gender::kMale;
   constexpr Gender F = Gender::kFemale;
   constexpr Split kTr = Split::kTrain;
   constexpr Split kVa = Split::kVal;
   constexpr Split kTe = Split::kTest;
+  constexpr Engine kFl = Engine::kFlite;
+  constexpr Engine kFe = Engine::kFestival;
   return {
       // TRAIN: variants m1 m2 m3 m4 m6 m7 f1 f2 f3 f5 klatt klatt3 whisper.
       make("us-m1", "en-us", "m1", M, 40, 50, 170, kTr),
@@ -59,6 +72,25 @@ std::vector<Voice> build_bank() {
       make("test-sc-m8", "en-gb-scotland", "m8", M, 34, 50, 160, kTe),
       make("test-rp-whisperf", "en-gb-x-rp", "whisperf", F, 60, 40, 150, kTe, 0, true),
       make("test-wmd-klatt2", "en-gb-x-gbcwmd", "klatt2", M, 50, 60, 170, kTe),
+      // Recorded speakers (flite, festival). TRAIN: awb (flite), kal (flite kal16 and kal, the
+      // same speaker in festival's kal_diphone) and ked (festival). All three are men; the
+      // frequency shift (voices.h) makes some sound like smaller speakers.
+      recorded("fl-awb", kFl, "en-gb-scotland", "awb", M, 50, 50, 175, 1.0, kTr),
+      recorded("fl-awb-up", kFl, "en-gb-scotland", "awb", F, 62, 60, 165, 1.16, kTr),
+      recorded("fl-kal16", kFl, "en-us", "kal16", M, 50, 50, 175, 1.0, kTr),
+      recorded("fl-kal16-low", kFl, "en-us", "kal16", M, 44, 40, 185, 0.94, kTr),
+      recorded("fl-kal", kFl, "en-us", "kal", M, 52, 55, 160, 1.0, kTr),
+      recorded("fe-kal", kFe, "en-us", "kal_diphone", M, 50, 50, 175, 1.0, kTr),
+      recorded("fe-kal-up", kFe, "en-us", "kal_diphone", F, 60, 60, 155, 1.14, kTr),
+      recorded("fe-ked", kFe, "en-us", "ked_diphone", M, 50, 50, 175, 1.0, kTr),
+      recorded("fe-ked-up", kFe, "en-us", "ked_diphone", F, 64, 45, 185, 1.18, kTr),
+      // VAL: TRAIN speakers with settings no TRAIN voice has.
+      recorded("val-fl-awb", kFl, "en-gb-scotland", "awb", M, 44, 45, 185, 0.97, kVa),
+      recorded("val-fe-ked", kFe, "en-us", "ked_diphone", M, 55, 55, 165, 1.05, kVa),
+      // TEST: speakers no TRAIN or VAL voice has (rms, and slt in both engines).
+      recorded("test-fl-rms", kFl, "en-us", "rms", M, 50, 50, 175, 1.0, kTe),
+      recorded("test-fl-slt", kFl, "en-us", "slt", F, 50, 50, 170, 1.0, kTe),
+      recorded("test-fe-slt", kFe, "en-us", "cmu_us_slt_arctic_hts", F, 50, 50, 175, 1.0, kTe),
   };
 }
 
@@ -111,7 +143,8 @@ const std::vector<Variant>& training_variants() {
 Voice personal_voice(const Voice& base, uint64_t seed) {
   uint64_t state = seed ^ 0x70e250a1u;
   Voice v = base;
-  if (!base.breathy) {
+  const bool espeak = base.engine == Engine::kEspeak;
+  if (espeak && !base.breathy) {
     std::vector<const Variant*> pool;
     for (const Variant& var : training_variants()) {
       if (var.gender == base.gender) pool.push_back(&var);
@@ -122,7 +155,11 @@ Voice personal_voice(const Voice& base, uint64_t seed) {
   v.range = std::clamp(base.range + uniform_int(state, -15, 15), 0, 99);
   const int step = std::max(1, base.rate_wpm * 15 / 100);
   v.rate_wpm = std::clamp(base.rate_wpm + uniform_int(state, -step, step), 80, 450);
-  v.name = base.name + "~" + v.variant;
+  if (!espeak) {
+    // A recorded speaker keeps its speaker; the shift moves by up to ±8 % (in 1 % steps).
+    v.shift = std::clamp(std::round(base.shift * (100 + uniform_int(state, -8, 8))) / 100.0,
+                         0.85, 1.20);
+  }
   // Another split's settings exactly: move the pitch (the test variants are never drawn, so
   // only a VAL voice can be met, and only when its variant was drawn).
   for (bool clash = true; clash;) {
@@ -133,6 +170,13 @@ Voice personal_voice(const Voice& base, uint64_t seed) {
         clash = true;
       }
     }
+  }
+  if (espeak) {
+    v.name = base.name + "~" + v.variant;
+  } else {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "~p%d-s%.2f", v.pitch, v.shift);
+    v.name = base.name + buf;
   }
   return v;
 }

@@ -18,9 +18,11 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "mt/core/error.h"
 #include "mt/facekit/face_model.h"
+#include "mt/talker/voices.h"
 
 namespace mt::talker {
 
@@ -39,6 +41,9 @@ struct DatasetOptions {
   // takes a bank voice as it is (16 training voices; the data of the first shipped model).
   // VAL and TEST people always take bank voices.
   bool personal_voices = true;
+  // The speech engines whose voices people take (speech_engine.h); the bank's voices of other
+  // engines are left out of every split. Every engine named must be installed.
+  std::vector<Engine> engines = {Engine::kEspeak, Engine::kFlite, Engine::kFestival};
 };
 
 struct DatasetProgress {
@@ -62,6 +67,8 @@ struct SequenceData {
   std::string audio_path;          // dir/audio.wav
   std::string text;
   std::string voice;               // meta.json's voice name ("" when it names none)
+  std::string engine;              // its engine ("espeak-ng" when meta.json names none: the
+                                   // datasets made before there were other engines)
   facekit::Topology topology = facekit::Topology::kNarrow;  // from the dataset's dataset.json
   uint32_t frames = 0;
   uint32_t channels = 0;           // blendshapes per frame (53)

@@ -70,7 +70,9 @@ struct Voice {
 // kInvalidArgument naming the voice. Does not ask the engine (speech_engine.h does that).
 Status validate_voice(const Voice& voice);
 
-// The whole bank (25 voices: 16 train, 4 val, 5 test, in a fixed order; names unique).
+// The whole bank (39 voices in a fixed order, names unique): 25 of espeak-ng (16 train, 4 val,
+// 5 test), then 14 of recorded speakers (9 train: flite awb, kal16, kal and festival kal, ked;
+// 2 val; 3 test: flite rms and slt, festival slt, speakers no train or val voice has).
 const std::vector<Voice>& voice_bank();
 // The voices assigned to `split` (see the split rule above), in bank order.
 std::vector<Voice> voices_for_split(Split split);
@@ -92,12 +94,15 @@ const std::vector<Variant>& training_variants();
 
 // A training person's own voice (why: 16 bank voices were too few; a model trained on them
 // followed unseen voices' lips badly, models/MODEL.md "Known limits"). From `base`, a TRAIN
-// voice of the bank, it keeps the accent (language) and word gap; it takes a variant of the
-// same gender from training_variants() (a breathy base keeps its variant), and moves pitch by
-// up to ±12, range by up to ±15 and rate by up to ±15 %, all drawn from `seed` alone. Its
+// voice of the bank, it keeps the engine, accent (language) and word gap; an espeak-ng voice
+// takes a variant of the same gender from training_variants() (a breathy base keeps its
+// variant), a recorded speaker's voice keeps its speaker and moves its shift by up to ±8 %;
+// both move pitch by up to ±12, range by up to ±15 and rate by up to ±15 %, all drawn from
+// `seed` alone. Its
 // (language, variant, pitch, range, rate, word gap) is never a VAL or TEST voice's (on such a
 // clash the pitch goes up by one more, until it is none). Its name
-// is base.name + "~" + variant, e.g. "us-m1~Alex"; find_voice does not know it.
+// is base.name + "~" + variant, e.g. "us-m1~Alex", or for a recorded speaker base.name +
+// "~p<pitch>-s<shift>", e.g. "fl-awb~p47-s1.03"; find_voice does not know it.
 Voice personal_voice(const Voice& base, uint64_t seed);
 
 }  // namespace mt::talker
