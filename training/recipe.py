@@ -7,11 +7,12 @@ and int8 of the model and of the baseline) -> evaluation.
 
 Without --data the dataset is generated first with the C++ generator (issue 3):
   build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
-      --test-identities N --sentences-per-identity M --seed S [--bank-voices]
+      --test-identities N --sentences-per-identity M --seed S --engines E [--bank-voices]
 With --step2-people N (default per config, STEP2_PEOPLE) N more people for step 2 alone:
   build/bin/meshtalk dataset --out RUN/dataset_step2 --train-identities N --val-identities 0
-      --test-identities 0 --sentences-per-identity M --seed S+1 [--bank-voices]
-with M, S and the voices the dataset's own (read from its dataset.json): other people, drawn
+      --test-identities 0 --sentences-per-identity M --seed S+1 --engines E [--bank-voices]
+with M, S, E and the voices the dataset's own (read from its dataset.json; E: --engines, by
+default ENGINES of the config): other people, drawn
 from another seed; the generator keeps the train split's sentences and voices apart from the
 test split's whatever the seed. With them, --step1-more-iters N (default per config,
 STEP1_MORE_ITERS) fine-tunes the finished step 1 (then in RUN/step1_first/) on both datasets
@@ -46,13 +47,16 @@ STEP2_PEOPLE = {"tiny": 0, "default": 300}
 # Iterations of step 1 fine-tuned on those people too (--step1-more-iters): more voices for the
 # audio encoder, from the finished step 1 (a cheaper way there than step 1 from scratch on all).
 STEP1_MORE_ITERS = {"tiny": 0, "default": 3000}
+# The speech engines whose voices the people take (meshtalk dataset --engines), per config:
+# the tiny models of the tests stay with espeak-ng, the fastest and always installed.
+ENGINES = {"tiny": "espeak-ng", "default": "espeak-ng,flite,festival"}
 
 
-def dataset_command(exe, out, sizes, seed: int, bank_voices: bool):
+def dataset_command(exe, out, sizes, seed: int, bank_voices: bool, engines: str):
     """The generator's command line for identities train/val/test and sentences `sizes`."""
     cmd = [str(exe), "dataset", "--out", str(out), "--train-identities", str(sizes[0]),
            "--val-identities", str(sizes[1]), "--test-identities", str(sizes[2]),
-           "--sentences-per-identity", str(sizes[3]), "--seed", str(seed)]
+           "--sentences-per-identity", str(sizes[3]), "--seed", str(seed), "--engines", engines]
     return cmd + (["--bank-voices"] if bank_voices else [])
 
 
@@ -85,6 +89,9 @@ def main(argv=None):
     p.add_argument("--bank-voices", action="store_true",
                    help="generate the dataset with `meshtalk dataset --bank-voices` (training "
                         "people in the bank's 16 voices, as for the first shipped model)")
+    p.add_argument("--engines", default=None, metavar="LIST",
+                   help="speech engines of the generated datasets (meshtalk dataset --engines; "
+                        "default: espeak-ng,flite,festival, the tiny config espeak-ng)")
     p.add_argument("--facekit", default=None)
     p.add_argument("--device", default=None, choices=["cpu", "cuda"])
     p.add_argument("--no-baseline", action="store_true")
@@ -160,6 +167,7 @@ def main(argv=None):
             print(f"recipe: stage {name} failed (exit {rc})", file=sys.stderr)
             sys.exit(rc)
 
+    engines = args.engines or ENGINES.get(cfg.name, ENGINES["default"])
     data = args.data
     if data is None:
         data = str(out / "dataset")
@@ -172,7 +180,7 @@ def main(argv=None):
                 print(f"error: {exe}: dataset generator not built (build the C++ tree or pass "
                       f"--data DIR)", file=sys.stderr)
                 return 2
-            cmd = dataset_command(exe, data, sizes, args.seed, args.bank_voices)
+            cmd = dataset_command(exe, data, sizes, args.seed, args.bank_voices, engines)
             print("recipe:", " ".join(cmd))
             stage("dataset", lambda: call(cmd, env=env))
 
@@ -211,12 +219,13 @@ def main(argv=None):
             # The dataset's own seed + 1, whichever made it: with its seed, the new people
             # would be the dataset's own (person n of every split has the seed's n-th face).
             sentences = DATASET_SIZES.get(cfg.name, DATASET_SIZES["default"])[3]
-            seed, bank = args.seed, args.bank_voices
+            seed, bank, eng = args.seed, args.bank_voices, engines
             try:
                 info = json.loads((Path(data) / "dataset.json").read_text())
                 sentences = int(info["options"]["sentences_per_identity"])
                 seed = int(info["seed"])
                 bank = info["options"]["voices"] == "bank"
+                eng = ",".join(info["options"].get("engines", ["espeak-ng"]))
             except (OSError, ValueError, KeyError, TypeError):
                 pass
             exe = Path(args.meshtalk)
@@ -224,7 +233,7 @@ def main(argv=None):
                 print(f"error: {exe}: dataset generator not built (needed for --step2-people "
                       f"{people}; 0 skips it)", file=sys.stderr)
                 return 2
-            cmd = dataset_command(exe, more_dir, (people, 0, 0, sentences), seed + 1, bank)
+            cmd = dataset_command(exe, more_dir, (people, 0, 0, sentences), seed + 1, bank, eng)
             print("recipe:", " ".join(cmd))
             stage("dataset_step2", lambda: call(cmd, env=env))
 
