@@ -117,6 +117,46 @@ class TrainConfig:
                                       # (mel.augment_log_mel; 0: off); the test voices'
                                       # speakers are unseen, and 16 voices were too few
     aug_gain_db: float = 6.0          # and a level change drawn from U[-6, 6] dB (0: off)
+    # Waveform augmentation (augment.py; data.SegmentSampler, and step 2's ctx_aug_variants
+    # without speed): per training segment the audio window is degraded as a headset
+    # microphone in a room would, then its log-mel computed (the mel warp and gain above
+    # compose on top). Each effect fires with its probability; ranges are [low, high]
+    # uniform unless said. Validation, evaluation and step 2's clean codes never see it.
+    aug_wave: bool = True             # the one switch: false gives exactly the batches of
+                                      # the mel-only augmentation (no value is drawn)
+    aug_p_clean: float = 0.2          # a segment gets no waveform effect at all (so training
+                                      # keeps seeing clean audio); else each effect below
+    aug_p_noise: float = 0.5          # additive noise ...
+    aug_snr_db: List[float] = field(default_factory=lambda: [5.0, 40.0])
+                                      # ... at this SNR against the utterance's active level
+    aug_noise_mix: List[float] = field(default_factory=lambda: [1.0, 1.0, 2.0])
+                                      # relative odds of white, pink, babble
+    aug_babble_talkers: List[int] = field(default_factory=lambda: [3, 6])
+                                      # babble: this many other training utterances summed
+                                      # (other people's when there are), random offsets
+    aug_p_reverb: float = 0.4         # a synthetic room (augment.reverb_ir) ...
+    aug_rt60: List[float] = field(default_factory=lambda: [0.1, 0.8])   # ... RT60 s
+    aug_drr_db: List[float] = field(default_factory=lambda: [0.0, 15.0])
+                                      # ... direct-to-reverberant ratio (a headset's mouth is
+                                      # near: mostly direct sound)
+    aug_p_telephone: float = 0.1      # band 300-3400 Hz (ITU-T G.712); exclusive with ...
+    aug_p_wideband: float = 0.2       # ... a wide-band channel (Bluetooth mSBC, G.722):
+    aug_wideband_hz: List[float] = field(default_factory=lambda: [7000.0, 7800.0])
+                                      # low pass ending here, high pass at 50 Hz
+    aug_p_eq: float = 0.4             # microphone colour: half the time a spectral tilt ...
+    aug_tilt_db_oct: float = 3.0      # ... of U[-3, 3] dB/octave around 1 kHz, else a peak
+    aug_peak_db: float = 8.0          # or dip of U[-8, 8] dB (RBJ peaking EQ) ...
+    aug_peak_hz: List[float] = field(default_factory=lambda: [200.0, 5000.0])
+                                      # ... centred log-uniformly in this range ...
+    aug_peak_q: List[float] = field(default_factory=lambda: [0.7, 2.5])   # ... with this Q
+    aug_p_clip: float = 0.1           # clipping at U[1, 6] dB below the segment's peak
+    aug_clip_db: List[float] = field(default_factory=lambda: [1.0, 6.0])
+    aug_p_level: float = 0.5          # a level change of U[-12, 12] dB
+    aug_level_db: float = 12.0
+    aug_p_speed: float = 0.3          # speed perturbation (resampling: tempo and pitch) by
+    aug_speed: List[float] = field(default_factory=lambda: [0.9, 1.1])
+                                      # a factor in this range; the target meshes are
+                                      # resampled to match (data.SegmentSampler)
     val_every: int = 500
     ckpt_every: int = 500
     val_batches: int = 8

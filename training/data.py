@@ -4,7 +4,9 @@ per person), and batch composition of meshes from the face model on the fly.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -14,6 +16,8 @@ import torch
 
 from . import DATASET_FORMAT_VERSION
 from .config import Config, MelConfig
+from .augment import (POSTROLL, active_power, apply_plan, check_config, draw_plan,
+                      speed_resample)
 from .facemodel import FaceModel
 from .mel import augment_log_mel, log_mel, read_wav, silence_value, visual_to_mel
 
@@ -51,6 +55,10 @@ class Sequence:
     weights: torch.Tensor     # [T, 53]
     mel: torch.Tensor         # [M, n_mels]
     frames: int
+    audio: Optional[np.ndarray] = None   # [N] int16 samples, only with keep_audio (a
+                                         # dataset's waveforms are 2 bytes a sample: 5,400
+                                         # sequences of ~3 s take ~0.5 GB)
+    speech_power: float = 0.0            # augment.active_power of the audio (float scale)
 
 
 def load_masks(root: Path, vertex_count: int) -> Dict[str, torch.Tensor]:
@@ -71,11 +79,13 @@ def load_masks(root: Path, vertex_count: int) -> Dict[str, torch.Tensor]:
 
 
 class Dataset:
-    """One split of a dataset, fully cached in memory (it is small: weights and mel)."""
+    """One split of a dataset, fully cached in memory (it is small: weights and mel; with
+    keep_audio also each sequence's waveform as int16, which the waveform augmentation of
+    the training sampler needs)."""
 
     def __init__(self, root, split: Optional[str], cfg: Config,
                  face: Optional[FaceModel] = None, facekit: Optional[str] = None,
-                 progress: bool = False):
+                 progress: bool = False, keep_audio: bool = False):
         root, implied = split_root(root)
         split = split or implied
         if split is None:
@@ -113,6 +123,7 @@ class Dataset:
             raise DatasetError(f"{info_path}: no split '{split}'")
         self.mel_cfg = cfg.mel
         self.fps = cfg.model.fps
+        self.keep_audio = keep_audio
         it = seq_names
         if progress:
             from tqdm import tqdm
@@ -154,8 +165,26 @@ class Dataset:
         if ident.ndim != 1 or ident.size == 0 or ident.size > self.face.identities.shape[0]:
             raise DatasetError(f"{path / 'meta.json'}: 'identity' must be a list of at most "
                                f"{self.face.identities.shape[0]} coefficients")
+        audio, power = None, 0.0
+        if self.keep_audio:
+            audio = np.round(samples * 32768.0).astype(np.int16)   # exact: samples = int/32768
+            power = active_power(samples, rate)
         return Sequence(path.name, path, int(meta.get("identity_id", -1)), ident,
-                        torch.from_numpy(weights.copy()), log_mel(samples, self.mel_cfg), t)
+                        torch.from_numpy(weights.copy()), log_mel(samples, self.mel_cfg), t,
+                        audio, power)
+
+    def ensure_audio(self) -> None:
+        """Reads the waveform of every sequence loaded without it (keep_audio false)."""
+        for k, s in enumerate(self.sequences):
+            if s.audio is None:
+                apath = s.path / "audio.wav"
+                try:
+                    samples, rate = read_wav(apath)
+                except (ValueError, FileNotFoundError) as e:
+                    raise DatasetError(f"{apath}: {e}") from e
+                self.sequences[k] = dataclasses.replace(
+                    s, audio=np.round(samples * 32768.0).astype(np.int16),
+                    speech_power=active_power(samples, rate))
 
     # -- meshes -------------------------------------------------------------------------
     def template(self, i: int) -> torch.Tensor:
@@ -169,6 +198,18 @@ class Dataset:
     def meshes(self, i: int, t0: int = 0, t1: Optional[int] = None) -> torch.Tensor:
         s = self.sequences[i]
         return self.face.compose(self.template(i), s.weights[t0:t1])
+
+    def meshes_at(self, i: int, frames: np.ndarray) -> torch.Tensor:
+        """Meshes of sequence i at fractional visual frames (float, within [0, T-1]): the
+        blendshape weights interpolated linearly between the neighbouring frames (a mesh is
+        linear in its weights, so this is the linear interpolation of the meshes)."""
+        s = self.sequences[i]
+        f = np.clip(np.asarray(frames, dtype=np.float64), 0.0, s.frames - 1)
+        lo = np.floor(f).astype(np.int64)
+        hi = np.minimum(lo + 1, s.frames - 1)
+        a = torch.from_numpy((f - lo).astype(np.float32))[:, None]
+        w = s.weights[torch.from_numpy(lo)] * (1 - a) + s.weights[torch.from_numpy(hi)] * a
+        return self.face.compose(self.template(i), w)
 
     def __len__(self):
         return len(self.sequences)
@@ -188,9 +229,8 @@ class Dataset:
                                    f"{self.root / 'masks.json'}")
         offset = 1 + max([s.identity_id for s in self.sequences] + [-1])
         for s in other.sequences:
-            self.sequences.append(Sequence(s.name, s.path, s.identity_id + offset
-                                           if s.identity_id >= 0 else -1, s.identity,
-                                           s.weights, s.mel, s.frames))
+            self.sequences.append(dataclasses.replace(
+                s, identity_id=s.identity_id + offset if s.identity_id >= 0 else -1))
 
 
 def padded_mel(mel: torch.Tensor, m0: int, length: int, cfg: MelConfig,
@@ -204,16 +244,56 @@ def padded_mel(mel: torch.Tensor, m0: int, length: int, cfg: MelConfig,
     return out
 
 
+def babble_sources(ds: Dataset, i: int, cache: Dict[int, List[np.ndarray]]
+                   ) -> List[np.ndarray]:
+    """The waveforms babble for sequence i is made of: every other person's sequences, or
+    every other sequence when the dataset has one person (cache: per person, reused)."""
+    seqs = ds.sequences
+    key = seqs[i].identity_id
+    if key in cache:
+        return cache[key]
+    other = [s.audio for s in seqs if s.identity_id != key] if key >= 0 else []
+    if not other:
+        return [s.audio for j, s in enumerate(seqs) if j != i]
+    cache[key] = other
+    return other
+
+
 class SegmentSampler:
     """Random training segments: meshes composed on the fly, the mel window each segment's
     audio encoder pass needs (one pass per segment, not per frame), templates once per
-    segment. With `augment`, each segment's audio gets its own vocal tract length and level
-    (cfg.train.aug_warp, aug_gain_db; mel.augment_log_mel), drawn from the same generator."""
+    segment.
+
+    With `augment`, each segment's audio is augmented with values drawn from the sampler's
+    generator (or the one passed to batch), in this order per segment:
+    1. waveform effects (cfg.train.aug_wave and aug_*; augment.draw_plan): a segment that
+       draws any gets the log-mel of its degraded audio window, computed from the
+       sequence's waveform (kept as int16, Dataset.ensure_audio), instead of rows of the
+       precomputed clean mel; with babble, the other talkers are other sequences of the
+       dataset (other people's where there are);
+    2. the mel-domain vocal tract length and level (cfg.train.aug_warp, aug_gain_db;
+       mel.augment_log_mel), on whichever mel step 1 gave.
+    With aug_wave false nothing is drawn for 1, so the batches are exactly those of the
+    mel-only augmentation.
+
+    Speed perturbation by a factor s keeps audio and meshes aligned by resampling both into
+    one sped-up world at the same 30 fps: its audio is y(n) = x(n s) (augment.speed_resample,
+    the original's time t is at t / s), and its visual frame u, shown at time u / 30, is the
+    original's fractional frame u s, whose mesh is the linear interpolation of the
+    neighbouring frames' weights (Dataset.meshes_at). The segment is frames u0 .. u0+seg-1 of
+    that world with u0 = round(t0 / s) (t0: the drawn start), kept inside the sequence;
+    its mel windows are then computed exactly as for clean audio (visual_to_mel of u), so
+    mel_end, the model's frame mapping and the segment length are unchanged. A sequence
+    too short for the segment at that speed is not sped up. (The alternative, meshes at
+    the original frames and the audio windows at scaled times, would feed the model visual
+    frames 1/(30 s) apart, which it never sees at inference.)"""
 
     def __init__(self, ds: Dataset, cfg: Config, seed: int, rank: int = 0, world: int = 1,
                  augment: bool = False):
         self.ds, self.cfg = ds, cfg
-        self.augment = augment and (cfg.train.aug_warp > 0 or cfg.train.aug_gain_db > 0)
+        t = cfg.train
+        self.wave = augment and bool(t.aug_wave)
+        self.augment = augment and (t.aug_warp > 0 or t.aug_gain_db > 0 or self.wave)
         self.seg = cfg.train.segment
         self.ok = [i for i, s in enumerate(ds.sequences) if s.frames >= self.seg]
         if not self.ok:
@@ -222,6 +302,10 @@ class SegmentSampler:
         m = cfg.model
         self.ctx = audio_context_frames(cfg)
         self.window = audio_window_frames(cfg)
+        self._babble: Dict[int, List[np.ndarray]] = {}
+        if self.wave:
+            check_config(t)
+            ds.ensure_audio()
 
     def batch(self, batch: int, rng: Optional[np.random.Generator] = None):
         rng = rng or self.rng
@@ -229,25 +313,72 @@ class SegmentSampler:
         return self.make(idx, [int(rng.integers(0, self.ds.sequences[i].frames - self.seg + 1))
                                for i in idx], rng if self.augment else None)
 
+    def babble_sources(self, i: int) -> List[np.ndarray]:
+        return babble_sources(self.ds, i, self._babble)
+
+    def _wave_segment(self, i: int, t0: int, plan, tt: torch.Tensor):
+        """(mel window, mel frames of visual frames, meshes) of the segment of sequence i
+        from visual frame t0 with the waveform effects of `plan` (see the class)."""
+        s, cm = self.ds.sequences[i], self.cfg.mel
+        speed = plan.speed
+        u0 = t0
+        if speed != 1.0:
+            u_max = int(math.floor((s.frames - 1) / speed)) - (self.seg - 1)
+            if u_max < 0:
+                speed = 1.0
+            else:
+                u0 = min(max(int(round(t0 / speed)), 0), u_max)
+        m = visual_to_mel(tt + u0, self.cfg.model.fps, cm)
+        m0 = int(m[0])
+        length = int(m[-1]) - m0 + self.window
+        # Samples whose log_mel frames 3 .. are mel rows m0 - ctx ...: log_mel's frame k is
+        # centred on its input's sample hop * k, so the input starts 3 hops (> half a
+        # window) before the first row's centre and every kept frame sees real samples.
+        a = cm.hop * (m0 - self.ctx) - 3 * cm.hop
+        n = cm.hop * (length + 2) + cm.win_length // 2
+        pre = plan.preroll(cm.sample_rate)
+        total = pre + n + POSTROLL
+        if speed != 1.0:
+            src = speed_resample(s.audio, speed, a - pre, total)
+        else:
+            src = np.zeros(total, dtype=np.float32)
+            lo, hi = max(a - pre, 0), min(a - pre + total, s.audio.shape[0])
+            if hi > lo:
+                src[lo - (a - pre): hi - (a - pre)] = s.audio[lo:hi] / np.float32(32768.0)
+        babble = self.babble_sources(i) if plan.noise == "babble" else ()
+        y = apply_plan(plan, src, babble, s.speech_power, cm.sample_rate)[pre: pre + n]
+        x = log_mel(y, cm)[3:]
+        meshes = (self.ds.meshes(i, u0, u0 + self.seg) if speed == 1.0 else
+                  self.ds.meshes_at(i, (tt.numpy() + u0) * speed))
+        return x, m, meshes
+
     def make(self, idx, starts, augment_rng: Optional[np.random.Generator] = None):
         """The segments of sequences `idx` from visual frames `starts`; with `augment_rng`,
-        each segment's mel augmented (see the class)."""
+        each segment's audio augmented (see the class)."""
         fps = self.cfg.model.fps
         mels, ends, meshes, temps = [], [], [], []
         tt = torch.arange(self.seg)
+        t = self.cfg.train
         for i, t0 in zip(idx, starts):
-            m = visual_to_mel(tt + t0, fps, self.cfg.mel)
-            m0 = int(m[0])
-            length = int(m[-1]) - m0 + self.window
-            x = padded_mel(self.ds.sequences[i].mel, m0, length, self.cfg.mel, self.ctx)
-            if augment_rng is not None:
-                t = self.cfg.train
+            plan = None
+            if augment_rng is not None and self.wave:
+                plan = draw_plan(augment_rng, t, babble_ok=len(self.ds.sequences) > 1)
+            if plan is not None:
+                x, m, mesh = self._wave_segment(int(i), int(t0), plan, tt)
+                m0 = int(m[0])
+            else:
+                m = visual_to_mel(tt + t0, fps, self.cfg.mel)
+                m0 = int(m[0])
+                length = int(m[-1]) - m0 + self.window
+                x = padded_mel(self.ds.sequences[i].mel, m0, length, self.cfg.mel, self.ctx)
+                mesh = self.ds.meshes(i, t0, t0 + self.seg)
+            if augment_rng is not None and (t.aug_warp > 0 or t.aug_gain_db > 0):
                 x = augment_log_mel(x, float(augment_rng.uniform(1 - t.aug_warp, 1 + t.aug_warp)),
                                     float(augment_rng.uniform(-t.aug_gain_db, t.aug_gain_db)),
                                     self.cfg.mel)
             mels.append(x)
             ends.append(m - m0 + self.window - 1)
-            meshes.append(self.ds.meshes(i, t0, t0 + self.seg))
+            meshes.append(mesh)
             temps.append(self.ds.template(i))
         lmax = max(x.shape[0] for x in mels)
         mel = torch.stack([torch.cat([x, torch.full((lmax - x.shape[0], x.shape[1]),

@@ -30,9 +30,10 @@ from torch import Tensor, nn
 from tqdm import tqdm
 
 from .config import Config, apply_overrides, get_config
-from .data import Dataset, SegmentSampler, sequence_mel, vertex_stats
+from .data import Dataset, SegmentSampler, babble_sources, sequence_mel, vertex_stats
 from .facemodel import FaceModel
-from .mel import augment_log_mel
+from .augment import POSTROLL, apply_plan, check_config, draw_plan
+from .mel import augment_log_mel, log_mel
 from .model import MeshTalk, RegressionBaseline, gumbel_softmax_st
 
 CKPT_MAGIC = "meshtalk-edge-checkpoint"
@@ -500,10 +501,15 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
         init_record = {"path": str(init_from), "iter": init["iter"], "data": init.get("data"),
                        "history": init.get("history", [])}
     face = FaceModel(facekit, cfg.model.vertex_count)
-    train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main)
+    # The waveforms stay in memory (int16) for the sampler's waveform augmentation, whose
+    # settings are checked before the minutes of loading.
+    keep = bool(cfg.train.aug_wave)
+    if keep:
+        check_config(cfg.train)
+    train_ds = Dataset(data, "train", cfg, face, progress=progress and env.main, keep_audio=keep)
     more = [data_description(train_ds)]
     for d in extra_data:
-        ds = Dataset(d, "train", cfg, face, progress=progress and env.main)
+        ds = Dataset(d, "train", cfg, face, progress=progress and env.main, keep_audio=keep)
         more.append(data_description(ds))
         train_ds.join(ds)
     val_ds = Dataset(data, "val", cfg, face, progress=progress and env.main)
@@ -574,13 +580,20 @@ def encode_dataset(model: MeshTalk, ds: Dataset, cfg: Config, progress=True
 @torch.no_grad()
 def augmented_audio_codes(model: MeshTalk, ds: Dataset, cfg: Config, variant: int,
                           progress=True, first: int = 0) -> List[Tensor]:
-    """Audio codes [T, A] of every sequence of ds with its audio augmented as in step 1
-    (mel.augment_log_mel, cfg.train.aug_warp and aug_gain_db). The vocal tract factor and the
-    level of sequence i in variant k are drawn from generator [seed + 3, k, first + i],
-    whichever rank or process encodes it (`first`: the number of ds's first sequence among
-    all of step 2's training sets)."""
+    """Audio codes [T, A] of every sequence of ds with its audio augmented as in step 1:
+    the waveform effects of cfg.train.aug_wave (augment.draw_plan and apply_plan on the
+    whole sequence, without speed, which would change the frame count the codes to predict
+    are aligned with; babble from ds's other sequences), then mel.augment_log_mel
+    (aug_warp, aug_gain_db). The values of sequence i in variant k are drawn from generator
+    [seed + 3, k, first + i], whichever rank or process encodes it (`first`: the number of
+    ds's first sequence among all of step 2's training sets); the vocal tract factor and
+    level first, so that with aug_wave false the codes are those of the mel-only variants."""
     model.eval()
     t = cfg.train
+    if t.aug_wave:
+        check_config(t)
+        ds.ensure_audio()
+    voices: Dict = {}
     out = []
     for i in tqdm(range(len(ds)), desc=f"encode {ds.split} audio variant {variant}",
                   disable=not progress, leave=False):
@@ -588,7 +601,17 @@ def augmented_audio_codes(model: MeshTalk, ds: Dataset, cfg: Config, variant: in
         alpha = float(r.uniform(1 - t.aug_warp, 1 + t.aug_warp))
         gain = float(r.uniform(-t.aug_gain_db, t.aug_gain_db))
         s = ds.sequences[i]
-        out.append(model.audio_codes(augment_log_mel(s.mel, alpha, gain, cfg.mel), s.frames))
+        mel = s.mel
+        plan = draw_plan(r, t, allow_speed=False, babble_ok=len(ds) > 1)
+        if plan is not None:
+            x = s.audio.astype(np.float32) / 32768.0
+            pre = plan.preroll(cfg.mel.sample_rate)
+            y = apply_plan(plan, np.concatenate([np.zeros(pre, np.float32), x,
+                                                 np.zeros(POSTROLL, np.float32)]),
+                           babble_sources(ds, i, voices) if plan.noise == "babble" else (),
+                           s.speech_power, cfg.mel.sample_rate)[pre: pre + x.shape[0]]
+            mel = log_mel(y, cfg.mel)
+        out.append(model.audio_codes(augment_log_mel(mel, alpha, gain, cfg.mel), s.frames))
     return out
 
 

@@ -380,7 +380,8 @@ def test_training_segments_are_augmented_reproducibly_and_validation_ones_are_no
     assert torch.equal(a["mel"], b["mel"])
     assert torch.equal(a["meshes"], plain["meshes"])  # the same segments
     assert not torch.allclose(a["mel"], plain["mel"])
-    off = apply_overrides(cfg, ["train.aug_warp=0", "train.aug_gain_db=0"])
+    off = apply_overrides(cfg, ["train.aug_warp=0", "train.aug_gain_db=0",
+                                "train.aug_wave=false"])
     assert torch.equal(SegmentSampler(ds, off, 7, augment=True).batch(3)["mel"], plain["mel"])
 
 
