@@ -99,8 +99,6 @@ int cmd_animate(std::span<const std::string> argv) {
   auto audio = read_audio_16k(audio_path);
   if (!audio) return fail("animate", audio.error().message());
   if (Status st = make_folder(out); !st.ok()) return fail("animate", st.error().message());
-  auto animator = Animator::create(loaded->model, loaded->templ.positions, {seed, argmax});
-  if (!animator) return fail("animate", animator.error().message());
   std::array<uint32_t, 68> landmarks{};
   if (!mouth.empty()) {
     auto dir = facekit::find_facekit_dir(facekit);
@@ -129,19 +127,12 @@ int cmd_animate(std::span<const std::string> argv) {
     ++written;
     progress.update(static_cast<size_t>(written));
   };
-  constexpr size_t kBlock = 160;  // 10 ms, as the microphone delivers it
-  for (size_t i = 0; i < audio->size() && write_status.ok(); i += kBlock) {
-    if (stop_requested()) {
-      progress.abort();
-      return fail("animate", "interrupted after " + std::to_string(written) + " frames");
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto block = std::span<const float>(*audio).subspan(i, std::min(kBlock, audio->size() - i));
-    Status st = (*animator)->push(block, 0, sink);
-    compute_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!st.ok()) return fail("animate", st.error().message());
+  if (Status st = animate_streaming(loaded->model, loaded->templ.positions, *audio,
+                                    {seed, argmax}, sink, &compute_s);
+      !st.ok()) {
+    progress.abort();
+    return fail("animate", st.error().message());
   }
-  if (Status st = (*animator)->finish(sink); !st.ok()) return fail("animate", st.error().message());
   if (!write_status.ok()) return fail("animate", write_status.error().message());
   const double seconds = static_cast<double>(audio->size()) / 16000.0;
   if (!video.empty() && render_video(out, video, audio_path) != 0)

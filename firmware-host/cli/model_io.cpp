@@ -1,5 +1,8 @@
 #include "model_io.h"
 
+#include <algorithm>
+#include <cctype>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +14,7 @@
 #include "mt/render/mesh_source.h"
 #include "mt/sim/wav_file.h"
 #include "mt/talker/dataset.h"
+#include "frame_stream.h"
 #include "progress.h"
 
 namespace mt::cli {
@@ -44,7 +48,26 @@ Expected<LoadedModel> load_model(const std::string& model_path, const std::strin
   return out;
 }
 
+namespace {
+
+// Headerless 16 kHz mono signed 16-bit little-endian.
+Expected<std::vector<float>> read_raw_s16le(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return make_error(Errc::kNotFound, path + ": cannot open");
+  std::vector<float> out;
+  unsigned char b[2];
+  while (in.read(reinterpret_cast<char*>(b), 2))
+    out.push_back(static_cast<float>(static_cast<int16_t>(b[0] | (b[1] << 8))) / 32768.0f);
+  if (out.empty()) return make_error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
+  return out;
+}
+
+}  // namespace
+
 Expected<std::vector<float>> read_audio_16k(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".raw") return read_raw_s16le(path);
   auto clip = sim::read_audio_file(path);
   if (!clip) return clip.error();
   if (clip->frames() == 0) return make_error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
@@ -52,6 +75,32 @@ Expected<std::vector<float>> read_audio_16k(const std::string& path) {
   auto mono = sim::convert_clip(*clip, 16000, 1);
   if (!mono) return mono.error().context(path);
   return std::move(mono->samples);
+}
+
+Status animate_streaming(const std::shared_ptr<const inference::Model>& model,
+                         std::span<const float> templ, std::span<const float> audio,
+                         const inference::AnimatorOptions& options,
+                         const inference::FrameCallback& on_frame, double* compute_s) {
+  auto animator = inference::Animator::create(model, templ, options);
+  if (!animator) return animator.error();
+  int64_t frames = 0;
+  const inference::FrameCallback count = [&](const inference::AnimatedFrame& f) {
+    ++frames;
+    on_frame(f);
+  };
+  double spent = 0;
+  constexpr size_t kBlock = 160;  // 10 ms, as the microphone delivers it
+  for (size_t i = 0; i < audio.size(); i += kBlock) {
+    if (stop_requested())
+      return make_error(Errc::kEndOfStream, "interrupted after " + std::to_string(frames) + " frames");
+    const auto t0 = std::chrono::steady_clock::now();
+    Status st = (*animator)->push(audio.subspan(i, std::min(kBlock, audio.size() - i)), 0, count);
+    spent += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    MT_RETURN_IF_ERROR(st);
+  }
+  MT_RETURN_IF_ERROR((*animator)->finish(count));
+  if (compute_s) *compute_s = spent;
+  return Status::Ok();
 }
 
 Status write_mesh_folder(const std::string& dir, std::span<const float> meshes,
@@ -135,6 +184,9 @@ Expected<EvalSplit> EvalSplit::open(const std::string& path, const std::string& 
   if (s.sequences_.empty())
     return make_error(Errc::kInvalidArgument, info_path + ": split '" + s.split_ + "' is empty");
   const std::string topology = info.value("topology", "narrow");
+  s.fps_ = info.value("fps", 30);
+  if (s.fps_ <= 0 || s.fps_ > 1000)
+    return make_error(Errc::kCorrupt, info_path + ": fps " + std::to_string(s.fps_) + " is not a frame rate");
   auto dir = facekit::find_facekit_dir(facekit_dir);
   if (!dir) return dir.error();
   auto face = facekit::FaceModel::load(
@@ -170,6 +222,7 @@ Expected<EvalSplit::Item> EvalSplit::load(size_t i) const {
   item.audio = std::move(*audio);
   item.frames = seq->frames;
   item.voice = seq->voice;
+  item.text = seq->text;
   const size_t stride = size_t{face_->vertex_count()} * 3;
   item.templ.resize(stride);
   MT_RETURN_IF_ERROR(face_->identity_face(seq->identity, item.templ));

@@ -11,6 +11,7 @@
 #include "mt/core/error.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/mesh_io.h"
+#include "mt/inference/animator.h"
 #include "mt/inference/model.h"
 
 namespace mt::cli {
@@ -29,9 +30,20 @@ struct LoadedModel {
 Expected<LoadedModel> load_model(const std::string& model_path, const std::string& template_path,
                                  const std::string& facekit_dir, int threads = 1);
 
-// Any WAV/FLAC/... that libsndfile reads, any rate and channel count → 16 kHz mono.
-// kInvalidArgument naming the file when it holds no sample.
+// Any WAV/FLAC/... that libsndfile reads, any rate and channel count → 16 kHz mono; a file
+// named *.raw is headerless 16 kHz mono s16le (the pocketsphinx convention). kInvalidArgument
+// naming the file when it holds no sample.
 Expected<std::vector<float>> read_audio_16k(const std::string& path);
+
+// `audio` (16 kHz mono) through a new streaming Animator of `model` on the face `templ` (V×3),
+// pushed in 10 ms blocks as the device's microphone delivers them, then finished: `on_frame`
+// gets every frame in order (animate, eval-real). `compute_s` (optional) receives the seconds
+// spent in the Animator. Errors: the Animator's; kEndOfStream "interrupted after N frames"
+// when a stop signal (install_stop_signals) arrives.
+Status animate_streaming(const std::shared_ptr<const inference::Model>& model,
+                         std::span<const float> templ, std::span<const float> audio,
+                         const inference::AnimatorOptions& options,
+                         const inference::FrameCallback& on_frame, double* compute_s = nullptr);
 
 // Writes T meshes (T×V×3) as DIR/frame_000000.<format>, ... with `triangles`, creating DIR.
 // `label` names the progress bar ("" for none).
@@ -54,6 +66,7 @@ class EvalSplit {
   const std::string& split() const { return split_; }
   const std::string& sequence_dir(size_t i) const { return sequences_[i]; }
   const facekit::FaceModel& face() const { return *face_; }
+  int fps() const { return fps_; }  // dataset.json's frame rate of the weights
   uint32_t vertex_count() const { return face_->vertex_count(); }
   // masks.json of the dataset.
   const std::vector<float>& upper_face() const { return upper_face_; }
@@ -66,6 +79,7 @@ class EvalSplit {
     std::vector<float> truth;     // T×V×3
     uint32_t frames = 0;
     std::string voice;            // the speaker's voice name (meta.json), "" if none
+    std::string text;             // what is said (meta.json)
   };
   Expected<Item> load(size_t i) const;
 
@@ -75,6 +89,7 @@ class EvalSplit {
   std::shared_ptr<facekit::FaceModel> face_;
   std::vector<float> upper_face_;
   std::vector<uint32_t> lips_;
+  int fps_ = 30;
 };
 
 }  // namespace mt::cli
