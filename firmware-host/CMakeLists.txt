@@ -45,11 +45,12 @@ add_executable(meshtalk
   cli/cmd_animate.cpp
   cli/mouth_plot.cpp
   cli/cmd_eval.cpp
+  cli/cmd_eval_real.cpp
   cli/cmd_bench_model.cpp)
 target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
                       mt::sim mt::hal_alsa mt::facekit mt::render mt::talker
                       mt::runtime mt::metrics mt::mel nlohmann_json::nlohmann_json
-                      mt::hostcommon mt::build_flags)
+                      mt::hostcommon mt::align mt::build_flags)
 set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 # GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
 # vectors (std::construct_at of VectorT); it is not in our code.

@@ -18,6 +18,7 @@ int cmd_animate(std::span<const std::string> args);
 int cmd_retarget(std::span<const std::string> args);
 int cmd_dub(std::span<const std::string> args);
 int cmd_eval(std::span<const std::string> args);
+int cmd_eval_real(std::span<const std::string> args);
 int cmd_quantcheck(std::span<const std::string> args);
 int cmd_bench_model(std::span<const std::string> args);
 

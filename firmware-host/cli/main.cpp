@@ -28,6 +28,7 @@ constexpr Command kCommands[] = {
     {"retarget", "carry a mesh sequence's motion over to another face (MeshTalk re-targeting)", mt::cli::cmd_retarget},
     {"dub", "re-animate a mesh sequence's mouth for new speech, keeping its upper face", mt::cli::cmd_dub},
     {"eval", "a model's metrics on a dataset split (lip error, upper-face motion, blinks, perplexity)", mt::cli::cmd_eval},
+    {"eval-real", "a lip check on real recordings: phones force-aligned (pocketsphinx), lips measured on them", mt::cli::cmd_eval_real},
     {"quantcheck", "how far an int8 model's meshes are from its float model's", mt::cli::cmd_quantcheck},
     {"bench", "measure the transport (bench shm) or a model on one thread (bench --model M)", mt::cli::cmd_bench},
 };

@@ -124,4 +124,67 @@ Status write_mouth_csv(const std::string& path, std::span<const double> opening,
   return Status::Ok();
 }
 
+Status write_phone_gap_plot(const std::string& path, const std::string& title,
+                            std::span<const double> gap, int fps,
+                            std::span<const inference::PhoneSpan> phones, double closed_mm) {
+  const size_t n = gap.size();
+  if (n == 0 || fps <= 0) return make_error(Errc::kInvalidArgument, path + ": no frame to plot");
+  double seconds = static_cast<double>(n) / fps;
+  for (const auto& p : phones) seconds = std::max(seconds, p.end_s);
+  const double top = std::max(closed_mm * 2, *std::max_element(gap.begin(), gap.end())) * 1.05;
+  // A taller plot than the mouth plot: a row of phone labels under the curve.
+  constexpr double kLabels = 34;
+  const double pw = kWidth - kLeft - kRight, ph = kHeight - kTop - kBottom - kLabels;
+  const auto x_of = [&](double t) { return kLeft + pw * t / std::max(seconds, 1e-9); };
+  const auto y_of = [&](double v) { return kTop + ph * (1.0 - std::clamp(v, 0.0, top) / top); };
+  std::ostringstream o;
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << kWidth << "\" height=\""
+    << kHeight << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
+    << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    << "<text x=\"" << kLeft << "\" y=\"20\" font-size=\"14\">" << escape(title) << "</text>\n";
+  // Phones: a band per bilabial, a boundary line per phone, labels in a row below.
+  o << "<g id=\"phones\">\n";
+  for (const auto& p : phones) {
+    if (p.phone == "sil") continue;
+    const bool bilabial = p.phone == "p" || p.phone == "b" || p.phone == "m";
+    const double x0 = x_of(p.start_s), x1 = x_of(p.end_s);
+    if (bilabial)
+      o << "<rect class=\"bilabial\" x=\"" << num(x0) << "\" y=\"" << kTop << "\" width=\""
+        << num(std::max(x1 - x0, 1.0)) << "\" height=\"" << ph << "\" fill=\"#fbb\"/>\n";
+    o << "<line x1=\"" << num(x0) << "\" y1=\"" << kTop << "\" x2=\"" << num(x0) << "\" y2=\""
+      << kTop + ph + kLabels << "\" stroke=\"#ddd\"/>\n"
+      << "<text class=\"phone\" x=\"" << num(0.5 * (x0 + x1)) << "\" y=\"" << kTop + ph + 22
+      << "\" text-anchor=\"middle\" font-size=\"11\" fill=\"" << (bilabial ? "#c00" : "#444")
+      << "\"" << (bilabial ? " font-weight=\"bold\"" : "") << ">" << escape(p.phone)
+      << "</text>\n";
+  }
+  o << "</g>\n";
+  // Axes and the threshold.
+  o << "<g fill=\"#333\">\n";
+  const double ts = tick_step(0, seconds, 10);
+  for (double t = 0; t <= seconds + 1e-9; t += ts)
+    o << "<text x=\"" << num(x_of(t)) << "\" y=\"" << kTop + ph + kLabels + 16
+      << "\" text-anchor=\"middle\">" << num(t) << "</text>\n";
+  o << "<text x=\"" << kLeft + pw / 2 << "\" y=\"" << kHeight - 8
+    << "\" text-anchor=\"middle\">time (s)</text>\n";
+  const double gs = tick_step(0, top, 5);
+  for (double v = 0; v <= top; v += gs)
+    o << "<text x=\"" << kLeft - 6 << "\" y=\"" << num(y_of(v) + 4) << "\" text-anchor=\"end\">"
+      << num(v) << "</text>\n";
+  o << "<text x=\"14\" y=\"" << kTop + ph / 2 << "\" transform=\"rotate(-90 14 " << kTop + ph / 2
+    << ")\" text-anchor=\"middle\">smallest inner-lip gap (mm)</text>\n</g>\n";
+  o << "<line id=\"threshold\" x1=\"" << kLeft << "\" y1=\"" << num(y_of(closed_mm)) << "\" x2=\""
+    << kLeft + pw << "\" y2=\"" << num(y_of(closed_mm))
+    << "\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>\n";
+  o << "<rect x=\"" << kLeft << "\" y=\"" << kTop << "\" width=\"" << pw << "\" height=\"" << ph
+    << "\" fill=\"none\" stroke=\"#333\"/>\n";
+  o << "<polyline id=\"gap\" fill=\"none\" stroke=\"#036\" stroke-width=\"1.5\" points=\"";
+  for (size_t i = 0; i < n; ++i)
+    o << (i ? " " : "") << num(x_of(static_cast<double>(i) / fps)) << "," << num(y_of(gap[i]));
+  o << "\"/>\n</svg>\n";
+  Status st = write_file_atomically(path, o.str());
+  if (!st.ok()) return Error(st.error()).context("writing the lip plot " + path);
+  return Status::Ok();
+}
+
 }  // namespace mt::cli

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "mt/core/error.h"
+#include "mt/inference/metrics.h"
 
 namespace mt::cli {
 
@@ -19,5 +20,12 @@ Status write_mouth_plot(const std::string& path, const std::string& title,
 // frame,time_s,mouth_mm,loudness_db, one line per frame.
 Status write_mouth_csv(const std::string& path, std::span<const double> opening_mm,
                        std::span<const double> loudness_db, int fps);
+
+// `meshtalk eval-real --plot`: the smallest inner-lip gap (mm) per frame (1/fps each) with the
+// aligned phones marked along the time axis: a label per phone, /p b m/ shaded in red, and
+// the closure threshold `closed_mm` as a dashed line. kIoError naming the file.
+Status write_phone_gap_plot(const std::string& path, const std::string& title,
+                            std::span<const double> gap_mm, int fps,
+                            std::span<const inference::PhoneSpan> phones, double closed_mm);
 
 }  // namespace mt::cli

@@ -45,3 +45,15 @@ target_compile_definitions(runtime_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MO
                            MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(runtime_cli_test meshtalk)
 mt_slow_when_sanitized(make_test_models)
+
+# meshtalk eval-real (pocketsphinx alignment, the model through the streaming runtime, the
+# lips measured on the phones) on the tiny models and dataset.
+mt_add_gtest(eval_real_cli_test
+  SOURCES eval_real_cli_test.cpp
+  LIBS mt::metrics mt::facekit mt::talker nlohmann_json::nlohmann_json
+  LABELS integration
+  FIXTURES test_models
+  RUN_SERIAL TORCH)
+target_compile_definitions(eval_real_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+                           MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
+add_dependencies(eval_real_cli_test meshtalk)

@@ -115,6 +115,7 @@ struct Aligner::Impl {
   AlignerOptions options;
   DecoderPtr ps;
   int frame_rate = 100;
+  double frame_offset_s = 0;  // a frame boundary in time: k / frame_rate + this
   std::map<std::string, PhoneKey> phone_words;  // every phone word added so far
 };
 
@@ -157,6 +158,10 @@ Expected<std::unique_ptr<Aligner>> Aligner::create(const AlignerOptions& options
                                            " (run with --verbose to see its log)");
   impl->frame_rate = cmd_ln_int32_r(config.get(), "-frate");
   if (impl->frame_rate <= 0) impl->frame_rate = 100;
+  // Frame k analyses the window [k / frate, k / frate + wlen): its centre lies half a window
+  // in, and the boundary between two frames half-way between their centres.
+  const double wlen = cmd_ln_float32_r(config.get(), "-wlen");
+  impl->frame_offset_s = std::max(0.0, 0.5 * (wlen - 1.0 / impl->frame_rate));
   return std::unique_ptr<Aligner>(new Aligner(std::move(impl)));
 }
 
@@ -258,8 +263,8 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
     const std::string name = ps_seg_word(seg.get());
     seg.reset(ps_seg_next(seg.release()));  // frees the iterator at the end
     AlignedPhone ph;
-    ph.start_s = sf * frame_s;
-    ph.end_s = std::min(audio_s, (ef + 1) * frame_s);
+    ph.start_s = sf == 0 ? 0.0 : std::min(audio_s, sf * frame_s + impl_->frame_offset_s);
+    ph.end_s = std::min(audio_s, (ef + 1) * frame_s + impl_->frame_offset_s);
     if (name == kSilence) {
       ph.phone = "sil";
     } else {

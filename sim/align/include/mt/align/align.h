@@ -28,7 +28,10 @@
 // process-wide log destination, so create them from one thread.
 //
 // Limits: the alignment is forced. A transcript that does not match the speech still gets a
-// path (with odd durations); the aligner cannot tell. Times are quantised to 10 ms frames.
+// path (with odd durations); the aligner cannot tell. Times are quantised to 10 ms frames
+// (placed half-way between the centres of the analysis windows on either side). Every phone
+// lasts at least 3 frames (the acoustic model's HMMs have 3 states): speech the model hears
+// badly (a whisper, a synthetic voice) can be pushed into a pause and squeezed.
 #pragma once
 
 #include <memory>
