@@ -19,6 +19,7 @@
 #include "mt/core/log.h"
 #include "mt/core/posix.h"
 #include "mt/talker/phonemes.h"
+#include "stop_closure.h"
 
 namespace mt::talker {
 namespace {
@@ -240,34 +241,6 @@ bool is_regular_file(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
 
-// RMS of 16-bit samples [begin, end), as a fraction of full scale.
-double rms(const std::vector<short>& s, int64_t begin, int64_t end) {
-  double acc = 0.0;
-  for (int64_t i = begin; i < end; ++i) acc += static_cast<double>(s[i]) * s[i];
-  return end > begin ? std::sqrt(acc / static_cast<double>(end - begin)) / 32768.0 : 0.0;
-}
-
-// Start (seconds) of the closure silence before a voiceless stop released at `release_s`, or
-// release_s when there is none; never before `lower_s`. Speech.h, "How the timings relate".
-double closure_start(const std::vector<short>& s22, double release_s, double lower_s) {
-  constexpr int64_t kFrame = kEspeakSampleRate / 1000;  // 1 ms
-  constexpr double kSilent = 100.0 / 32768.0;           // about -50 dBFS
-  constexpr double kMaxClosure = 0.100;
-  constexpr double kMinClosure = 0.010;
-  const auto total = static_cast<int64_t>(s22.size());
-  int64_t pos = std::min<int64_t>(std::llround(release_s * kEspeakSampleRate), total);
-  const int64_t lower = std::max<int64_t>(
-      0, std::llround(std::max(lower_s, release_s - kMaxClosure) * kEspeakSampleRate));
-  // The burst may start a few samples before the reported millisecond.
-  for (int k = 0; k < 3 && pos - kFrame >= lower && rms(s22, pos - kFrame, pos) >= kSilent; ++k) {
-    pos -= kFrame;
-  }
-  const int64_t run_end = pos;
-  while (pos - kFrame >= lower && rms(s22, pos - kFrame, pos) < kSilent) pos -= kFrame;
-  if (static_cast<double>(run_end - pos) < kMinClosure * kEspeakSampleRate) return release_s;
-  return static_cast<double>(pos) / kEspeakSampleRate;
-}
-
 // Stress marks from espeak_TextToPhonemes(): "'" primary and "," secondary stand before the
 // vowel they belong to. Walks the string alongside the synthesised phonemes; a symbol that
 // cannot be found nearby (rare: synthesis-time allophones) keeps stress 0.
@@ -357,7 +330,8 @@ std::vector<Phoneme> build_phonemes(const RawResult& r, double duration_s) {
   for (std::size_t i = 1; i < out.size(); ++i) {
     const Manner m = phoneme_info(out[i].symbol).manner;
     if (m != Manner::kStop && m != Manner::kAffricate) continue;
-    const double start = closure_start(r.samples, out[i].start_s, out[i - 1].start_s + 0.010);
+    const double start = detail::closure_start(r.samples, kEspeakSampleRate, out[i].start_s,
+                                               out[i - 1].start_s + 0.010);
     if (start < out[i].start_s) {
       out[i].start_s = start;
       out[i - 1].end_s = start;
