@@ -165,7 +165,13 @@ TEST_P(SpeechEngineConformance, ListsItsSpeakers) {
 INSTANTIATE_TEST_SUITE_P(
     Engines, SpeechEngineConformance,
     ::testing::Values(EngineCase{"espeak", make_voice("c-espeak", Engine::kEspeak, "en-us", "m1",
-                                                      Gender::kMale)}),
+                                                      Gender::kMale)},
+                      EngineCase{"flite_awb", make_voice("c-flite-awb", Engine::kFlite,
+                                                         "en-gb-scotland", "awb", Gender::kMale)},
+                      EngineCase{"flite_slt", make_voice("c-flite-slt", Engine::kFlite, "en-us",
+                                                         "slt", Gender::kFemale)},
+                      EngineCase{"flite_kal16", make_voice("c-flite-kal16", Engine::kFlite,
+                                                           "en-us", "kal16", Gender::kMale)}),
     [](const ::testing::TestParamInfo<EngineCase>& param_info) {
       return std::string(param_info.param.label);
     });

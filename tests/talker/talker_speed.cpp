@@ -2,7 +2,8 @@
 // one or more threads; each synthesize() call runs in an espeak-ng worker process, forked by
 // the synthesizer's helper process, so its CPU time is not this process's), then the
 // animation of that speech (microseconds per 1/30 s frame, one thread, with the face model).
-//   talker_speed [seconds-of-audio (default 300)] [threads (default 1)]
+//   talker_speed [seconds-of-audio (default 300)] [threads (default 1)] [voices]
+// voices: "bank" (default: the voice bank), "flite" (flite's speakers in turn) or "flite:SPEAKER".
 #include <sys/resource.h>
 #include <sys/time.h>
 
@@ -11,11 +12,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "mt/facekit/face_model.h"
 #include "mt/talker/animation.h"
+#include "mt/talker/flite_engine.h"
 #include "mt/talker/sentences.h"
 #include "mt/talker/speech.h"
 
@@ -34,7 +37,9 @@ int main(int argc, char** argv) {
   const double target = argc > 1 ? std::atof(argv[1]) : 300.0;
   const int threads = argc > 2 ? std::atoi(argv[2]) : 1;
   if (target <= 0 || threads < 1 || threads > 64) {
-    std::fprintf(stderr, "usage: talker_speed [seconds-of-audio > 0] [threads 1..64]\n");
+    std::fprintf(stderr,
+                 "usage: talker_speed [seconds-of-audio > 0] [threads 1..64] "
+                 "[bank|flite|flite:SPEAKER]\n");
     return 2;
   }
   auto words = WordList::load();
@@ -50,7 +55,31 @@ int main(int argc, char** argv) {
   std::atomic<int> utterances{0}, failures{0};
   std::mutex kept_mutex;
   std::vector<Utterance> kept;  // for the animation measurement
-  const auto& bank = voice_bank();
+  const std::string which = argc > 3 ? argv[3] : "bank";
+  std::vector<Voice> bank = voice_bank();
+  if (which.rfind("flite", 0) == 0) {
+    if (auto e = flite_engine(); !e.ok()) {  // forks its helper before the threads start
+      std::fprintf(stderr, "%s\n", e.error().to_string().c_str());
+      return 1;
+    }
+    bank.clear();
+    for (const FliteSpeaker& f : flite_speakers()) {
+      if (which != "flite" && which != std::string("flite:") + f.name) continue;
+      Voice v;
+      v.name = std::string("speed-") + f.name;
+      v.engine = Engine::kFlite;
+      v.language = f.accent;
+      v.variant = f.name;
+      v.gender = f.gender;
+      bank.push_back(v);
+    }
+  } else if (which != "bank") {
+    bank.clear();
+  }
+  if (bank.empty()) {
+    std::fprintf(stderr, "talker_speed: no voices for \"%s\"\n", which.c_str());
+    return 2;
+  }
   const double c0 = cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<std::thread> pool;
@@ -76,10 +105,10 @@ int main(int argc, char** argv) {
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = cpu_seconds() - c0;
   std::printf(
-      "speech, threads %d: %d utterances, %.1f s of audio, %.2f s wall (%.2f s CPU in this "
+      "speech (%s), threads %d: %d utterances, %.1f s of audio, %.2f s wall (%.2f s CPU in this "
       "process, the workers' not counted): %.0fx real time; 4 h of audio would take %.0f s "
       "wall; %d failures\n",
-      threads, utterances.load(), audio.load(), wall, cpu, audio.load() / wall,
+      which.c_str(), threads, utterances.load(), audio.load(), wall, cpu, audio.load() / wall,
       4 * 3600.0 / (audio.load() / wall), failures.load());
 
   auto dir = mt::facekit::find_facekit_dir("");
