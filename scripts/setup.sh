@@ -13,6 +13,8 @@ PACKAGES=(
   libasound2-dev alsa-utils libgpiod-dev libsoxr-dev
   # sim: audio files; speech synthesis and its word list; the renderer's PNG and video
   libsndfile1-dev libespeak-ng-dev espeak-ng-data flite1-dev wamerican libpng-dev ffmpeg
+  # festival (festival_engine.h: the program, no library) and its recorded voices
+  festival festvox-kallpc16k festvox-kdlpc16k festvox-us-slt-hts
   # meshes (record, face model), JSON (face-model manifest, datasets)
   libopenmesh-dev nlohmann-json3-dev
   # training/: Debian's PyTorch 1.13 for /usr/bin/python3 (the device's libtorch version),

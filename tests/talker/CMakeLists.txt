@@ -1,6 +1,6 @@
 mt_add_gtest(talker_test
   SOURCES phonemes_test.cpp voices_test.cpp sentences_test.cpp speech_test.cpp
-          speech_engine_test.cpp flite_engine_test.cpp
+          speech_engine_test.cpp flite_engine_test.cpp festival_engine_test.cpp
   LIBS mt::talker
   LABELS unit)
 

@@ -171,7 +171,12 @@ INSTANTIATE_TEST_SUITE_P(
                       EngineCase{"flite_slt", make_voice("c-flite-slt", Engine::kFlite, "en-us",
                                                          "slt", Gender::kFemale)},
                       EngineCase{"flite_kal16", make_voice("c-flite-kal16", Engine::kFlite,
-                                                           "en-us", "kal16", Gender::kMale)}),
+                                                           "en-us", "kal16", Gender::kMale)},
+                      EngineCase{"festival_kal", make_voice("c-fest-kal", Engine::kFestival,
+                                                            "en-us", "kal_diphone", Gender::kMale)},
+                      EngineCase{"festival_slt",
+                                 make_voice("c-fest-slt", Engine::kFestival, "en-us",
+                                            "cmu_us_slt_arctic_hts", Gender::kFemale)}),
     [](const ::testing::TestParamInfo<EngineCase>& param_info) {
       return std::string(param_info.param.label);
     });

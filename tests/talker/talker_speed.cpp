@@ -3,7 +3,8 @@
 // the synthesizer's helper process, so its CPU time is not this process's), then the
 // animation of that speech (microseconds per 1/30 s frame, one thread, with the face model).
 //   talker_speed [seconds-of-audio (default 300)] [threads (default 1)] [voices]
-// voices: "bank" (default: the voice bank), "flite" (flite's speakers in turn) or "flite:SPEAKER".
+// voices: "bank" (default: the voice bank), "flite" (flite's speakers in turn) or "flite:SPEAKER",
+// "festival" (festival's kal_diphone, ked_diphone and cmu_us_slt_arctic_hts) or "festival:SPEAKER".
 #include <sys/resource.h>
 #include <sys/time.h>
 
@@ -18,6 +19,7 @@
 
 #include "mt/facekit/face_model.h"
 #include "mt/talker/animation.h"
+#include "mt/talker/festival_engine.h"
 #include "mt/talker/flite_engine.h"
 #include "mt/talker/sentences.h"
 #include "mt/talker/speech.h"
@@ -39,7 +41,7 @@ int main(int argc, char** argv) {
   if (target <= 0 || threads < 1 || threads > 64) {
     std::fprintf(stderr,
                  "usage: talker_speed [seconds-of-audio > 0] [threads 1..64] "
-                 "[bank|flite|flite:SPEAKER]\n");
+                 "[bank|flite|flite:SPEAKER|festival|festival:SPEAKER]\n");
     return 2;
   }
   auto words = WordList::load();
@@ -71,6 +73,18 @@ int main(int argc, char** argv) {
       v.language = f.accent;
       v.variant = f.name;
       v.gender = f.gender;
+      bank.push_back(v);
+    }
+  } else if (which.rfind("festival", 0) == 0) {
+    bank.clear();
+    for (const char* f : {"kal_diphone", "ked_diphone", "cmu_us_slt_arctic_hts"}) {
+      if (which != "festival" && which != std::string("festival:") + f) continue;
+      Voice v;
+      v.name = std::string("speed-") + f;
+      v.engine = Engine::kFestival;
+      v.language = "en-us";
+      v.variant = f;
+      v.gender = std::string(f).find("slt") != std::string::npos ? Gender::kFemale : Gender::kMale;
       bank.push_back(v);
     }
   } else if (which != "bank") {
