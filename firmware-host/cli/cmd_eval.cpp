@@ -106,13 +106,20 @@ Expected<json> evaluate(const EvalOptions& o) {
   MetricAccumulator truth = mk(), argmax = mk(), recon = mk(), reg = mk();
   std::vector<MetricAccumulator> samp;
   for (int k = 0; k < o.seeds; ++k) samp.push_back(mk());
-  // The same per speaker's voice (how well the model follows each voice's lips).
+  // The same per speaker's voice and per speech engine (how well the model follows each
+  // voice's lips; the recorded speakers of flite and festival against espeak-ng's).
   struct PerVoice {
     MetricAccumulator truth, recon, reg;
     std::vector<MetricAccumulator> samp;
     int64_t sequences = 0;
   };
-  std::map<std::string, PerVoice> voices;
+  std::map<std::string, PerVoice> voices, engines;
+  const auto group = [&](std::map<std::string, PerVoice>& groups, const std::string& key) -> PerVoice& {
+    auto [it, fresh] = groups.try_emplace(key.empty() ? "?" : key, PerVoice{mk(), mk(), mk(), {}, 0});
+    if (fresh)
+      for (int k = 0; k < o.seeds; ++k) it->second.samp.push_back(mk());
+    return it->second;
+  };
   double total_nll = 0;
   int64_t ncodes = 0;
   const size_t n = o.max_sequences ? std::min<size_t>(split->size(), o.max_sequences) : split->size();
@@ -125,13 +132,11 @@ Expected<json> evaluate(const EvalOptions& o) {
     const auto& tm = item->templ;
     const auto& gt = item->truth;
     truth.add(gt, gt, tm);
-    auto [vi, fresh] = voices.try_emplace(item->voice.empty() ? "?" : item->voice,
-                                          PerVoice{mk(), mk(), mk(), {}, 0});
-    PerVoice& pv = vi->second;
-    if (fresh)
-      for (int k = 0; k < o.seeds; ++k) pv.samp.push_back(mk());
-    ++pv.sequences;
-    pv.truth.add(gt, gt, tm);
+    PerVoice* const pgs[2] = {&group(voices, item->voice), &group(engines, item->engine)};
+    for (PerVoice* pg : pgs) {
+      ++pg->sequences;
+      pg->truth.add(gt, gt, tm);
+    }
     auto mel = mel_of(item->audio);
     if (!mel) return mel.error().context(split->sequence_dir(i));
     auto a = m.audio_codes(*mel, item->frames);
@@ -145,7 +150,7 @@ Expected<json> evaluate(const EvalOptions& o) {
     auto rec = m.decode(*codes, tm);
     if (!rec) return rec.error();
     recon.add(*rec, gt, tm);
-    pv.recon.add(*rec, gt, tm);
+    for (PerVoice* pg : pgs) pg->recon.add(*rec, gt, tm);
     std::vector<float> zeros(static_cast<size_t>(item->frames) * h * c, 0.0f);
     auto am = m.sample(*a, zeros);
     if (!am) return am.error();
@@ -159,13 +164,13 @@ Expected<json> evaluate(const EvalOptions& o) {
       auto sm = m.decode(*sc, tm);
       if (!sm) return sm.error();
       samp[static_cast<size_t>(k)].add(*sm, gt, tm);
-      pv.samp[static_cast<size_t>(k)].add(*sm, gt, tm);
+      for (PerVoice* pg : pgs) pg->samp[static_cast<size_t>(k)].add(*sm, gt, tm);
     }
     if (base) {
       auto bm = base->baseline_animate(*mel, tm, item->frames);
       if (!bm) return bm.error();
       reg.add(*bm, gt, tm);
-      pv.reg.add(*bm, gt, tm);
+      for (PerVoice* pg : pgs) pg->reg.add(*bm, gt, tm);
     }
     progress.update(i + 1, split->sequence_dir(i));
   }
@@ -186,18 +191,22 @@ Expected<json> evaluate(const EvalOptions& o) {
   out.erase("blinks");
   out["perplexity"] = std::exp(total_nll / static_cast<double>(std::max<int64_t>(ncodes, 1)));
   out["modes"] = modes;
-  json by_voice = json::object();
-  for (const auto& [name, pv] : voices) {
-    std::vector<MetricResult> vs;
-    for (const auto& acc : pv.samp) vs.push_back(acc.result(pv.truth));
-    json v = {{"sequences", pv.sequences},
-              {"frames", pv.truth.frames()},
-              {"lip_error_mm", inference::mean_results(vs).lip_error_mm},
-              {"reconstruction_lip_error_mm", pv.recon.result(pv.truth).lip_error_mm}};
-    if (base) v["regression_baseline_lip_error_mm"] = pv.reg.result(pv.truth).lip_error_mm;
-    by_voice[name] = v;
-  }
-  out["voices"] = by_voice;
+  const auto by_group = [&](const std::map<std::string, PerVoice>& groups) {
+    json out_groups = json::object();
+    for (const auto& [name, pv] : groups) {
+      std::vector<MetricResult> vs;
+      for (const auto& acc : pv.samp) vs.push_back(acc.result(pv.truth));
+      json v = {{"sequences", pv.sequences},
+                {"frames", pv.truth.frames()},
+                {"lip_error_mm", inference::mean_results(vs).lip_error_mm},
+                {"reconstruction_lip_error_mm", pv.recon.result(pv.truth).lip_error_mm}};
+      if (base) v["regression_baseline_lip_error_mm"] = pv.reg.result(pv.truth).lip_error_mm;
+      out_groups[name] = v;
+    }
+    return out_groups;
+  };
+  out["voices"] = by_group(voices);
+  out["engines"] = by_group(engines);
   out["sequences"] = n;
   out["frames"] = truth.frames();
   out["truth_blinks"] = truth.blinks();
@@ -219,8 +228,8 @@ int cmd_eval(std::span<const std::string> argv) {
             "split: lip error, vertex error, upper-face std ratio, blink rate ratio, for\n"
             "audio-driven sampling (mean over --seeds seeds, the same noise as the Python\n"
             "evaluation), argmax, reconstruction and the regression baseline; the context\n"
-            "model's perplexity; and the lip errors per speaker's voice (\"voices\"). The\n"
-            "top-level values are the sampling mode's.");
+            "model's perplexity; and the lip errors per speaker's voice (\"voices\") and per\n"
+            "speech engine (\"engines\"). The top-level values are the sampling mode's.");
   args.option("--model", &o.model, "M", "exported MeshTalk model (.pt)", Args::kRequired)
       .option("--data", &o.data, "DIR", "a dataset split, e.g. DATASET/test", Args::kRequired)
       .option("--baseline", &o.baseline, "B", "exported regression baseline (.pt)")
@@ -254,14 +263,16 @@ int cmd_eval(std::span<const std::string> argv) {
                                                 : opt(r["blink_rate_ratio"].get<double>()).c_str());
   }
   std::printf("perplexity %.3f\n", (*res)["perplexity"].get<double>());
-  std::printf("lip error per voice (sampling / reconstruction%s):\n",
-              o.baseline.empty() ? "" : " / regression baseline");
-  for (const auto& [name, v] : (*res)["voices"].items()) {
-    std::printf("  %-24s %4d sequences  %.3f / %.3f", name.c_str(), v["sequences"].get<int>(),
-                v["lip_error_mm"].get<double>(), v["reconstruction_lip_error_mm"].get<double>());
-    if (v.contains("regression_baseline_lip_error_mm"))
-      std::printf(" / %.3f", v["regression_baseline_lip_error_mm"].get<double>());
-    std::printf(" mm\n");
+  for (const char* what : {"engine", "voice"}) {
+    std::printf("lip error per %s (sampling / reconstruction%s):\n", what,
+                o.baseline.empty() ? "" : " / regression baseline");
+    for (const auto& [name, v] : (*res)[std::string(what) + "s"].items()) {
+      std::printf("  %-24s %4d sequences  %.3f / %.3f", name.c_str(), v["sequences"].get<int>(),
+                  v["lip_error_mm"].get<double>(), v["reconstruction_lip_error_mm"].get<double>());
+      if (v.contains("regression_baseline_lip_error_mm"))
+        std::printf(" / %.3f", v["regression_baseline_lip_error_mm"].get<double>());
+      std::printf(" mm\n");
+    }
   }
   return 0;
 }

@@ -222,6 +222,7 @@ Expected<EvalSplit::Item> EvalSplit::load(size_t i) const {
   item.audio = std::move(*audio);
   item.frames = seq->frames;
   item.voice = seq->voice;
+  item.engine = seq->engine;
   item.text = seq->text;
   const size_t stride = size_t{face_->vertex_count()} * 3;
   item.templ.resize(stride);

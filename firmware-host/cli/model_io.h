@@ -79,6 +79,7 @@ class EvalSplit {
     std::vector<float> truth;     // T×V×3
     uint32_t frames = 0;
     std::string voice;            // the speaker's voice name (meta.json), "" if none
+    std::string engine;           // its speech engine (meta.json; "espeak-ng" if none)
     std::string text;             // what is said (meta.json)
   };
   Expected<Item> load(size_t i) const;

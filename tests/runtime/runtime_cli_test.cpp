@@ -304,31 +304,37 @@ TEST(MeshtalkEval, AgreesWithThePythonEvaluationWithinOnePercent) {
   EXPECT_EQ(cpp["modes"]["sampling"]["seeds"].size(), 5u);
 }
 
-TEST(MeshtalkEval, TheLipErrorPerVoiceAddsUpToTheWholeSplits) {
+TEST(MeshtalkEval, TheLipErrorPerVoiceAndPerEngineAddsUpToTheWholeSplits) {
   const Outcome sut = meshtalk({"eval", "--model", kFloat, "--data", kTest, "--baseline", kBaseline,
                                 "--seeds", "2", "--json"});
   ASSERT_EQ(sut.exit_code, 0) << sut.err;
   const auto j = parse(sut.out);
-  ASSERT_TRUE(j["voices"].is_object());
-  ASSERT_FALSE(j["voices"].empty());
-  int64_t sequences = 0, frames = 0;
-  double lip = 0, rec = 0, reg = 0;
-  for (const auto& [name, v] : j["voices"].items()) {
-    EXPECT_EQ(name.rfind("test-", 0), 0u) << name << ": a test split speaks in test voices";
-    sequences += v["sequences"].get<int64_t>();
-    const auto f = v["frames"].get<int64_t>();
-    frames += f;
-    lip += static_cast<double>(f) * v["lip_error_mm"].get<double>();
-    rec += static_cast<double>(f) * v["reconstruction_lip_error_mm"].get<double>();
-    reg += static_cast<double>(f) * v["regression_baseline_lip_error_mm"].get<double>();
+  for (const char* groups : {"voices", "engines"}) {
+    ASSERT_TRUE(j[groups].is_object()) << groups;
+    ASSERT_FALSE(j[groups].empty()) << groups;
+    int64_t sequences = 0, frames = 0;
+    double lip = 0, rec = 0, reg = 0;
+    for (const auto& [name, v] : j[groups].items()) {
+      if (std::string(groups) == "voices") {
+        EXPECT_EQ(name.rfind("test-", 0), 0u) << name << ": a test split speaks in test voices";
+      } else {
+        EXPECT_TRUE(name == "espeak-ng" || name == "flite" || name == "festival") << name;
+      }
+      sequences += v["sequences"].get<int64_t>();
+      const auto f = v["frames"].get<int64_t>();
+      frames += f;
+      lip += static_cast<double>(f) * v["lip_error_mm"].get<double>();
+      rec += static_cast<double>(f) * v["reconstruction_lip_error_mm"].get<double>();
+      reg += static_cast<double>(f) * v["regression_baseline_lip_error_mm"].get<double>();
+    }
+    EXPECT_EQ(sequences, j["sequences"].get<int64_t>()) << groups;
+    ASSERT_EQ(frames, j["frames"].get<int64_t>()) << groups;
+    // The lip error is a mean over frames, so the groups' frame-weighted mean is the whole's.
+    const double n = static_cast<double>(frames);
+    EXPECT_NEAR(lip / n, j["lip_error_mm"].get<double>(), 1e-6) << groups;
+    EXPECT_NEAR(rec / n, j["modes"]["reconstruction"]["lip_error_mm"].get<double>(), 1e-6);
+    EXPECT_NEAR(reg / n, j["modes"]["regression_baseline"]["lip_error_mm"].get<double>(), 1e-6);
   }
-  EXPECT_EQ(sequences, j["sequences"].get<int64_t>());
-  ASSERT_EQ(frames, j["frames"].get<int64_t>());
-  // The lip error is a mean over frames, so the voices' frame-weighted mean is the whole's.
-  const double n = static_cast<double>(frames);
-  EXPECT_NEAR(lip / n, j["lip_error_mm"].get<double>(), 1e-6);
-  EXPECT_NEAR(rec / n, j["modes"]["reconstruction"]["lip_error_mm"].get<double>(), 1e-6);
-  EXPECT_NEAR(reg / n, j["modes"]["regression_baseline"]["lip_error_mm"].get<double>(), 1e-6);
 }
 
 TEST(MeshtalkEval, AWholeDatasetOrAMissingSplitIsNamed) {
