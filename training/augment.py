@@ -328,18 +328,19 @@ def speed_resample(audio: np.ndarray, speed: float, start: int = 0, n: Optional[
     cutoff = 0.97 * min(1.0, 1.0 / speed)
     half = int(math.ceil(half_taps / cutoff * 0.97))
     table = _sinc_table(cutoff, half)
-    scale = np.float32(1.0 / 32768.0) if audio.dtype == np.int16 else np.float32(1.0)
     out = np.empty(n, dtype=np.float32)
+    if n == 0:
+        return out
+    lo = int(math.floor(start * speed)) - half                # every tap's sample, as float
+    src = _window(audio, lo, int(math.floor((start + n - 1) * speed)) + half + 2 - lo)
     k = np.arange(-half + 1, half + 1)
     block = 4096
     for b0 in range(0, n, block):
         pos = (start + b0 + np.arange(min(block, n - b0), dtype=np.float64)) * speed
         base = np.floor(pos).astype(np.int64)
         ph = np.rint((pos - base) * _PHASES).astype(np.int64)
-        idx = base[:, None] + k[None, :]
-        ok = (idx >= 0) & (idx < audio.shape[0])
-        vals = np.where(ok, audio[np.clip(idx, 0, max(audio.shape[0] - 1, 0))], 0)
-        out[b0: b0 + pos.size] = (vals.astype(np.float32) * table[ph]).sum(1) * scale
+        out[b0: b0 + pos.size] = np.einsum("ij,ij->i", src[(base - lo)[:, None] + k],
+                                           table[ph])
     return out
 
 
@@ -659,8 +660,10 @@ _ALL_P = ("aug_p_clean", "aug_p_noise", "aug_p_reverb", "aug_p_telephone", "aug_
 def bench(data: str, config: str = "tiny", batches: int = 30, batch: int = 4,
           step: bool = False, facekit: Optional[str] = None, progress: bool = True) -> Dict:
     """ms per SegmentSampler.batch(batch) of the train split `data` in each setting (the
-    mel warp and gain of the config stay on in every setting, as in training); with `step`
-    also a whole step-1 iteration (batch, forward, backward, Adam) of the config."""
+    mel warp and gain of the config stay on in every setting, as in training), wall and
+    process CPU time (with one torch thread the CPU time is what a busy shared machine
+    distorts least); with `step` also a whole step-1 iteration (batch, forward, backward,
+    Adam) of the config without and with the default augmentation."""
     import copy
     import torch
     from .config import get_config
@@ -684,48 +687,61 @@ def bench(data: str, config: str = "tiny", batches: int = 30, batch: int = 4,
         s = SegmentSampler(ds, c, 1, augment=True)
         for _ in range(2):
             s.batch(batch)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(batches):
             s.batch(batch)
-        ms = (time.perf_counter() - t0) / batches * 1000
-        res[name] = {"ms_per_batch": round(ms, 2)}
+        res[name] = {"ms_per_batch": round((time.perf_counter() - t0) / batches * 1000, 2),
+                     "cpu_ms_per_batch": round((time.process_time() - c0) / batches * 1000, 2)}
     out = {"data": str(data), "config": config, "batch": batch, "batches": batches,
            "threads": torch.get_num_threads(), "sampler": res}
     if step:
+        # Both settings train side by side, in alternating blocks of 5 iterations, so a
+        # change in the machine's load (shared here) hits both alike.
         from .model import MeshTalk
         from .train import Step1Loss, param_groups
         from .data import vertex_stats
-        steps = {}
-        for name in ("off (aug_wave false)", "defaults"):
+        names = ("off (aug_wave false)", "defaults")
+        runs = {}
+        mean, std = vertex_stats(ds, cfg.train.stats_frames, 1)
+        emean, estd = vertex_stats(ds, cfg.train.stats_frames, 1, displacement=True)
+        for name in names:
             c = cfgs[name]
             torch.manual_seed(0)
             model = MeshTalk(c)
-            mean, std = vertex_stats(ds, c.train.stats_frames, 1)
             model.vertex_mean.copy_(mean)
             model.vertex_std.copy_(std)
-            emean, estd = vertex_stats(ds, c.train.stats_frames, 1, displacement=True)
             model.expr_mean.copy_(emean)
             model.expr_std.copy_(estd)
             loss_mod = Step1Loss(model, ds.masks, c)
-            opt = torch.optim.Adam(param_groups(loss_mod, c), lr=c.train.lr)
-            s = SegmentSampler(ds, c, 1, augment=True)
+            runs[name] = (loss_mod, torch.optim.Adam(param_groups(loss_mod, c), lr=c.train.lr),
+                          SegmentSampler(ds, c, 1, augment=True))
 
-            def one():
-                b = s.batch(batch)
-                loss, _ = loss_mod(b["mel"], b["mel_end"], b["meshes"], b["template"])
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
+        def one(name):
+            loss_mod, opt, s = runs[name]
+            b = s.batch(batch)
+            loss, _ = loss_mod(b["mel"], b["mel_end"], b["meshes"], b["template"])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        for name in names:
             for _ in range(2):
-                one()
-            n = max(5, batches // 3)
-            t0 = time.perf_counter()
-            for _ in range(n):
-                one()
-            sec = (time.perf_counter() - t0) / n
-            steps[name] = {"s_per_iteration": round(sec, 3), "iterations": n}
-        steps["ratio"] = round(steps["defaults"]["s_per_iteration"]
-                               / steps["off (aug_wave false)"]["s_per_iteration"], 3)
+                one(name)
+        rounds = max(2, batches // 5)
+        spent = {name: 0.0 for name in names}
+        cpu = {name: 0.0 for name in names}
+        for _ in range(rounds):
+            for name in names:
+                t0, c0 = time.perf_counter(), time.process_time()
+                for _ in range(5):
+                    one(name)
+                spent[name] += time.perf_counter() - t0
+                cpu[name] += time.process_time() - c0
+        steps = {name: {"s_per_iteration": round(spent[name] / (5 * rounds), 4),
+                        "cpu_s_per_iteration": round(cpu[name] / (5 * rounds), 4),
+                        "iterations": 5 * rounds} for name in names}
+        off = "off (aug_wave false)"
+        steps["ratio"] = round(spent["defaults"] / spent[off], 3)
+        steps["cpu_ratio"] = round(cpu["defaults"] / cpu[off], 3)
         out["step1"] = steps
     return out
 
@@ -760,8 +776,9 @@ def main(argv=None) -> int:
     from .data import DatasetError
     try:
         if a.bench:
-            from .train import set_threads
+            from .train import keep_freed_memory, set_threads
             set_threads(a.threads)
+            keep_freed_memory()   # as training does on CPU
             r = bench(a.bench, a.config, a.batches, a.batch, a.step, a.facekit,
                       not a.no_progress)
         else:
@@ -776,7 +793,8 @@ def main(argv=None) -> int:
         print(json.dumps(r, indent=1))
     elif a.bench:
         for k, v in r["sampler"].items():
-            print(f"{k:28s} {v['ms_per_batch']:8.2f} ms / batch({r['batch']})")
+            print(f"{k:28s} {v['ms_per_batch']:8.2f} ms / batch({r['batch']}) "
+                  f"(CPU {v['cpu_ms_per_batch']:.2f} ms)")
         for k, v in r.get("step1", {}).items():
             print(f"step-1 iteration {k}: {v}")
     else:
