@@ -1,5 +1,8 @@
 #include "mt/talker/flite_engine.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 extern "C" {
 #include <flite/cst_cg.h>
 #include <flite/cst_error.h>
@@ -92,6 +95,14 @@ void append(std::string& out, const T& v) {
 cst_voice* g_voices[kSpeakerCount] = {};  // registered in the helper; workers inherit them
 
 void register_voices() {
+  // flite prints warnings on stderr from inside a synthesis (the kal voices lack a few
+  // diphones: "udb failed to find entry for: w-r"), which would land in the middle of a
+  // caller's progress bar; its errors reach us through cst_errjmp instead, and a worker that
+  // dies is reported by the parent. So the helper and its workers write nowhere.
+  if (const int null_fd = ::open("/dev/null", O_WRONLY); null_fd >= 0) {
+    ::dup2(null_fd, 2);
+    if (null_fd != 2) ::close(null_fd);
+  }
   flite_init();
   g_voices[0] = register_cmu_us_awb(nullptr);
   g_voices[1] = register_cmu_us_kal(nullptr);
