@@ -55,9 +55,8 @@ class Sequence:
     weights: torch.Tensor     # [T, 53]
     mel: torch.Tensor         # [M, n_mels]
     frames: int
-    audio: Optional[np.ndarray] = None   # [N] int16 samples, only with keep_audio (a
-                                         # dataset's waveforms are 2 bytes a sample: 5,400
-                                         # sequences of ~3 s take ~0.5 GB)
+    audio: Optional[np.ndarray] = None   # [N] int16 samples (2 bytes a sample, not 4),
+                                         # only with keep_audio or after ensure_audio
     speech_power: float = 0.0            # augment.active_power of the audio (float scale)
 
 
