@@ -50,20 +50,23 @@ def test_real_dataset_loads_and_step1_reports_usage(real_dataset, face):
     assert len(u["codes_used"]) == cfg.model.heads and min(u["codes_used"]) >= 1
 
 
-@pytest.mark.parametrize("bank", [False, True])
-def test_the_recipes_dataset_command_gives_training_people_their_own_or_bank_voices(tmp_path,
-                                                                                   bank):
+@pytest.mark.parametrize("bank,engines", [(False, "espeak-ng,flite,festival"),
+                                          (True, "espeak-ng")])
+def test_the_recipes_dataset_command_gives_training_people_their_own_or_bank_voices(
+        tmp_path, bank, engines):
     if not GENERATOR.is_file():
         pytest.skip(f"{GENERATOR} not built")
     from training.recipe import dataset_command
     out = tmp_path / "dataset"
-    subprocess.run(dataset_command(GENERATOR, out, (2, 0, 0, 1), 5, bank) + ["--jobs", "1"],
-                   check=True, capture_output=True, timeout=120)
+    subprocess.run(dataset_command(GENERATOR, out, (6, 0, 0, 1), 5, bank, engines)
+                   + ["--jobs", "1"], check=True, capture_output=True, timeout=120)
     ds = json.loads((out / "dataset.json").read_text())
     assert ds["options"]["voices"] == ("bank" if bank else "personal")
-    names = [json.loads((out / "train" / s / "meta.json").read_text())["voice"]["name"]
-             for s in ds["splits"]["train"]]
-    assert len(names) == 2 and all(("~" in n) != bank for n in names), names
+    assert ds["options"]["engines"] == engines.split(",")
+    voices = [json.loads((out / "train" / s / "meta.json").read_text())["voice"]
+              for s in ds["splits"]["train"]]
+    assert len(voices) == 6 and all(("~" in v["name"]) != bank for v in voices), voices
+    assert {v["engine"] for v in voices} <= set(engines.split(","))
 
 
 def test_the_recipe_trains_step2_on_more_people_it_generates(real_dataset, tmp_path):
