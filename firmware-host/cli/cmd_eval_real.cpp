@@ -149,6 +149,13 @@ class Evaluation {
   Status add(const std::string& where, const std::string& file, const std::string& transcript,
              std::span<const float> audio, const std::function<Status(std::vector<LipShape>*, int*)>& shapes) {
     auto alignment = aligner_.align(audio, transcript);
+    if (!alignment && !o_.synthetic.empty()) {
+      // A synthetic split is a sample: a sequence the aligner cannot follow (pocketsphinx
+      // loses some synthetic voices, docs/eval-real.md) is left out and counted, as one with
+      // a word the dictionary lacks. A recording of the user's list is never skipped.
+      skip(where + ": " + alignment.error().message());
+      return Status::Ok();
+    }
     if (!alignment) return Error(alignment.error()).context(where + ": " + file);
     std::vector<LipShape> frames;
     int fps = 30;

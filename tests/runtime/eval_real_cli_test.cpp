@@ -14,6 +14,7 @@
 #include "../support/subprocess.h"
 #include "mt/facekit/face_model.h"
 #include "mt/inference/metrics.h"
+#include "mt/sim/wav_file.h"
 #include "mt/talker/dataset.h"
 
 namespace mt::inference {
@@ -259,6 +260,31 @@ TEST(MeshtalkEvalReal, AnAlignmentFailureNamesTheRecording) {
   EXPECT_EQ(sut.exit_code, 1);
   EXPECT_THAT(sut.err, HasSubstr("short.raw"));
   EXPECT_THAT(sut.err, HasSubstr("alignment failed"));
+  fs::remove_all(dir);
+}
+
+// In a synthetic split a sequence the aligner cannot follow is a sample lost, not a failure:
+// it is skipped and counted (a --list recording is an error instead, the test above).
+TEST(MeshtalkEvalReal, ASyntheticSequenceThatCannotBeAlignedIsSkippedAndCounted) {
+  if (!have_pocketsphinx()) GTEST_SKIP() << "pocketsphinx-en-us / -testdata absent";
+  const fs::path dir = scratch("unalignable");
+  const fs::path split = one_sequence_dataset(dir, "seq_000000", {});
+  // The same sequence again, its audio cut to its first 0.1 s: too short for its text.
+  auto info = nlohmann::json::parse(read(dir / "dataset.json"));
+  info["splits"]["test"].push_back("seq_000001");
+  write(dir / "dataset.json", info.dump());
+  fs::copy(split / "seq_000000", split / "seq_000001");
+  auto clip = sim::read_audio_file((split / "seq_000000/audio.wav").string());
+  ASSERT_TRUE(clip.ok());
+  clip->samples.resize(1600);
+  ASSERT_TRUE(sim::write_wav((split / "seq_000001/audio.wav").string(), *clip).ok());
+
+  const Outcome sut = meshtalk({"eval-real", "--synthetic", split.string(), "--truth", "--json"});
+
+  ASSERT_EQ(sut.exit_code, 0) << sut.err;
+  const auto j = parse(sut.out);
+  EXPECT_EQ(j["skipped"], 1);
+  EXPECT_EQ(j["total"]["recordings"], 1);
   fs::remove_all(dir);
 }
 
