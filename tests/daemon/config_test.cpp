@@ -145,6 +145,51 @@ TEST(Config, AValueOfTheWrongTypeOrOutOfRangeNamesKeyAndValue) {
   EXPECT_THAT(c.error().message(), HasSubstr("gpio.mute_mode: 'pause' is not one of close, stop"));
 }
 
+// A NaN passes `v < min || v > max` (every comparison with NaN is false): without its own check
+// `speech_threshold_dbfs = nan` flags every frame as silence.
+TEST(Config, ANonFiniteNumberInTheFileIsRefusedNamingFileAndKey) {
+  for (const char* value : {"nan", "+nan", "-nan", "inf", "-inf"}) {
+    TempFile f(std::string("[daemon]\nspeech_threshold_dbfs = ") + value + "\n");
+    Config sut;
+    Status s = load_config_file(f.path(), &sut);
+    ASSERT_FALSE(s.ok()) << value;
+    EXPECT_EQ(s.code(), Errc::kInvalidArgument);
+    EXPECT_THAT(s.error().message(),
+                HasSubstr(f.path() + ":2: daemon.speech_threshold_dbfs: "))
+        << value;
+    EXPECT_THAT(s.error().message(), HasSubstr("is not finite (-120..0)")) << value;
+    EXPECT_EQ(sut.speech_threshold_dbfs, Config{}.speech_threshold_dbfs) << value;
+  }
+}
+
+TEST(Config, ANonFiniteNumberIsRefusedForEveryNumericKey) {
+  for (const auto& k : config_keys()) {
+    if (!std::holds_alternative<double Config::*>(k.field)) continue;
+    TempFile f("[" + std::string(k.section) + "]\n" + k.name + " = nan\n");
+    Config sut;
+    Status s = load_config_file(f.path(), &sut);
+    ASSERT_FALSE(s.ok()) << k.dotted();
+    EXPECT_THAT(s.error().message(), HasSubstr(k.dotted() + ": nan is not finite")) << k.dotted();
+  }
+  for (const auto& k : config_keys()) {
+    if (!std::holds_alternative<int Config::*>(k.field) &&
+        !std::holds_alternative<uint64_t Config::*>(k.field))
+      continue;
+    TempFile f("[" + std::string(k.section) + "]\n" + k.name + " = inf\n");
+    Config sut;
+    EXPECT_FALSE(load_config_file(f.path(), &sut).ok()) << k.dotted();
+  }
+}
+
+TEST(Config, ANonFiniteFlagValueIsRefusedAsNotFinite) {
+  for (const char* value : {"nan", "inf", "-inf", "1e999"}) {
+    auto sut = resolve_args({"--speech-threshold-dbfs", value});
+    ASSERT_FALSE(sut.ok()) << value;
+    EXPECT_THAT(sut.error().message(), HasSubstr("--speech-threshold-dbfs: "));
+    EXPECT_THAT(sut.error().message(), HasSubstr("is not finite (-120..0)")) << value;
+  }
+}
+
 TEST(Config, AMissingFileIsNotFoundNamingIt) {
   Config sut;
   Status s = load_config_file("/nonexistent/meshtalkd.toml", &sut);

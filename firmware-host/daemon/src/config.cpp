@@ -137,6 +137,11 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
 // "--period-ms" or "meshtalkd.toml:3: audio.period_ms".
 Status check_range(const ConfigKey& k, double v, const std::string& where,
                    const std::string& text) {
+  // First: NaN fails every comparison, so the range test below would let it through.
+  if (!std::isfinite(v))
+    return Error(Errc::kInvalidArgument, where + ": " + text + " is not finite (" +
+                                             format_number(k.min) + ".." + format_number(k.max) +
+                                             ")");
   if (v < k.min || v > k.max)
     return Error(Errc::kInvalidArgument, where + ": " + text + " is out of range (" +
                                              format_number(k.min) + ".." + format_number(k.max) +
@@ -301,8 +306,9 @@ Status set_from_text(const ConfigKey& k, const std::string& text, Config* c) {
   if (std::holds_alternative<double Config::*>(k.field)) {
     char* e = nullptr;
     v = std::strtod(text.c_str(), &e);
-    if (text.empty() || e != end || !std::isfinite(v))
+    if (text.empty() || e != end)
       return Error(Errc::kInvalidArgument, where + ": '" + text + "' is not a number");
+    // nan, inf and overflowing values (1e999) go on to check_range, which refuses them.
   } else if (std::holds_alternative<uint64_t Config::*>(k.field)) {
     uint64_t u = 0;
     const auto r = std::from_chars(text.data(), end, u);
