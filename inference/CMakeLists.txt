@@ -32,20 +32,28 @@ target_link_libraries(mt_native PRIVATE mt::build_flags)
 # The inner loops want the vectoriser at full strength.
 target_compile_options(mt_native PRIVATE -O3)
 
+# mt::model_meta: meta.json parsing and validation (src/meta.cpp, declared in model.h). No
+# libtorch, so that its tests (tests/runtime/meta_test.cpp) are quick and run under the
+# sanitizers; mt::runtime links it.
+find_package(nlohmann_json 3 REQUIRED)
+add_library(mt_model_meta STATIC src/meta.cpp)
+add_library(mt::model_meta ALIAS mt_model_meta)
+target_include_directories(mt_model_meta PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_model_meta PUBLIC mt::mel mt::core
+                      PRIVATE nlohmann_json::nlohmann_json mt::build_flags)
+
 # mt::runtime: the one target that includes libtorch (src/torch_model.cpp and
 # src/animator.cpp; each compiles slowly, keep them few). Model loading with the quantized
 # engine choice, meta.json validation, the whole-sequence path and the streaming Animator.
 find_package(Torch REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
 # libtorch's headers are not warning-clean under -Wall -Wextra -Werror: mark them system.
 get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
 set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
 add_library(mt_runtime STATIC
   src/gumbel.cpp
-  src/meta.cpp
   src/torch_model.cpp
   src/animator.cpp)
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_runtime PUBLIC mt::mel mt::core PRIVATE mt::native torch ${CMAKE_DL_LIBS}
+target_link_libraries(mt_runtime PUBLIC mt::model_meta mt::mel mt::core PRIVATE mt::native torch ${CMAKE_DL_LIBS}
                       nlohmann_json::nlohmann_json mt::build_flags)

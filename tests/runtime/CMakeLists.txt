@@ -15,6 +15,12 @@ mt_add_gtest(native_test
   LIBS mt::native
   LABELS unit)
 
+# meta.json validation (mt::model_meta, no libtorch): every count bounded, no overflow.
+mt_add_gtest(meta_test
+  SOURCES meta_test.cpp
+  LIBS mt::model_meta nlohmann_json::nlohmann_json
+  LABELS unit)
+
 mt_add_gtest(metrics_test
   SOURCES metrics_test.cpp
   LIBS mt::metrics

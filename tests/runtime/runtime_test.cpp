@@ -285,7 +285,7 @@ TEST(ModelMeta, InconsistentSizesAreRefused) {
   j = tiny_meta();
   j["lip_vertices"] = std::vector<int>{1, 7000};
   EXPECT_THAT(parse_model_meta(j.dump(), "m.pt").error().message(),
-              HasSubstr("lip_vertices holds 7000"));
+              HasSubstr("lip_vertices[1] 7000 is out of range [0, 6705]"));
 }
 
 TEST(ModelMeta, FrameTimingFollowsTheTrainingConvention) {
