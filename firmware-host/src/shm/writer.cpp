@@ -3,6 +3,7 @@
 
 #include <fcntl.h>
 #include <grp.h>
+#include <pwd.h>
 #include <linux/futex.h>
 #include <sys/file.h>
 #include <sys/mman.h>
@@ -13,8 +14,12 @@
 
 #include <atomic>
 #include <charconv>
+#include <chrono>
 #include <climits>
+#include <cstddef>
+#include <cstdlib>
 #include <cstring>
+#include <thread>
 
 #include "mt/core/clock.h"
 #include "mt/core/log.h"
@@ -46,6 +51,117 @@ Expected<bool> sys_try_flock_exclusive(int fd, const std::string& name) {
   if (::flock(fd, LOCK_EX | LOCK_NB) == 0) return true;
   if (errno == EWOULDBLOCK) return false;
   return errno_error("flock", "\"" + name + "\", LOCK_EX|LOCK_NB", errno);
+}
+
+// The pid a lock holder wrote into its lock file, or 0 if unreadable.
+long read_lock_pid(int fd) {
+  char buf[32] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  if (n <= 0) return 0;
+  long pid = 0;
+  std::from_chars(buf, buf + n, pid);
+  return pid;
+}
+
+// "uid 65534 (nobody)", or "uid 4242" when the user database has no name for it.
+std::string describe_uid(uid_t uid) {
+  std::string text = "uid " + std::to_string(uid);
+  std::vector<char> buf(16384);
+  struct passwd entry {};
+  struct passwd* found = nullptr;
+  if (::getpwuid_r(uid, &entry, buf.data(), buf.size(), &found) == 0 && found != nullptr)
+    text += std::string(" (") + found->pw_name + ")";
+  return text;
+}
+
+Expected<struct stat> sys_fstat(int fd, const std::string& what) {
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) return errno_error("fstat", "\"" + what + "\"", errno);
+  return st;
+}
+
+// The path glibc's shm_open() uses for `name` (Linux: /dev/shm/NAME), for lstat() only.
+std::string shm_path(const std::string& name) { return "/dev/shm" + name; }
+
+// Refuses `st` (of `what`) unless it belongs to our effective uid; `advice` says what to do.
+Status check_ours(const struct stat& st, const std::string& what, const std::string& advice) {
+  if (st.st_uid == ::geteuid()) return Status::Ok();
+  return make_error(Errc::kPermissionDenied,
+                    what + " belongs to " + describe_uid(st.st_uid) + ", not to this writer (" +
+                        describe_uid(::geteuid()) + "): refusing to use or remove it; " + advice);
+}
+
+// The lock directory, created 0700 if missing, opened without following a symbolic link and
+// checked: ours, and writable by us alone (so nobody else can create a file in it).
+Expected<UniqueFd> open_lock_directory(const std::string& dir) {
+  if (dir.empty() || dir[0] != '/')
+    return make_error(Errc::kInvalidArgument,
+                      "lock directory \"" + dir + "\" is not an absolute path");
+  if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST)
+    return errno_error("mkdir", "\"" + dir + "\", 0700", errno);
+  UniqueFd fd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC));
+  if (!fd.valid())
+    return errno_error("open", "\"" + dir + "\", O_RDONLY|O_DIRECTORY|O_NOFOLLOW", errno);
+  auto st = sys_fstat(fd.get(), dir);
+  if (!st) return st.error();
+  MT_RETURN_IF_ERROR(check_ours(*st, "lock directory " + dir,
+                                "set RUNTIME_DIRECTORY or XDG_RUNTIME_DIR to a directory of "
+                                "this user"));
+  if ((st->st_mode & (S_IWGRP | S_IWOTH)) != 0)
+    return make_error(Errc::kPermissionDenied,
+                      "lock directory " + dir + " has mode " + octal(st->st_mode & 07777) +
+                          ": others could create its lock files; it must be writable by its "
+                          "owner only (0700)");
+  return fd;
+}
+
+// The name's lock file in `dir_fd`, flock()ed. Retries when the file it locked was unlinked
+// meanwhile (its previous holder exiting cleanly): a lock on an unlinked file protects nothing.
+Expected<UniqueFd> take_name_lock(int dir_fd, const std::string& dir, const std::string& file,
+                                  const std::string& segment) {
+  const std::string path = dir + "/" + file;
+  for (int attempt = 0;; ++attempt) {
+    UniqueFd fd(::openat(dir_fd, file.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0600));
+    if (!fd.valid())
+      return errno_error("openat", "\"" + path + "\", O_RDWR|O_CREAT|O_NOFOLLOW, 0600", errno);
+    auto st = sys_fstat(fd.get(), path);
+    if (!st) return st.error();
+    MT_RETURN_IF_ERROR(check_ours(*st, "lock file " + path, "remove it as root"));
+    auto locked = sys_try_flock_exclusive(fd.get(), path);
+    if (!locked) return locked.error();
+    if (!*locked) {
+      const long pid = read_lock_pid(fd.get());
+      return make_error(Errc::kBusy, "segment " + segment +
+                                         " is already published by writer pid " +
+                                         (pid > 0 ? std::to_string(pid) : std::string("(unknown)")) +
+                                         " (it holds " + path + ")");
+    }
+    struct stat now {};
+    if (::fstatat(dir_fd, file.c_str(), &now, AT_SYMLINK_NOFOLLOW) == 0 &&
+        now.st_ino == st->st_ino && now.st_dev == st->st_dev)
+      return fd;
+    if (attempt >= 100)
+      return make_error(Errc::kBusy, "lock file " + path + " keeps being replaced");
+  }
+}
+
+// Whether a writer holds the segment open as `fd` locked: tries LOCK_EX for a little while,
+// since a reader probing for a dead writer holds LOCK_SH for an instant. true: nobody holds
+// it (now we do, until fd is closed).
+Expected<bool> take_stale_segment(int fd, const std::string& name) {
+  for (int attempt = 0;; ++attempt) {
+    auto locked = sys_try_flock_exclusive(fd, name);
+    if (!locked || *locked || attempt >= 20) return locked;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+int32_t header_pid(int fd) {
+  int32_t pid = 0;
+  if (::pread(fd, &pid, sizeof pid, offsetof(mt_shm_header, writer_pid)) !=
+      static_cast<ssize_t>(sizeof pid))
+    return 0;
+  return pid;
 }
 
 Status sys_ftruncate(int fd, uint64_t size, const std::string& name) {
@@ -129,16 +245,6 @@ Expected<gid_t> resolve_group(const std::string& group) {
   }
 }
 
-// The pid a lock holder wrote into "<name>.lock", or 0 if unreadable.
-long read_lock_pid(int fd) {
-  char buf[32] = {};
-  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
-  if (n <= 0) return 0;
-  long pid = 0;
-  std::from_chars(buf, buf + n, pid);
-  return pid;
-}
-
 Status validate(const WriterOptions& o) {
   if (const char* problem = mt_shm_name_problem(o.name.c_str()))
     return make_error(Errc::kInvalidArgument, "bad segment name \"" + o.name + "\": " + problem);
@@ -194,6 +300,17 @@ std::atomic_ref<T> atomic(T& field) {
 
 }  // namespace
 
+std::string default_lock_directory() {
+  if (const char* runtime = std::getenv("RUNTIME_DIRECTORY"); runtime != nullptr && *runtime == '/') {
+    const std::string list = runtime;  // systemd: several directories are ':'-separated
+    return list.substr(0, list.find(':'));
+  }
+  if (::geteuid() == 0) return "/run/meshtalk";
+  if (const char* xdg = std::getenv("XDG_RUNTIME_DIR"); xdg != nullptr && *xdg == '/')
+    return std::string(xdg) + "/meshtalk";
+  return "/tmp/meshtalk-" + std::to_string(::geteuid());
+}
+
 Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   MT_RETURN_IF_ERROR(validate(o));
   gid_t gid = 0;
@@ -205,33 +322,64 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   auto fresh_generation = random_generation();
   if (!fresh_generation) return fresh_generation.error();
 
-  // 1. The lock. Held by the kernel for this open file description, so it vanishes with a
-  // crashed writer; the lock object itself is never unlinked.
-  const std::string lock_name = o.name + ".lock";
-  auto lock = sys_shm_open(lock_name, O_RDWR | O_CREAT, "O_RDWR|O_CREAT", 0600);
-  if (!lock) return lock.error().context("locking segment " + o.name);
+  // 1. The name's lock, in a directory nobody else can create files in. Held by the kernel
+  // for this open file description, so it vanishes with a crashed writer.
+  const std::string lock_dir =
+      o.lock_directory.empty() ? default_lock_directory() : o.lock_directory;
+  auto dir = open_lock_directory(lock_dir);
+  if (!dir) return dir.error().context("locking segment " + o.name);
+  const std::string lock_file = o.name.substr(1) + ".lock";
+  auto lock = take_name_lock(dir->get(), lock_dir, lock_file, o.name);
+  if (!lock) return lock.error();
+  const std::string lock_path = lock_dir + "/" + lock_file;
   const long previous_pid = read_lock_pid(lock->get());
-  auto locked = sys_try_flock_exclusive(lock->get(), lock_name);
-  if (!locked) return locked.error();
-  if (!*locked) {
-    return make_error(Errc::kBusy, "segment " + o.name + " is already published by writer pid " +
-                                       (previous_pid > 0 ? std::to_string(previous_pid)
-                                                         : std::string("(unknown)")) +
-                                       " (it holds /dev/shm" + lock_name + ")");
-  }
-  MT_RETURN_IF_ERROR(sys_ftruncate(lock->get(), 0, lock_name));
-  MT_RETURN_IF_ERROR(sys_pwrite_all(lock->get(), std::to_string(::getpid()) + "\n", lock_name));
+  MT_RETURN_IF_ERROR(sys_ftruncate(lock->get(), 0, lock_path));
+  MT_RETURN_IF_ERROR(sys_pwrite_all(lock->get(), std::to_string(::getpid()) + "\n", lock_path));
 
-  // 2. Whatever segment has this name now belongs to a writer that is gone (we hold the lock).
-  if (UniqueFd stale(::shm_open(o.name.c_str(), O_RDONLY | O_CLOEXEC, 0)); stale.valid()) {
-    MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid " << previous_pid;
+  // 2. A segment under this name now: ours and unlocked, it is stale (its writer died); ours
+  // and locked, a live writer that resolved another lock directory holds it; anyone else's,
+  // it is not ours to use or remove.
+  const std::string squat_advice =
+      "its owner (or root) must remove " + shm_path(o.name) + ", or choose another name";
+  UniqueFd stale(::shm_open(o.name.c_str(), O_RDONLY | O_CLOEXEC, 0));
+  if (!stale.valid() && errno != ENOENT) {
+    const int e = errno;
+    struct stat st {};
+    if (e == EACCES && ::lstat(shm_path(o.name).c_str(), &st) == 0)
+      MT_RETURN_IF_ERROR(check_ours(st, "segment " + o.name, squat_advice));
+    return errno_error("shm_open", "\"" + o.name + "\", O_RDONLY", e);
   }
-  MT_RETURN_IF_ERROR(sys_shm_unlink(o.name));
+  if (stale.valid()) {
+    auto st = sys_fstat(stale.get(), o.name);
+    if (!st) return st.error();
+    MT_RETURN_IF_ERROR(check_ours(*st, "segment " + o.name, squat_advice));
+    auto free = take_stale_segment(stale.get(), o.name);
+    if (!free) return free.error();
+    if (!*free)
+      return make_error(Errc::kBusy, "segment " + o.name +
+                                         " is already published by a live writer (pid " +
+                                         std::to_string(header_pid(stale.get())) +
+                                         ") that uses another lock directory than " + lock_dir);
+    MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid "
+                  << header_pid(stale.get()) << " (lock file pid " << previous_pid << ")";
+    MT_RETURN_IF_ERROR(sys_shm_unlink(o.name));
+  }
 
-  // 3. A fresh segment, exclusively ours; removed again if anything below fails.
+  // 3. A fresh segment, exclusively ours, locked before anything in it is valid; removed
+  // again if anything below fails.
   auto fd = sys_shm_open(o.name, O_RDWR | O_CREAT | O_EXCL, "O_RDWR|O_CREAT|O_EXCL", 0600);
-  if (!fd) return fd.error();
+  if (!fd) {  // EEXIST: someone created the name since step 2; say whose it is
+    struct stat st {};
+    if (::lstat(shm_path(o.name).c_str(), &st) == 0)
+      MT_RETURN_IF_ERROR(check_ours(st, "segment " + o.name, squat_advice));
+    return fd.error();
+  }
   UnlinkGuard guard(o.name);
+  auto own = sys_try_flock_exclusive(fd->get(), o.name);
+  if (!own) return own.error();
+  if (!*own)
+    return make_error(Errc::kBusy, "segment " + o.name +
+                                       " was locked by another process as soon as it was created");
   if (!o.group.empty()) MT_RETURN_IF_ERROR(sys_fchown_group(fd->get(), gid, o.name));
   MT_RETURN_IF_ERROR(sys_fchmod(fd->get(), o.group.empty() ? 0600 : 0640, o.name));
 
@@ -275,6 +423,8 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
 
   guard.dismiss();
   w->lock_fd_ = std::move(*lock);
+  w->lock_path_ = lock_path;
+  w->segment_fd_ = std::move(*fd);
   MT_LOG(kInfo) << "publishing " << o.name << ": " << o.vertex_count << " vertices, "
                 << h->triangle_count << " triangles, " << o.slot_count << " slots, " << size
                 << " bytes, mode " << (o.group.empty() ? "0600" : "0640 group " + o.group);
@@ -289,6 +439,14 @@ Writer::~Writer() {
   futex_wake_all(&h->futex_seq);
   if (Status s = sys_shm_unlink(name_); !s.ok()) {
     MT_LOG(kWarn) << s.error().to_string();
+  }
+  // The lock file goes while we still hold its lock (a writer that opened it meanwhile sees
+  // the unlink once it gets the lock, and retries); only if the path is still our file.
+  struct stat mine {}, now {};
+  if (lock_fd_.valid() && ::fstat(lock_fd_.get(), &mine) == 0 &&
+      ::lstat(lock_path_.c_str(), &now) == 0 && mine.st_ino == now.st_ino &&
+      mine.st_dev == now.st_dev && ::unlink(lock_path_.c_str()) != 0) {
+    MT_LOG(kWarn) << errno_error("unlink", "\"" + lock_path_ + "\"", errno).to_string();
   }
 }
 
