@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <random>
+#include <set>
 
 #include "daemon_test_util.h"
 #include "mt/core/stats.h"
@@ -334,6 +335,19 @@ TEST(DaemonReadersIntegration, ReadersKilledMidReadLeaveTheDaemonAndOtherReaders
 
 // ---- the talker, fast-forward
 // ---------------------------------------------------------------------
+
+// sim:talker:SEED speaks in every test voice, those of the recorded speakers (flite,
+// festival) included: SEED 5-7 failed while the source called espeak-ng's engine directly.
+TEST(DaemonTalker, EverySeedOfATestVoiceSpeaks) {
+  std::set<std::string> voices;
+  for (uint64_t seed = 0; seed < 8; ++seed) {
+    auto sut = hostcommon::make_talker_audio(seed, {.sentences = 1});
+    ASSERT_TRUE(sut.ok()) << "seed " << seed << ": " << sut.error().message();
+    EXPECT_GT(sut->audio.samples.size(), 16000u) << sut->voice.describe();
+    voices.insert(sut->voice.name);
+  }
+  EXPECT_EQ(voices.size(), 8u);
+}
 
 TEST(DaemonTalker, HeldOutSentencesReachAReaderEveryFrameWholeAndInOrder) {
   auto speech = hostcommon::make_talker_audio(7, {.sentences = 3});

@@ -26,16 +26,16 @@ Expected<TalkerAudio> make_talker_audio(uint64_t seed, const TalkerAudioOptions&
   if (voices.empty()) return Error(Errc::kInternal, "talker: the voice bank has no test voices");
   auto sentences = talker::SentenceGenerator::create(seed, talker::Split::kTest);
   if (!sentences.ok()) return sentences.error().context("talker");
-  auto synth = talker::Synthesizer::instance();
-  if (!synth.ok()) return synth.error().context("talker");
-
   TalkerAudio out;
   out.voice = voices[seed % voices.size()];
+  // The voice's engine starts here, before the caller's threads where it can (speech.h).
+  auto engine = talker::speech_engine(out.voice.engine);
+  if (!engine.ok()) return engine.error().context("talker seed " + std::to_string(seed));
   out.audio.sample_rate = talker::kSpeechSampleRate;
   out.audio.channels = 1;
   append_silence(out.audio, options.lead_in_s);
   for (int i = 0; i < options.sentences; ++i) {
-    auto u = (*synth)->synthesize(sentences->next(), out.voice);
+    auto u = talker::synthesize(sentences->next(), out.voice);
     if (!u.ok()) return u.error().context("talker seed " + std::to_string(seed));
     out.starts.push_back(out.audio.samples.size());
     out.audio.samples.insert(out.audio.samples.end(), u->audio.samples.begin(),

@@ -2,13 +2,15 @@
 // with a held-out voice saying held-out sentences, for the daemon's integration tests and for
 // running meshtalkd without a microphone.
 //
-// What SEED selects, deterministically: the voice (talker::voices_for_split(kTest), the test
-// split's unseen voice variants) and the sentences (talker::SentenceGenerator with the test
+// What SEED selects, deterministically: the voice (talker::voices_for_split(kTest)[SEED % 8],
+// the test split's unseen speakers: espeak-ng variants for 0-4, flite's rms and slt and
+// festival's slt for 5-7) and the sentences (talker::SentenceGenerator with the test
 // split, so none of them was trained on). The clip is lead_in_s of silence, then the sentences,
 // each followed by pause_s of silence; 16 kHz mono, as the dataset's audio.wav.
 //
-// Cost: one espeak-ng child process per sentence (talker/speech.h), about 90x real time.
-// Threads: any thread (the synthesizer is process-wide and thread-safe).
+// Cost: one engine worker per sentence (talker/speech_engine.h), 20-200x real time by voice.
+// Threads: any thread (the engines are process-wide and thread-safe); the first call for a
+// flite voice forks flite's helper process, so make the source before starting threads.
 #pragma once
 
 #include <cstdint>
