@@ -8,16 +8,25 @@
 #include <inttypes.h>
 #include <limits.h>
 #include <linux/futex.h>
+#include <pwd.h>
 #include <sched.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
+
+/* The daemon's user (firmware-host/systemd/meshtalkd.sysusers), trusted by default beside the
+ * reader's own uid; build with -DMT_CLIENT_DAEMON_USER='""' to trust the own uid only. Its uid
+ * is assigned at install time, so only the name can be known when the library is built. */
+#ifndef MT_CLIENT_DAEMON_USER
+#define MT_CLIENT_DAEMON_USER "meshtalk"
+#endif
 
 enum {
   kErrorLen = 512,
@@ -40,6 +49,7 @@ typedef struct segment {
 
 struct mt_client {
   char name[MT_SHM_NAME_MAX + 2];
+  uint32_t expected_uid; /* mt_client_options.expected_uid, possibly MT_CLIENT_UID_DEFAULT */
   segment seg;
   uint64_t torn_retries;
   int64_t last_identity_check_ns;
@@ -98,12 +108,34 @@ static void segment_release(segment* s) {
 /* a + b <= limit without overflow. */
 static int fits(uint64_t a, uint64_t b, uint64_t limit) { return a <= limit && b <= limit - a; }
 
-/* Checks every size and offset of the header at `base` against the file size before any of
- * them is used, then copies and checks the topology. */
-static int validate(const unsigned char* base, uint64_t file_size, const char* name, segment* s,
-                    char* err, size_t errlen) {
-  const mt_shm_header* h = (const mt_shm_header*)(const void*)base;
-  uint64_t magic = __atomic_load_n(&h->magic, __ATOMIC_ACQUIRE);
+/* Loads the header at `shared` into *h: magic first (acquire, it is stored last), then every
+ * other field once (relaxed atomics, so that no compiler may load a field again later). Only
+ * the private copy is validated and used: a value forged after this load changes nothing. */
+static void load_header(const mt_shm_header* shared, mt_shm_header* h) {
+  memset(h, 0, sizeof *h);
+  h->magic = __atomic_load_n(&shared->magic, __ATOMIC_ACQUIRE);
+  h->abi_version = __atomic_load_n(&shared->abi_version, __ATOMIC_RELAXED);
+  h->header_size = __atomic_load_n(&shared->header_size, __ATOMIC_RELAXED);
+  h->slot_size = __atomic_load_n(&shared->slot_size, __ATOMIC_RELAXED);
+  h->slot_count = __atomic_load_n(&shared->slot_count, __ATOMIC_RELAXED);
+  h->segment_size = __atomic_load_n(&shared->segment_size, __ATOMIC_RELAXED);
+  h->vertex_count = __atomic_load_n(&shared->vertex_count, __ATOMIC_RELAXED);
+  h->triangle_count = __atomic_load_n(&shared->triangle_count, __ATOMIC_RELAXED);
+  h->fps_num = __atomic_load_n(&shared->fps_num, __ATOMIC_RELAXED);
+  h->fps_den = __atomic_load_n(&shared->fps_den, __ATOMIC_RELAXED);
+  h->topology_offset = __atomic_load_n(&shared->topology_offset, __ATOMIC_RELAXED);
+  h->slots_offset = __atomic_load_n(&shared->slots_offset, __ATOMIC_RELAXED);
+  h->writer_generation = __atomic_load_n(&shared->writer_generation, __ATOMIC_RELAXED);
+  h->writer_pid = __atomic_load_n(&shared->writer_pid, __ATOMIC_RELAXED);
+  h->state = __atomic_load_n(&shared->state, __ATOMIC_ACQUIRE);
+}
+
+/* Checks every size and offset of the header copy `h` (load_header() of the segment at
+ * `base`) against the file size before any of them is used, then copies and checks the
+ * topology. Reads nothing of the header at `base` itself. */
+static int validate(const mt_shm_header* h, const unsigned char* base, uint64_t file_size,
+                    const char* name, segment* s, char* err, size_t errlen) {
+  const uint64_t magic = h->magic;
   if (magic == 0)
     return fail(err, errlen, MT_CLIENT_E_NOT_READY,
                 "segment %s is not ready: the writer is still creating it", name);
@@ -180,8 +212,73 @@ static int validate(const unsigned char* base, uint64_t file_size, const char* n
   return MT_CLIENT_OK;
 }
 
+/* "uid 65534 (nobody)" into buf. */
+static const char* describe_uid(uid_t uid, char* buf, size_t len) {
+  char pwbuf[4096];
+  struct passwd entry, *found = NULL;
+  if (getpwuid_r(uid, &entry, pwbuf, sizeof pwbuf, &found) == 0 && found != NULL)
+    snprintf(buf, len, "uid %u (%s)", (unsigned)uid, found->pw_name);
+  else
+    snprintf(buf, len, "uid %u", (unsigned)uid);
+  return buf;
+}
+
+/* Refuses a segment that does not belong to the trusted writer, or that others may write
+ * (and so forge or truncate): see "Trust" in meshtalk/client.h. */
+static int check_owner(const struct stat* st, uint32_t expected, const char* name, char* err,
+                       size_t errlen) {
+  char owner[300], want[300], daemon[300] = "";
+  if (!S_ISREG(st->st_mode))
+    return fail(err, errlen, MT_CLIENT_E_OWNER, "segment %s is not a regular file: refused", name);
+  int trusted = 0;
+  if (expected != MT_CLIENT_UID_DEFAULT) {
+    trusted = st->st_uid == (uid_t)expected;
+    describe_uid((uid_t)expected, want, sizeof want);
+  } else {
+    trusted = st->st_uid == geteuid();
+    describe_uid(geteuid(), want, sizeof want);
+    if (MT_CLIENT_DAEMON_USER[0] != '\0') {
+      char pwbuf[4096];
+      struct passwd entry, *found = NULL;
+      if (getpwnam_r(MT_CLIENT_DAEMON_USER, &entry, pwbuf, sizeof pwbuf, &found) == 0 &&
+          found != NULL) {
+        trusted = trusted || st->st_uid == found->pw_uid;
+        snprintf(daemon, sizeof daemon, " or the daemon's uid %u (%s)", (unsigned)found->pw_uid,
+                 MT_CLIENT_DAEMON_USER);
+      }
+    }
+  }
+  describe_uid(st->st_uid, owner, sizeof owner);
+  if (!trusted)
+    return fail(err, errlen, MT_CLIENT_E_OWNER,
+                "segment %s belongs to %s, not to the expected writer (%s%s): refused, someone "
+                "else may have created it (see mt_client_options.expected_uid)",
+                name, owner, want, daemon);
+  if ((st->st_mode & (S_IWGRP | S_IWOTH)) != 0)
+    return fail(err, errlen, MT_CLIENT_E_OWNER,
+                "segment %s has mode 0%o: others may write (forge or truncate) it: refused", name,
+                (unsigned)(st->st_mode & 07777));
+  return MT_CLIENT_OK;
+}
+
+/* MT_CLIENT_OK while a writer holds its exclusive lock on the segment open as `fd`;
+ * MT_CLIENT_E_WRITER_GONE when a shared lock can be taken (and is dropped at once). */
+static int check_writer_holds_lock(int fd, const char* name, int32_t pid, char* err,
+                                   size_t errlen) {
+  if (flock(fd, LOCK_SH | LOCK_NB) == 0) {
+    flock(fd, LOCK_UN);
+    return fail(err, errlen, MT_CLIENT_E_WRITER_GONE,
+                "segment %s: its writer (pid %" PRId32 ") is gone without closing it (killed or "
+                "crashed): no process holds its lock; waiting for a new writer",
+                name, pid);
+  }
+  if (errno == EWOULDBLOCK) return MT_CLIENT_OK;
+  return fail_call(err, errlen, name, "flock", "LOCK_SH|LOCK_NB", errno);
+}
+
 /* Opens, maps read-only and validates `name` into *s. */
-static int attach(const char* name, segment* s, char* err, size_t errlen) {
+static int attach(const char* name, uint32_t expected_uid, segment* s, char* err,
+                  size_t errlen) {
   memset(s, 0, sizeof *s);
   int fd = shm_open(name, O_RDONLY | O_CLOEXEC, 0);
   if (fd < 0) {
@@ -201,6 +298,11 @@ static int attach(const char* name, segment* s, char* err, size_t errlen) {
     close(fd);
     return fail_call(err, errlen, name, "fstat", "shm fd", e);
   }
+  int owner_rc = check_owner(&st, expected_uid, name, err, errlen);
+  if (owner_rc != MT_CLIENT_OK) {
+    close(fd);
+    return owner_rc;
+  }
   const uint64_t size = (uint64_t)st.st_size;
   if (size == 0) {
     close(fd);
@@ -215,27 +317,25 @@ static int attach(const char* name, segment* s, char* err, size_t errlen) {
   }
   void* base = mmap(NULL, (size_t)size, PROT_READ, MAP_SHARED, fd, 0);
   int map_errno = errno;
-  close(fd);
   if (base == MAP_FAILED) {
+    close(fd);
     char args[64];
     snprintf(args, sizeof args, "NULL, %" PRIu64 ", PROT_READ, MAP_SHARED", size);
     return fail_call(err, errlen, name, "mmap", args, map_errno);
   }
-  int rc = validate(base, size, name, s, err, errlen);
+  mt_shm_header h;
+  load_header((const mt_shm_header*)base, &h);
+  int rc = validate(&h, base, size, name, s, err, errlen);
   s->base = base;
   s->map_size = (size_t)size;
   s->dev = st.st_dev;
   s->ino = st.st_ino;
-  if (rc != MT_CLIENT_OK) {
-    segment_release(s);
-    return rc;
-  }
-  const mt_shm_header* h = (const mt_shm_header*)base;
-  if (__atomic_load_n(&h->state, __ATOMIC_ACQUIRE) == MT_SHM_STATE_CLOSED) {
-    segment_release(s);
-    return fail(err, errlen, MT_CLIENT_E_CLOSED, "segment %s: its writer has closed it", name);
-  }
-  return MT_CLIENT_OK;
+  if (rc == MT_CLIENT_OK && h.state == MT_SHM_STATE_CLOSED)
+    rc = fail(err, errlen, MT_CLIENT_E_CLOSED, "segment %s: its writer has closed it", name);
+  if (rc == MT_CLIENT_OK) rc = check_writer_holds_lock(fd, name, h.writer_pid, err, errlen);
+  close(fd);
+  if (rc != MT_CLIENT_OK) segment_release(s);
+  return rc;
 }
 
 static const mt_shm_header* header(const mt_client* c) {
@@ -257,16 +357,21 @@ static int check_identity(mt_client* c) {
   struct stat st;
   int rc = fstat(fd, &st);
   int e = errno;
-  close(fd);
-  if (rc != 0) return fail_call(c->error, kErrorLen, c->name, "fstat", "shm fd", e);
+  if (rc != 0) {
+    close(fd);
+    return fail_call(c->error, kErrorLen, c->name, "fstat", "shm fd", e);
+  }
   if (st.st_dev != c->seg.dev || st.st_ino != c->seg.ino)
-    return fail(c->error, kErrorLen, MT_CLIENT_E_RESTARTED,
-                "segment %s was replaced by a new writer: call mt_client_reopen()", c->name);
-  if (__atomic_load_n(&header(c)->state, __ATOMIC_ACQUIRE) != MT_SHM_STATE_LIVE)
-    return fail(c->error, kErrorLen, MT_CLIENT_E_CLOSED,
-                "segment %s: its writer (pid %" PRId32 ") has closed it", c->name,
-                c->seg.writer_pid);
-  return MT_CLIENT_OK;
+    rc = fail(c->error, kErrorLen, MT_CLIENT_E_RESTARTED,
+              "segment %s was replaced by a new writer: call mt_client_reopen()", c->name);
+  else if (__atomic_load_n(&header(c)->state, __ATOMIC_ACQUIRE) != MT_SHM_STATE_LIVE)
+    rc = fail(c->error, kErrorLen, MT_CLIENT_E_CLOSED,
+              "segment %s: its writer (pid %" PRId32 ") has closed it", c->name,
+              c->seg.writer_pid);
+  else
+    rc = check_writer_holds_lock(fd, c->name, c->seg.writer_pid, c->error, kErrorLen);
+  close(fd);
+  return rc;
 }
 
 /* Rate-limited check_identity(); always checks once the segment no longer says live. */
@@ -277,10 +382,45 @@ static int check_alive(mt_client* c) {
   return MT_CLIENT_OK;
 }
 
-int mt_client_open(const char* name, mt_client** out, char* err, size_t errlen) {
+void mt_client_options_init(mt_client_options* options) {
+  if (options == NULL) return;
+  memset(options, 0, sizeof *options);
+  options->struct_size = (uint32_t)sizeof *options;
+  options->expected_uid = MT_CLIENT_UID_DEFAULT;
+}
+
+/* The caller's options as this library knows them (the version rule in meshtalk/client.h). */
+static int read_options(const mt_client_options* given, mt_client_options* out, char* err,
+                        size_t errlen) {
+  mt_client_options_init(out);
+  if (given == NULL) return MT_CLIENT_OK;
+  const size_t v1 = offsetof(mt_client_options, expected_uid) + sizeof given->expected_uid;
+  if (given->struct_size < v1)
+    return fail(err, errlen, MT_CLIENT_E_INVALID,
+                "mt_client_options.struct_size %" PRIu32 " is below the first version's %zu "
+                "(call mt_client_options_init())",
+                given->struct_size, v1);
+  const unsigned char* extra = (const unsigned char*)given + sizeof *out;
+  for (size_t i = sizeof *out; i < given->struct_size; ++i, ++extra) {
+    if (*extra != 0)
+      return fail(err, errlen, MT_CLIENT_E_INVALID,
+                  "mt_client_options: byte %zu of %" PRIu32 " is set, an option this library "
+                  "(which knows %zu bytes) cannot honour",
+                  i, given->struct_size, sizeof *out);
+  }
+  memcpy(out, given, given->struct_size < sizeof *out ? given->struct_size : sizeof *out);
+  out->struct_size = (uint32_t)sizeof *out;
+  return MT_CLIENT_OK;
+}
+
+int mt_client_open_with(const char* name, const mt_client_options* options, mt_client** out,
+                        char* err, size_t errlen) {
   if (err != NULL && errlen > 0) err[0] = '\0';
   if (out == NULL) return fail(err, errlen, MT_CLIENT_E_INVALID, "mt_client_open: out is NULL");
   *out = NULL;
+  mt_client_options opts;
+  int rc = read_options(options, &opts, err, errlen);
+  if (rc != MT_CLIENT_OK) return rc;
   const char* problem = mt_shm_name_problem(name);
   if (problem != NULL)
     return fail(err, errlen, MT_CLIENT_E_INVALID, "bad segment name \"%s\": %s",
@@ -288,7 +428,8 @@ int mt_client_open(const char* name, mt_client** out, char* err, size_t errlen) 
   mt_client* c = calloc(1, sizeof *c);
   if (c == NULL) return fail(err, errlen, MT_CLIENT_E_NOMEM, "mt_client_open: out of memory");
   snprintf(c->name, sizeof c->name, "%s", name);
-  int rc = attach(name, &c->seg, err, errlen);
+  c->expected_uid = opts.expected_uid;
+  rc = attach(name, c->expected_uid, &c->seg, err, errlen);
   if (rc != MT_CLIENT_OK) {
     free(c);
     return rc;
@@ -298,10 +439,38 @@ int mt_client_open(const char* name, mt_client** out, char* err, size_t errlen) 
   return MT_CLIENT_OK;
 }
 
+int mt_client_open(const char* name, mt_client** out, char* err, size_t errlen) {
+  return mt_client_open_with(name, NULL, out, err, errlen);
+}
+
+int mt_client_check_image(const void* image, size_t size, char* err, size_t errlen) {
+  if (err != NULL && errlen > 0) err[0] = '\0';
+  const char* name = "(image)";
+  if (image == NULL || ((uintptr_t)image % 8u) != 0)
+    return fail(err, errlen, MT_CLIENT_E_INVALID,
+                "mt_client_check_image: image is NULL or not 8-byte aligned");
+  if (size == 0)
+    return fail(err, errlen, MT_CLIENT_E_NOT_READY, "segment %s is not ready: it is still empty",
+                name);
+  if (size < sizeof(mt_shm_header))
+    return fail(err, errlen, MT_CLIENT_E_CORRUPT,
+                "segment %s: the file has %zu bytes, less than the %zu-byte header", name, size,
+                sizeof(mt_shm_header));
+  mt_shm_header h;
+  load_header((const mt_shm_header*)image, &h);
+  segment s;
+  memset(&s, 0, sizeof s);
+  int rc = validate(&h, image, (uint64_t)size, name, &s, err, errlen);
+  if (rc == MT_CLIENT_OK && h.state == MT_SHM_STATE_CLOSED)
+    rc = fail(err, errlen, MT_CLIENT_E_CLOSED, "segment %s: its writer has closed it", name);
+  free(s.topology);
+  return rc;
+}
+
 int mt_client_reopen(mt_client* c) {
   if (c == NULL) return MT_CLIENT_E_INVALID;
   segment fresh;
-  int rc = attach(c->name, &fresh, c->error, kErrorLen);
+  int rc = attach(c->name, c->expected_uid, &fresh, c->error, kErrorLen);
   if (rc != MT_CLIENT_OK) return rc;
   segment_release(&c->seg);
   c->seg = fresh;
@@ -352,6 +521,10 @@ const char* mt_client_strerror(int code) {
       return "I/O error";
     case MT_CLIENT_E_NOMEM:
       return "out of memory";
+    case MT_CLIENT_E_OWNER:
+      return "segment not owned by the expected writer";
+    case MT_CLIENT_E_WRITER_GONE:
+      return "writer gone";
     default:
       return "unknown error";
   }
