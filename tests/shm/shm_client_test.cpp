@@ -2,6 +2,7 @@
 #include <fcntl.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 
@@ -201,7 +202,7 @@ TEST_F(ShmClient, WaitingReaderLearnsOfAClosedWriterPromptly) {
 }
 
 TEST(ShmClientApi, StrerrorCoversEveryCode) {
-  for (int code = MT_CLIENT_OK; code >= MT_CLIENT_E_NOMEM; --code)
+  for (int code = MT_CLIENT_OK; code >= MT_CLIENT_E_WRITER_GONE; --code)
     EXPECT_STRNE(mt_client_strerror(code), "unknown error") << code;
   EXPECT_STREQ(mt_client_strerror(42), "unknown error");
   mt_client_close(nullptr);  // allowed
@@ -222,18 +223,23 @@ std::vector<unsigned char> valid_image() {
   return bytes;
 }
 
-// Serves `bytes` as segment `name`; removed when destroyed.
+// Serves `bytes` as segment `name` (mode `mode`), flock()ed as a live writer holds its segment;
+// removed when destroyed.
 class ForgedSegment {
  public:
-  ForgedSegment(const std::string& name, const std::vector<unsigned char>& bytes) : name_(name) {
-    UniqueFd fd(::shm_open(name.c_str(), O_RDWR | O_CREAT | O_EXCL, 0600));
-    EXPECT_TRUE(fd.valid());
-    EXPECT_EQ(::write(fd.get(), bytes.data(), bytes.size()), static_cast<ssize_t>(bytes.size()));
+  ForgedSegment(const std::string& name, const std::vector<unsigned char>& bytes,
+                mode_t mode = 0600)
+      : name_(name), fd_(::shm_open(name.c_str(), O_RDWR | O_CREAT | O_EXCL, 0600)) {
+    EXPECT_TRUE(fd_.valid());
+    EXPECT_EQ(::write(fd_.get(), bytes.data(), bytes.size()), static_cast<ssize_t>(bytes.size()));
+    EXPECT_EQ(::fchmod(fd_.get(), mode), 0);
+    EXPECT_EQ(::flock(fd_.get(), LOCK_EX | LOCK_NB), 0);
   }
   ~ForgedSegment() { ::shm_unlink(name_.c_str()); }
 
  private:
   std::string name_;
+  UniqueFd fd_;
 };
 
 struct Damage {
@@ -268,6 +274,24 @@ TEST_P(ShmClientCorrupt, IsRefusedWithAClearError) {
 
 using Bytes = std::vector<unsigned char>;
 using H = mt_shm_header;
+
+// The same damage, found by the in-memory check (the validation mt_client_open() runs on the
+// one copy of the header it loads), without a file, an owner or a writer.
+TEST_P(ShmClientCorrupt, IsRefusedInMemoryToo) {
+  std::vector<unsigned char> bytes = valid_image();
+  mt_shm_header h;
+  std::memcpy(&h, bytes.data(), sizeof h);
+  GetParam().apply(bytes, h);
+  if (bytes.size() >= sizeof h) std::memcpy(bytes.data(), &h, sizeof h);
+  std::vector<uint64_t> aligned(bytes.size() / 8 + 1);
+  std::memcpy(aligned.data(), bytes.data(), bytes.size());
+  char err[512] = {};
+
+  const int rc = mt_client_check_image(aligned.data(), bytes.size(), err, sizeof err);
+
+  EXPECT_EQ(rc, GetParam().expected_code) << err;
+  EXPECT_THAT(err, HasSubstr(GetParam().expected_text));
+}
 
 INSTANTIATE_TEST_SUITE_P(
     Damages, ShmClientCorrupt,
@@ -339,6 +363,143 @@ TEST(ShmClientForged, UndamagedImageOpens) {
   mt_frame_info info{};
   ASSERT_EQ(mt_client_read_latest(sut.get(), p.data(), p.size(), &info), MT_CLIENT_OK);
   EXPECT_EQ(testing::first_mismatch(0, p), -1);
+}
+
+TEST(ShmClientForged, UndamagedImagePassesTheInMemoryCheck) {
+  const std::vector<unsigned char> bytes = valid_image();
+  std::vector<uint64_t> aligned(bytes.size() / 8 + 1);
+  std::memcpy(aligned.data(), bytes.data(), bytes.size());
+  char err[512] = "untouched";
+  EXPECT_EQ(mt_client_check_image(aligned.data(), bytes.size(), err, sizeof err), MT_CLIENT_OK);
+  EXPECT_STREQ(err, "");
+  EXPECT_EQ(mt_client_check_image(reinterpret_cast<unsigned char*>(aligned.data()) + 1,
+                                  bytes.size() - 1, nullptr, 0),
+            MT_CLIENT_E_INVALID);
+}
+
+// Issue 21, item 8: what the client uses comes from the header as it was validated at open;
+// sizes and offsets forged into the header afterwards change nothing it reports or reads.
+TEST_F(ShmClient, HeaderForgedAfterOpenChangesNothingTheClientUses) {
+  ClientPtr sut = open_client(name_);
+  ASSERT_NE(sut, nullptr);
+  publish(5);
+  UniqueFd fd(::shm_open(name_.c_str(), O_RDWR, 0));
+  ASSERT_TRUE(fd.valid());
+  void* map = ::mmap(nullptr, writer_->segment_size(), PROT_READ | PROT_WRITE, MAP_SHARED,
+                     fd.get(), 0);
+  ASSERT_NE(map, MAP_FAILED);
+  auto* h = static_cast<mt_shm_header*>(map);
+  h->vertex_count = MT_SHM_MAX_VERTICES;
+  h->triangle_count = 1;
+  h->slot_count = MT_SHM_MAX_SLOTS;
+  h->slot_size = 0xFFFFFFC0u;
+  h->slots_offset = UINT64_MAX - 63;
+  mt_frame_info info{};
+
+  const int rc = mt_client_read_latest(sut.get(), positions_.data(), positions_.size(), &info);
+
+  EXPECT_EQ(rc, MT_CLIENT_OK) << mt_client_last_error(sut.get());
+  EXPECT_EQ(info.frame_number, 5u);
+  EXPECT_EQ(testing::first_mismatch(5, positions_), -1);
+  EXPECT_EQ(mt_client_vertex_count(sut.get()), kV);
+  EXPECT_EQ(mt_client_triangle_count(sut.get()), 7u * 7u * 2u);
+  EXPECT_EQ(mt_client_slot_count(sut.get()), MT_SHM_DEFAULT_SLOTS);
+  ::munmap(map, writer_->segment_size());
+}
+
+// --- Whose segment it is ----------------------------------------------------------------
+
+TEST(ShmClientOwner, SegmentOfAnotherUidThanExpectedIsRefused) {
+  const std::string name = unique_name("owner");
+  ForgedSegment forged(name, valid_image());
+  const uint32_t someone_else = static_cast<uint32_t>(::geteuid()) + 1;
+  int rc = 0;
+  std::string err;
+
+  ClientPtr sut = testing::open_client_expecting(name, someone_else, &rc, &err);
+
+  EXPECT_EQ(sut, nullptr);
+  EXPECT_EQ(rc, MT_CLIENT_E_OWNER) << err;
+  EXPECT_THAT(err, HasSubstr(name));
+  EXPECT_THAT(err, HasSubstr("belongs to uid " + std::to_string(::geteuid())));
+  EXPECT_THAT(err, HasSubstr("uid " + std::to_string(someone_else)));
+  EXPECT_STREQ(mt_client_strerror(rc), "segment not owned by the expected writer");
+}
+
+TEST(ShmClientOwner, SegmentOfTheExpectedUidOpens) {
+  const std::string name = unique_name("owner-ok");
+  ForgedSegment forged(name, valid_image());
+  int rc = 0;
+  std::string err;
+  ClientPtr sut =
+      testing::open_client_expecting(name, static_cast<uint32_t>(::geteuid()), &rc, &err);
+  EXPECT_NE(sut, nullptr) << err;
+}
+
+TEST(ShmClientOwner, SegmentOthersMayWriteIsRefused) {
+  const std::string name = unique_name("writable");
+  ForgedSegment forged(name, valid_image(), 0662);
+  int rc = 0;
+  std::string err;
+  ClientPtr sut = open_client(name, &rc, &err);
+  EXPECT_EQ(sut, nullptr);
+  EXPECT_EQ(rc, MT_CLIENT_E_OWNER) << err;
+  EXPECT_THAT(err, HasSubstr("mode 0662"));
+}
+
+TEST(ShmClientOwner, OptionsFollowTheirVersionRule) {
+  const std::string name = unique_name("options");
+  ForgedSegment forged(name, valid_image());
+  struct Newer {
+    mt_client_options v1;
+    uint64_t later_option;
+  } newer{};
+  mt_client_options_init(&newer.v1);
+  newer.v1.struct_size = sizeof newer;
+  mt_client* c = nullptr;
+  char err[512] = {};
+
+  EXPECT_EQ(mt_client_open_with(name.c_str(), &newer.v1, &c, err, sizeof err), MT_CLIENT_OK)
+      << "unknown trailing options left at zero are harmless: " << err;
+  mt_client_close(c);
+  newer.later_option = 1;
+  EXPECT_EQ(mt_client_open_with(name.c_str(), &newer.v1, &c, err, sizeof err),
+            MT_CLIENT_E_INVALID);
+  EXPECT_THAT(err, HasSubstr("cannot honour"));
+  mt_client_options too_old;
+  mt_client_options_init(&too_old);
+  too_old.struct_size = 4;
+  EXPECT_EQ(mt_client_open_with(name.c_str(), &too_old, &c, err, sizeof err),
+            MT_CLIENT_E_INVALID);
+  EXPECT_EQ(c, nullptr);
+  EXPECT_EQ(mt_client_open_with(name.c_str(), nullptr, &c, err, sizeof err), MT_CLIENT_OK);
+  mt_client_close(c);
+}
+
+// Issue 21, item 2: nobody pre-creates a well-formed segment (and holds its lock, as a live
+// writer would); a reader must not take its frames for the daemon's.
+TEST(ShmClientOtherUser, SegmentCreatedByAnotherUserIsRefusedByDefault) {
+  if (!testing::OtherUserProcess::can_switch_user()) GTEST_SKIP() << "needs root to act as nobody";
+  const std::string name = unique_name("squat-client");
+  const std::vector<unsigned char> image = valid_image();
+  testing::OtherUserProcess squatter([&] {
+    const int fd = ::shm_open(name.c_str(), O_RDWR | O_CREAT | O_EXCL, 0644);
+    return fd >= 0 &&
+           ::write(fd, image.data(), image.size()) == static_cast<ssize_t>(image.size()) &&
+           ::flock(fd, LOCK_EX) == 0;
+  });
+  ASSERT_TRUE(squatter.ok());
+  int rc = 0;
+  std::string err;
+
+  ClientPtr sut = open_client(name, &rc, &err);
+
+  EXPECT_EQ(sut, nullptr) << "a reader attached to another user's segment";
+  EXPECT_EQ(rc, MT_CLIENT_E_OWNER);
+  EXPECT_THAT(err, HasSubstr("uid 65534 (nobody)"));
+  ClientPtr trusting = testing::open_client_expecting(name, testing::kOtherUid, &rc, &err);
+  EXPECT_NE(trusting, nullptr) << "expected_uid names whom to trust: " << err;
+  ::shm_unlink(name.c_str());
 }
 
 }  // namespace

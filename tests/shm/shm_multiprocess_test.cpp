@@ -324,5 +324,45 @@ TEST(ShmProcesses, WaitingReaderNoticesACrashedWritersReplacement) {
   EXPECT_EQ(mt_client_generation(sut.get()), (*replacement)->generation());
 }
 
+// Issue 21, item 7: a writer killed without closing leaves a segment that still says LIVE; a
+// reader waiting on it, and a reader attaching afterwards, are told the writer is gone
+// instead of waiting for frames that never come.
+TEST(ShmProcesses, ReadersOfAKilledWriterAreToldTheWriterIsGone) {
+  const std::string name = unique_name("gone");
+  Rendezvous ready;
+  Child writer([&] {
+    auto w = Writer::create(options(name));
+    if (!w.ok()) return Report{.failures = 1};
+    (void)(*w)->publish({0, monotonic_now_ns(), 0}, frame_positions(0, kVertices));
+    ready.arrive();
+    for (;;) ::pause();
+  });
+  ASSERT_TRUE(ready.wait_for(1));
+  ClientPtr sut = open_client(name);
+  ASSERT_NE(sut, nullptr);
+  const pid_t writer_pid = writer.pid();
+  writer.kill_and_reap();
+  std::vector<float> p(kVertices * 3);
+  const auto start = std::chrono::steady_clock::now();
+
+  const int rc = mt_client_wait_newer(sut.get(), 0, 5000, p.data(), p.size(), nullptr);
+
+  EXPECT_EQ(rc, MT_CLIENT_E_WRITER_GONE) << mt_client_last_error(sut.get());
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(1000));
+  const std::string said = mt_client_last_error(sut.get());
+  EXPECT_NE(said.find("gone"), std::string::npos) << said;
+  EXPECT_NE(said.find("pid " + std::to_string(writer_pid)), std::string::npos) << said;
+  int open_rc = 0;
+  std::string err;
+  ClientPtr late = open_client(name, &open_rc, &err);
+  EXPECT_EQ(late, nullptr);
+  EXPECT_EQ(open_rc, MT_CLIENT_E_WRITER_GONE) << err;
+  EXPECT_NE(err.find(name), std::string::npos) << err;
+  EXPECT_EQ(mt_client_reopen(sut.get()), MT_CLIENT_E_WRITER_GONE);
+  auto replacement = Writer::create(options(name));
+  ASSERT_TRUE(replacement.ok()) << replacement.error().to_string();
+  EXPECT_EQ(mt_client_reopen(sut.get()), MT_CLIENT_OK) << mt_client_last_error(sut.get());
+}
+
 }  // namespace
 }  // namespace mt::shm

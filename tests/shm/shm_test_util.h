@@ -3,12 +3,19 @@
 #pragma once
 
 #include <dirent.h>
+#include <fcntl.h>
+#include <grp.h>
 #include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/file.h>
 #include <sys/mman.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -45,18 +52,25 @@ inline WriterOptions grid_options(const std::string& name, uint32_t w = 8, uint3
   return o;
 }
 
-// Writers never unlink their "<name>.lock" (see mt/shm/writer.h); the suite removes the lock
-// objects of this process's test segments, and any segment a failed test left, at the end.
+// Writers remove their lock files on clean exit, not when killed (tests kill writers on
+// purpose); the suite removes this process's test segments and lock files at the end.
 class RemoveTestSegments : public ::testing::Environment {
  public:
   void TearDown() override {
+    remove_mine("/dev/shm", [](const std::string& n) { ::shm_unlink(("/" + n).c_str()); });
+    const std::string locks = default_lock_directory();
+    remove_mine(locks, [&](const std::string& n) { ::unlink((locks + "/" + n).c_str()); });
+  }
+
+ private:
+  template <typename F>
+  static void remove_mine(const std::string& dir_path, F remove) {
     const std::string mine = "-" + std::to_string(::getpid()) + "-";
-    DIR* dir = ::opendir("/dev/shm");
+    DIR* dir = ::opendir(dir_path.c_str());
     if (dir == nullptr) return;
     while (dirent* e = ::readdir(dir)) {
       const std::string n = e->d_name;
-      if (n.rfind("mt-test-", 0) == 0 && n.find(mine) != std::string::npos)
-        ::shm_unlink(("/" + n).c_str());
+      if (n.rfind("mt-test-", 0) == 0 && n.find(mine) != std::string::npos) remove(n);
     }
     ::closedir(dir);
   }
@@ -99,5 +113,63 @@ inline ClientPtr open_client(const std::string& name, int* rc = nullptr,
   if (err != nullptr) *err = buf;
   return ClientPtr(c);
 }
+
+// Opens `name` trusting `expected_uid`; as open_client() otherwise.
+inline ClientPtr open_client_expecting(const std::string& name, uint32_t expected_uid,
+                                       int* rc = nullptr, std::string* err = nullptr) {
+  char buf[512] = {};
+  mt_client* c = nullptr;
+  mt_client_options options;
+  mt_client_options_init(&options);
+  options.expected_uid = expected_uid;
+  const int r = mt_client_open_with(name.c_str(), &options, &c, buf, sizeof buf);
+  if (rc != nullptr) *rc = r;
+  if (err != nullptr) *err = buf;
+  return ClientPtr(c);
+}
+
+// The user the multi-user tests act as: nobody.
+constexpr uid_t kOtherUid = 65534;
+constexpr gid_t kOtherGid = 65534;
+
+// Runs `body` in a child process as user nobody (65534), which then stays alive, keeping what
+// `body` opened or locked, until this object is destroyed (SIGKILL). Only root can do this:
+// check can_switch_user() first and skip otherwise.
+class OtherUserProcess {
+ public:
+  static bool can_switch_user() { return ::geteuid() == 0; }
+
+  explicit OtherUserProcess(const std::function<bool()>& body) {
+    int fds[2];
+    if (::pipe(fds) != 0) return;
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::close(fds[0]);
+      const bool ok = ::setgroups(0, nullptr) == 0 && ::setgid(kOtherGid) == 0 &&
+                      ::setuid(kOtherUid) == 0 && body();
+      const char byte = ok ? 'y' : 'n';
+      (void)!::write(fds[1], &byte, 1);
+      for (;;) ::pause();
+    }
+    ::close(fds[1]);
+    char byte = 'n';
+    pollfd p{fds[0], POLLIN, 0};
+    if (pid_ > 0 && ::poll(&p, 1, 10000) == 1 && ::read(fds[0], &byte, 1) == 1) ok_ = byte == 'y';
+    ::close(fds[0]);
+  }
+  ~OtherUserProcess() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  OtherUserProcess(const OtherUserProcess&) = delete;
+  OtherUserProcess& operator=(const OtherUserProcess&) = delete;
+  bool ok() const { return ok_; }
+
+ private:
+  pid_t pid_ = -1;
+  bool ok_ = false;
+};
 
 }  // namespace mt::shm::testing

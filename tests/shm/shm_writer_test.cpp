@@ -15,6 +15,7 @@ namespace {
 
 using testing::ClientPtr;
 using testing::grid_options;
+using testing::OtherUserProcess;
 using ::testing::HasSubstr;
 using testing::open_client;
 using testing::unique_name;
@@ -23,6 +24,45 @@ bool segment_exists(const std::string& name) {
   struct stat st {};
   return ::stat(("/dev/shm" + name).c_str(), &st) == 0;
 }
+
+bool path_exists(const std::string& path) {
+  struct stat st {};
+  return ::lstat(path.c_str(), &st) == 0;
+}
+
+// Where the writer of `name` keeps its lock with the default lock directory.
+std::string lock_path_of(const std::string& name) {
+  return default_lock_directory() + name + ".lock";
+}
+
+// A fresh directory under /tmp, removed with everything in it (lock files only) at the end.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag) {
+    std::string templ = "/tmp/mt-test-" + tag + "-XXXXXX";
+    EXPECT_NE(::mkdtemp(templ.data()), nullptr);
+    path_ = templ;
+  }
+  ~TempDir() { remove_tree(path_); }
+  const std::string& path() const { return path_; }
+
+ private:
+  static void remove_tree(const std::string& path) {
+    if (DIR* dir = ::opendir(path.c_str())) {
+      while (dirent* e = ::readdir(dir)) {
+        const std::string n = e->d_name;
+        if (n == "." || n == "..") continue;
+        if (e->d_type == DT_DIR)
+          remove_tree(path + "/" + n);
+        else
+          ::unlink((path + "/" + n).c_str());
+      }
+      ::closedir(dir);
+    }
+    ::rmdir(path.c_str());
+  }
+  std::string path_;
+};
 
 struct stat stat_segment(const std::string& name) {
   struct stat st {};
@@ -132,9 +172,8 @@ TEST(ShmWriter, StaleSegmentOfKilledWriterIsReplaced) {
   ::waitpid(child, nullptr, 0);
   ::close(ready[0]);
   ::close(ready[1]);
-  ClientPtr stale = open_client(name);
-  ASSERT_NE(stale, nullptr) << "the killed writer's segment should still be there";
-  EXPECT_EQ(mt_client_writer_pid(stale.get()), child);
+  ASSERT_TRUE(segment_exists(name)) << "the killed writer's segment should still be there";
+  ASSERT_TRUE(path_exists(lock_path_of(name))) << "a killed writer cannot remove its lock file";
 
   auto sut = Writer::create(grid_options(name));
 
@@ -143,7 +182,163 @@ TEST(ShmWriter, StaleSegmentOfKilledWriterIsReplaced) {
   ASSERT_NE(fresh, nullptr);
   EXPECT_EQ(mt_client_writer_pid(fresh.get()), ::getpid());
   EXPECT_EQ(mt_client_generation(fresh.get()), (*sut)->generation());
-  EXPECT_NE(mt_client_generation(fresh.get()), mt_client_generation(stale.get()));
+  sut->reset();
+  EXPECT_FALSE(path_exists(lock_path_of(name))) << "the reused stale lock file is removed on exit";
+}
+
+TEST(ShmWriter, LockFileLivesInTheLockDirectoryNotInDevShm) {
+  const std::string name = unique_name("lockplace");
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  EXPECT_EQ((*sut)->lock_path(), lock_path_of(name));
+  EXPECT_TRUE(path_exists(lock_path_of(name)));
+  EXPECT_FALSE(segment_exists(name + ".lock"));
+  struct stat st {};
+  ASSERT_EQ(::stat(lock_path_of(name).c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 07777, 0600u);
+}
+
+TEST(ShmWriter, LockFileIsRemovedOnCleanExit) {
+  const std::string name = unique_name("lockgone");
+  auto sut = Writer::create(grid_options(name));
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+
+  sut->reset();
+
+  EXPECT_FALSE(path_exists(lock_path_of(name)));
+  EXPECT_FALSE(segment_exists(name + ".lock"));
+}
+
+// Issue 21, item 1: "/L", then "/L.lock", then "/L" again. The second must not take the first's
+// lock for a stale segment, the third must be refused, and both segments stay whole.
+TEST(ShmWriter, SegmentNamedLikeAnotherSegmentsLockLeavesBothIntact) {
+  const std::string name = unique_name("L");
+  auto first = Writer::create(grid_options(name));
+  ASSERT_TRUE(first.ok()) << first.error().to_string();
+  auto second = Writer::create(grid_options(name + ".lock"));
+  ASSERT_TRUE(second.ok()) << second.error().to_string();
+
+  auto sut = Writer::create(grid_options(name));
+
+  ASSERT_FALSE(sut.ok()) << "a third writer on a live name must be refused";
+  EXPECT_EQ(sut.error().code(), Errc::kBusy) << sut.error().to_string();
+  ClientPtr of_first = open_client(name);
+  ASSERT_NE(of_first, nullptr);
+  EXPECT_EQ(mt_client_generation(of_first.get()), (*first)->generation());
+  int rc = 0;
+  std::string err;
+  ClientPtr of_second = open_client(name + ".lock", &rc, &err);
+  ASSERT_NE(of_second, nullptr) << err;
+  EXPECT_EQ(mt_client_generation(of_second.get()), (*second)->generation());
+  EXPECT_EQ(stat_segment(name + ".lock").st_size,
+            static_cast<off_t>((*second)->segment_size()));
+}
+
+TEST(ShmWriter, LockDirectoryIsCreatedWritableByItsOwnerOnly) {
+  TempDir parent("lockdir");
+  auto options = grid_options(unique_name("lockdir"));
+  options.lock_directory = parent.path() + "/locks";
+  const mode_t old_umask = ::umask(0);
+  auto sut = Writer::create(options);
+  ::umask(old_umask);
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  struct stat st {};
+  ASSERT_EQ(::stat(options.lock_directory.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 07777, 0700u);
+  EXPECT_EQ(st.st_uid, ::geteuid());
+  EXPECT_EQ((*sut)->lock_path(), options.lock_directory + options.name + ".lock");
+}
+
+TEST(ShmWriter, LockDirectoryOthersMayWriteIsRefused) {
+  TempDir dir("lockdir-open");
+  ASSERT_EQ(::chmod(dir.path().c_str(), 0777), 0);
+  auto options = grid_options(unique_name("lockdir-open"));
+  options.lock_directory = dir.path();
+  auto sut = Writer::create(options);
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kPermissionDenied);
+  EXPECT_THAT(sut.error().message(), HasSubstr("0777"));
+  EXPECT_FALSE(segment_exists(options.name));
+}
+
+// Two writers of one user whose environments give different lock directories: the segment's
+// own lock still keeps the second from replacing the live one.
+TEST(ShmWriter, LiveWriterWithAnotherLockDirectoryIsNotReplaced) {
+  TempDir a("lockdir-a"), b("lockdir-b");
+  const std::string name = unique_name("twodirs");
+  auto first_options = grid_options(name);
+  first_options.lock_directory = a.path();
+  auto first = Writer::create(first_options);
+  ASSERT_TRUE(first.ok()) << first.error().to_string();
+  auto options = grid_options(name);
+  options.lock_directory = b.path();
+
+  auto sut = Writer::create(options);
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kBusy);
+  EXPECT_THAT(sut.error().message(), HasSubstr("pid " + std::to_string(::getpid())));
+  ClientPtr reader = open_client(name);
+  ASSERT_NE(reader, nullptr);
+  EXPECT_EQ(mt_client_generation(reader.get()), (*first)->generation());
+}
+
+// --- Another local user (root only: a child process becomes nobody) ---------------------
+
+// Issue 21, item 2: nobody pre-creates the segment; the writer must neither use nor remove it.
+TEST(ShmWriterOtherUser, SegmentPreCreatedByAnotherUserIsRefusedNamingTheOwner) {
+  if (!OtherUserProcess::can_switch_user()) GTEST_SKIP() << "needs root to act as nobody";
+  const std::string name = unique_name("squat");
+  OtherUserProcess squatter([&] {
+    const int fd = ::shm_open(name.c_str(), O_RDWR | O_CREAT | O_EXCL, 0644);
+    return fd >= 0 && ::ftruncate(fd, 4096) == 0;
+  });
+  ASSERT_TRUE(squatter.ok());
+
+  auto sut = Writer::create(grid_options(name));
+
+  ASSERT_FALSE(sut.ok()) << "the writer took over another user's segment";
+  EXPECT_EQ(sut.error().code(), Errc::kPermissionDenied) << sut.error().to_string();
+  EXPECT_THAT(sut.error().message(), HasSubstr(name));
+  EXPECT_THAT(sut.error().message(), HasSubstr("uid 65534"));
+  EXPECT_THAT(sut.error().message(), HasSubstr("nobody"));
+  ASSERT_TRUE(segment_exists(name)) << "another user's file must never be unlinked";
+  EXPECT_EQ(stat_segment(name).st_uid, testing::kOtherUid);
+  EXPECT_EQ(stat_segment(name).st_size, 4096);
+  ::shm_unlink(name.c_str());
+}
+
+// Issue 21, item 2: nobody pre-creates "<name>.lock" in /dev/shm and holds a flock on it.
+TEST(ShmWriterOtherUser, LockSquattedInDevShmByAnotherUserDoesNotBlockTheWriter) {
+  if (!OtherUserProcess::can_switch_user()) GTEST_SKIP() << "needs root to act as nobody";
+  const std::string name = unique_name("squatlock");
+  OtherUserProcess squatter([&] {
+    const int fd = ::shm_open((name + ".lock").c_str(), O_RDWR | O_CREAT | O_EXCL, 0644);
+    if (fd < 0 || ::write(fd, "1\n", 2) != 2) return false;  // "held by writer pid 1"
+    return ::flock(fd, LOCK_EX) == 0;
+  });
+  ASSERT_TRUE(squatter.ok());
+
+  auto sut = Writer::create(grid_options(name));
+
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  EXPECT_EQ(stat_segment(name).st_uid, ::geteuid());
+  ::shm_unlink((name + ".lock").c_str());
+}
+
+TEST(ShmWriterOtherUser, AnotherUserCannotCreateFilesInTheLockDirectory) {
+  if (!OtherUserProcess::can_switch_user()) GTEST_SKIP() << "needs root to act as nobody";
+  auto w = Writer::create(grid_options(unique_name("lockdir-nobody")));
+  ASSERT_TRUE(w.ok()) << w.error().to_string();
+  const std::string intruder = default_lock_directory() + "/mt-test-intruder.lock";
+
+  OtherUserProcess sut([&] {
+    const int fd = ::open(intruder.c_str(), O_RDWR | O_CREAT | O_EXCL, 0644);
+    return fd < 0 && (errno == EACCES || errno == EPERM);
+  });
+
+  EXPECT_TRUE(sut.ok()) << "nobody could create " << intruder;
+  ::unlink(intruder.c_str());
 }
 
 TEST(ShmWriter, DestructorMarksClosedAndUnlinks) {
