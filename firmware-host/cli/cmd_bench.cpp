@@ -88,8 +88,7 @@ int cmd_bench(std::span<const std::string> argv) {
   }
   const uint64_t torn = mt_client_torn_retries(client.get());
   client.reset();
-  writer->reset();
-  ::shm_unlink((opt.name + ".lock").c_str());  // a private name: nobody else contends for it
+  writer->reset();  // removes the segment and its lock file
   if (bad > 0) {
     std::cerr << "meshtalk bench: " << bad << " frames did not round-trip\n";
     return 1;

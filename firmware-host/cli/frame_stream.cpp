@@ -29,7 +29,10 @@ Errc errc_from_client(int code) {
     case MT_CLIENT_E_TIMEOUT:
       return Errc::kTimeout;
     case MT_CLIENT_E_CLOSED:
+    case MT_CLIENT_E_WRITER_GONE:
       return Errc::kClosed;
+    case MT_CLIENT_E_OWNER:
+      return Errc::kPermissionDenied;
     case MT_CLIENT_E_INVALID:
     case MT_CLIENT_E_CAPACITY:
       return Errc::kInvalidArgument;
@@ -65,10 +68,11 @@ Expected<std::unique_ptr<FrameStream>> FrameStream::open(const std::string& name
   for (;;) {
     const int rc = mt_client_open(name.c_str(), &raw, err, sizeof err);
     if (rc == MT_CLIENT_OK) break;
-    // Absent, still being created, or closed by a writer that is about to be replaced: what a
-    // reader started before (or during a restart of) the daemon sees. Anything else is final.
-    const bool transient =
-        rc == MT_CLIENT_E_NOENT || rc == MT_CLIENT_E_NOT_READY || rc == MT_CLIENT_E_CLOSED;
+    // Absent, still being created, or closed by (or left by the death of) a writer that is
+    // about to be replaced: what a reader started before (or during a restart of) the daemon
+    // sees. Anything else is final.
+    const bool transient = rc == MT_CLIENT_E_NOENT || rc == MT_CLIENT_E_NOT_READY ||
+                           rc == MT_CLIENT_E_CLOSED || rc == MT_CLIENT_E_WRITER_GONE;
     if (!transient || monotonic_now_ns() >= deadline_ns) {
       std::string message = err;
       if (transient && wait_ms > 0)
@@ -85,7 +89,8 @@ Status FrameStream::reattach(int64_t deadline_ns) {
   for (;;) {
     const int rc = mt_client_reopen(client_.get());
     if (rc == MT_CLIENT_OK) break;
-    if (rc != MT_CLIENT_E_NOENT && rc != MT_CLIENT_E_NOT_READY && rc != MT_CLIENT_E_CLOSED)
+    if (rc != MT_CLIENT_E_NOENT && rc != MT_CLIENT_E_NOT_READY && rc != MT_CLIENT_E_CLOSED &&
+        rc != MT_CLIENT_E_WRITER_GONE)
       return make_error(errc_from_client(rc), mt_client_last_error(client_.get()));
     if (stop_requested()) return make_error(Errc::kEndOfStream, "stopped by a signal");
     if (monotonic_now_ns() >= deadline_ns)
@@ -117,7 +122,7 @@ Status FrameStream::next(int timeout_ms) {
       last_frame_ = info_.frame_number;
       return Status::Ok();
     }
-    if (rc == MT_CLIENT_E_RESTARTED || rc == MT_CLIENT_E_CLOSED) {
+    if (rc == MT_CLIENT_E_RESTARTED || rc == MT_CLIENT_E_CLOSED || rc == MT_CLIENT_E_WRITER_GONE) {
       MT_RETURN_IF_ERROR(reattach(deadline));
       continue;
     }

@@ -41,7 +41,7 @@ add_dependencies(daemon_integration_test meshtalk)
 # daemon, `meshtalk watch` on its segment): no libtorch in the test process itself.
 mt_add_gtest(meshtalkd_test
   SOURCES meshtalkd_cli_test.cpp process_util.cpp
-  LIBS mt::core
+  LIBS mt::core mt::shm
   LABELS integration
   FIXTURES test_models
   RUN_SERIAL TORCH)

@@ -12,22 +12,32 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "mt/shm/writer.h"
+
 extern "C" char** environ;
 
 namespace mt::daemon::testing {
 namespace {
 
-// Writers never unlink their "<name>.lock" (mt/shm/writer.h): remove this process's at the end.
+// Daemons killed by a test leave their segment and their lock file (mt/shm/writer.h, in the
+// lock directory): remove this process's at the end.
 class RemoveTestSegments : public ::testing::Environment {
  public:
   void TearDown() override {
+    remove_mine("/dev/shm", [](const std::string& n) { ::shm_unlink(("/" + n).c_str()); });
+    const std::string locks = shm::default_lock_directory();
+    remove_mine(locks, [&](const std::string& n) { ::unlink((locks + "/" + n).c_str()); });
+  }
+
+ private:
+  template <typename F>
+  static void remove_mine(const std::string& dir_path, F remove) {
     const std::string mine = "-" + std::to_string(::getpid()) + "-";
-    DIR* dir = ::opendir("/dev/shm");
+    DIR* dir = ::opendir(dir_path.c_str());
     if (dir == nullptr) return;
     while (dirent* e = ::readdir(dir)) {
       const std::string n = e->d_name;
-      if (n.rfind("mt-test-daemon-", 0) == 0 && n.find(mine) != std::string::npos)
-        ::shm_unlink(("/" + n).c_str());
+      if (n.rfind("mt-test-daemon-", 0) == 0 && n.find(mine) != std::string::npos) remove(n);
     }
     ::closedir(dir);
   }
