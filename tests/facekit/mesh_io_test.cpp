@@ -1,23 +1,27 @@
 // write_mesh / read_mesh (OpenMesh): formats by extension, exact round trips, errors.
 #include "mt/facekit/mesh_io.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 
 #include "facekit_test_util.h"
 
 namespace mt::facekit {
 namespace {
 
+using ::testing::HasSubstr;
 using testing::read_text;
 using testing::TempDir;
 using testing::write_text;
 
-// Two triangles of a unit square plus a tip, with coordinates that need all 9 digits.
+// Two triangles of a unit square plus a tip, with coordinates that need all 9 digits (all
+// within read_mesh's 10 m bound).
 Mesh small_mesh() {
   Mesh m;
-  m.positions = {0.1f,  0.2f,  0.3f, 1.0f / 3.0f, -2.5e-7f, 7.0f,  12345.678f, 1.0f,
+  m.positions = {0.1f,  0.2f,  0.3f, 1.0f / 3.0f, -2.5e-7f, 7.0f,  -9876.543f, 1.0f,
                  -0.0f, -1.1f, 2.2f, 3.3f,        0.5f,     0.25f, 1e-3f};
   m.triangles = {0, 1, 2, 0, 2, 3, 2, 1, 4};
   return m;
@@ -142,6 +146,83 @@ TEST(MeshIo, UnwritablePathIsAnErrorNamingIt) {
 
   ASSERT_FALSE(sut.ok());
   EXPECT_NE(sut.error().message().find("/nonexistent/dir/m.ply"), std::string::npos);
+}
+
+// ---- untrusted templates (issue 21, item 5) -------------------------------------------
+// OpenMesh used to drop a `v` line it could not parse and read NaN and 1e38 as they came: a
+// bad template was reported as "6705 vertices, but the model has 6706", or animated far
+// outside the frame with exit 0. Every vertex line is now checked, and the first bad one
+// named by file, line and column.
+
+constexpr const char* kTriangle = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\n";
+
+Error read_error(TempDir& dir, const std::string& name, const std::string& text) {
+  write_text(dir.file(name), text);
+  auto sut = read_mesh(dir.file(name));
+  if (sut.ok()) return make_error(Errc::kInternal, "(accepted)");
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  return sut.error();
+}
+
+TEST(MeshIoUntrusted, AnUnparsableCoordinateNamesFileLineAndColumn) {
+  TempDir dir;
+  const Error sut = read_error(dir, "t.obj", std::string(kTriangle) + "v 1.0 abc 2.0\nf 1 2 3\n");
+  EXPECT_THAT(sut.message(), HasSubstr(dir.file("t.obj") + ":4:7: vertex coordinate 1 is 'abc'"));
+}
+
+TEST(MeshIoUntrusted, NonFiniteCoordinatesAreRefused) {
+  for (const char* bad : {"nan", "-nan", "inf", "-infinity", "NaN"}) {
+    TempDir dir;
+    const Error sut =
+        read_error(dir, "t.obj", std::string(kTriangle) + "v 0 0 " + bad + "\nf 1 2 3\n");
+    EXPECT_THAT(sut.message(), HasSubstr("t.obj:4:7: vertex coordinate 2 is '" +
+                                         std::string(bad) + "', not finite"));
+  }
+}
+
+// Coordinates are millimetres: the bound is 10 m, 10000.
+TEST(MeshIoUntrusted, AVertexBeyondTenMetresIsRefused) {
+  TempDir dir;
+  const Error sut = read_error(dir, "t.obj", std::string(kTriangle) + "v 1e38 0 0\nf 1 2 3\n");
+  EXPECT_THAT(sut.message(),
+              HasSubstr("t.obj:4:3: vertex 4 is 1e+38 from the origin, beyond the bound 10000"));
+  // Beyond float: it used to become inf.
+  const Error huge = read_error(dir, "u.obj", std::string(kTriangle) + "v 0 1e39 0\n");
+  EXPECT_THAT(huge.message(), HasSubstr("u.obj:4:5: vertex coordinate 1 is '1e39'"));
+}
+
+TEST(MeshIoUntrusted, AFaceReferringToAMissingVertexNamesItsLineAndColumn) {
+  TempDir dir;
+  const Error sut = read_error(dir, "t.obj", std::string(kTriangle) + "f 1 2 3\nf 1 3 9\n");
+  EXPECT_THAT(sut.message(), HasSubstr("t.obj:5:7: face vertex reference 9 is out of range"));
+  const Error zero = read_error(dir, "u.obj", std::string(kTriangle) + "f 1 2 x\n");
+  EXPECT_THAT(zero.message(), HasSubstr("u.obj:4:7: face vertex reference 'x'"));
+}
+
+TEST(MeshIoUntrusted, ABinaryFileIsRefusedAsNotText) {
+  TempDir dir;
+  std::string bytes = std::string(kTriangle) + "f 1 2 3\n";
+  bytes += std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 11);
+  const Error sut = read_error(dir, "t.obj", bytes);
+  EXPECT_THAT(sut.message(), HasSubstr("t.obj:5:1: byte 0x7f: binary data, not OBJ text"));
+}
+
+TEST(MeshIoUntrusted, APlyWithANonFiniteOrFarVertexIsRefusedNamingTheVertex) {
+  TempDir dir;
+  Mesh m = small_mesh();
+  m.positions[4] = std::numeric_limits<float>::quiet_NaN();
+  ASSERT_TRUE(write_mesh(dir.file("n.ply"), m.positions, m.triangles).ok());
+  m.positions[4] = 0.0f;
+  m.positions[9] = 1e30f;
+  ASSERT_TRUE(write_mesh(dir.file("f.ply"), m.positions, m.triangles).ok());
+
+  const auto nan = read_mesh(dir.file("n.ply"));
+  const auto far = read_mesh(dir.file("f.ply"));
+
+  ASSERT_FALSE(nan.ok());
+  EXPECT_THAT(nan.error().message(), HasSubstr("n.ply: vertex 2 (1-based) has a coordinate that is not finite"));
+  ASSERT_FALSE(far.ok());
+  EXPECT_THAT(far.error().message(), HasSubstr("f.ply: vertex 4 (1-based) is 1e+30 mm from the origin"));
 }
 
 }  // namespace

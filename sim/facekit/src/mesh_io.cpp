@@ -10,10 +10,14 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <exception>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 #include <system_error>
+
+#include "obj_reader.h"
 
 namespace mt::facekit {
 namespace {
@@ -91,6 +95,20 @@ Expected<Mesh> read_mesh(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec))
     return make_error(Errc::kNotFound, path + ": no such file");
+  if (*ext == ".obj") {
+    // Not OpenMesh: it skips a `v` line it cannot parse, and reads nan and inf.
+    auto obj = detail::read_obj<float>(path, true, kMaxMeshRadiusMm);
+    if (!obj) return obj.error();
+    Mesh out;
+    out.positions = std::move(obj->positions);
+    for (std::size_t p = 0; p < obj->polygon_count(); ++p) {
+      const uint32_t b = obj->offsets[p], e = obj->offsets[p + 1];
+      for (uint32_t i = b + 1; i + 1 < e; ++i)
+        out.triangles.insert(out.triangles.end(),
+                             {obj->indices[b], obj->indices[i], obj->indices[i + 1]});
+    }
+    return out;
+  }
   Mesh out;
   try {
     OmMesh mesh;
@@ -101,6 +119,18 @@ Expected<Mesh> read_mesh(const std::string& path) {
     out.positions.reserve(mesh.n_vertices() * 3);
     for (const auto vh : mesh.vertices()) {
       const auto& p = mesh.point(vh);
+      const std::string which = path + ": vertex " + std::to_string(vh.idx() + 1) + " (1-based)";
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+        return make_error(Errc::kCorrupt, which + " has a coordinate that is not finite");
+      const double r = std::sqrt(static_cast<double>(p[0]) * p[0] +
+                                 static_cast<double>(p[1]) * p[1] +
+                                 static_cast<double>(p[2]) * p[2]);
+      if (r > kMaxMeshRadiusMm) {
+        std::ostringstream o;
+        o << which << " is " << r << " mm from the origin, beyond the " << kMaxMeshRadiusMm
+          << " mm bound";
+        return make_error(Errc::kCorrupt, o.str());
+      }
       out.positions.insert(out.positions.end(), {p[0], p[1], p[2]});
     }
     out.triangles.reserve(mesh.n_faces() * 3);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -22,12 +23,16 @@ struct ObjData {
 };
 
 // Reads `path`. With faces = false, "f" lines are skipped (for shapes whose topology is that
-// of another file). Errors: kNotFound / kIo from reading; kCorrupt "<path>:<line>: ..." for a
-// malformed number, a polygon of fewer than 3 vertices or an index out of range.
+// of another file). Errors: kNotFound / kIo from reading; kCorrupt "<path>:<line>:<column>:
+// ..." (1-based) at the first of: a control byte (a binary file, not OBJ text), a coordinate
+// that is not a number, beyond the range of T or not finite (nan, inf), a vertex farther than
+// `max_radius` from the origin (in the file's unit), a malformed face reference, a polygon of fewer than 3
+// vertices, or a reference to a vertex the file does not have.
 template <typename T>
-Expected<ObjData<T>> read_obj(const std::string& path, bool faces);
+Expected<ObjData<T>> read_obj(const std::string& path, bool faces,
+                              double max_radius = std::numeric_limits<double>::infinity());
 
-extern template Expected<ObjData<float>> read_obj<float>(const std::string&, bool);
-extern template Expected<ObjData<double>> read_obj<double>(const std::string&, bool);
+extern template Expected<ObjData<float>> read_obj<float>(const std::string&, bool, double);
+extern template Expected<ObjData<double>> read_obj<double>(const std::string&, bool, double);
 
 }  // namespace mt::facekit::detail

@@ -34,10 +34,21 @@ struct MeshWriteOptions {
 Status write_mesh(const std::string& path, std::span<const float> positions,
                   std::span<const uint32_t> triangles, const MeshWriteOptions& options = {});
 
-// Reads an OBJ or PLY file. Polygons with more than 3 vertices are split as a fan from their
-// first vertex (a quad (a b c d) → (a b c), (a c d), as FaceModel does). Errors name the file:
-// kNotFound (missing), kNotSupported (extension), kCorrupt (OpenMesh cannot read it).
-// OpenMesh drops faces it cannot add (non-manifold); they are absent from the result.
+// The farthest a vertex read by read_mesh() may lie from the origin: 10 m, in the files'
+// unit, millimetres (face_model.h, "Units and frame"; the face data's head spans about
+// 300 mm). Room for any placement of a head, while a stray 1e38 is refused instead of
+// animated out of every frame.
+inline constexpr double kMaxMeshRadiusMm = 10000.0;
+
+// Reads an OBJ or PLY file, which it does not trust (a --template may come from anywhere).
+// Polygons with more than 3 vertices are split as a fan from their first vertex (a quad
+// (a b c d) → (a b c), (a c d), as FaceModel does). Errors name the file: kNotFound
+// (missing), kNotSupported (extension), kCorrupt: an OBJ is read by our strict reader, which
+// names the line and column (1-based) of the first bad line — a coordinate that is not a
+// number or not finite, a vertex beyond kMaxMeshRadiusMm, a bad face reference, binary data;
+// a PLY is read by OpenMesh (kCorrupt if it cannot), then every vertex is checked the same
+// way and the first bad one named by its 1-based number. OpenMesh drops the PLY faces it
+// cannot add (non-manifold); they are absent from the result.
 Expected<Mesh> read_mesh(const std::string& path);
 
 }  // namespace mt::facekit
