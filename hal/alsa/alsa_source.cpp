@@ -61,6 +61,42 @@ uint64_t frames_in_ns(int64_t ns, int rate) {
 
 void sleep_until_ns(int64_t t) { MonotonicClock::instance().sleep_until(t); }
 
+// Whether the configuration (`config_file`, or the system's when empty) defines the PCM
+// `name`'s base ("hw" of "hw:1,0"): alsa-lib says ENOENT both for an undefined name, which
+// will never appear, and for a defined one whose card is absent (an unplugged headset). Only
+// the base is looked up, unexpanded, so that names whose arguments are resolved against the
+// cards (sysdefault:CARD=X) count as defined while their card is away. True when unsure.
+bool pcm_name_defined(const std::string& name, const std::string& config_file) {
+  const std::string base = name.substr(0, name.find(':'));
+  if (base.empty() || base.find_first_of(".{}") != std::string::npos) return true;
+  snd_config_t* top = nullptr;
+  bool own = false;  // snd_config_top (delete) or snd_config_update_ref (unref)
+  if (!config_file.empty()) {
+    if (snd_config_top(&top) < 0) return true;
+    own = true;
+    snd_input_t* in = nullptr;
+    if (snd_input_stdio_open(&in, config_file.c_str(), "r") < 0) {
+      snd_config_delete(top);
+      return true;
+    }
+    const int rc = snd_config_load(top, in);
+    snd_input_close(in);
+    if (rc < 0) {
+      snd_config_delete(top);
+      return true;
+    }
+  } else if (snd_config_update_ref(&top) < 0) {
+    return true;
+  }
+  snd_config_t* node = nullptr;
+  const bool defined = snd_config_search(top, ("pcm." + base).c_str(), &node) == 0;
+  if (own)
+    snd_config_delete(top);
+  else
+    snd_config_unref(top);
+  return defined;
+}
+
 }  // namespace
 
 // RAII for the PCM handle and the configuration it was resolved in (STYLE.md §9). While the
@@ -108,6 +144,15 @@ Status AlsaSource::do_open(const AudioConfig&) {
   Status s = open_device();
   if (s.ok()) return s;
   const Errc c = s.code();
+  if (c == Errc::kNotFound && !pcm_name_defined(options_.pcm, options_.config_file)) {
+    // Not worth waiting for: no device of this name will ever appear.
+    return Error(Errc::kNotFound,
+                 "no such ALSA device '" + options_.pcm + "': the name is not defined in " +
+                     (options_.config_file.empty()
+                          ? std::string("the system's ALSA configuration")
+                          : "the ALSA configuration " + options_.config_file) +
+                     " (arecord -L lists the defined names)");
+  }
   if (options_.wait_for_device &&
       (c == Errc::kNotFound || c == Errc::kDeviceGone || c == Errc::kBusy)) {
     MT_LOG(kWarn) << "microphone unavailable, will keep trying: " << s.error().message();

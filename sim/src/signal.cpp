@@ -1,8 +1,11 @@
 #include "mt/sim/signal.h"
 
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <numbers>
+#include <sstream>
 #include <vector>
 
 namespace mt::sim {
@@ -34,6 +37,14 @@ class Sine final : public Signal {
     }
   }
   std::string describe() const override { return "tone:" + std::to_string(hz_); }
+  Status check_rate(int rate) const override {
+    const double nyquist = rate / 2.0;
+    if (hz_ < nyquist) return Status::Ok();
+    std::ostringstream o;
+    o << describe() << ": " << hz_ << " Hz is not below the Nyquist frequency " << nyquist
+      << " Hz of " << rate << " Hz audio (allowed: above 0, below " << nyquist << " Hz)";
+    return Error(Errc::kInvalidArgument, o.str());
+  }
 
  private:
   double hz_, amplitude_;
@@ -106,14 +117,16 @@ bool parse_double(const std::string& s, double* out) {
   return end && *end == '\0' && std::isfinite(*out);
 }
 
+// Digits only; false for anything else, including a value beyond 2^64 - 1 (strtoull would
+// clamp it to 2^64 - 1 without a word).
 bool parse_u64(const std::string& s, uint64_t* out) {
-  if (s.empty() || s[0] == '-') return false;
-  char* end = nullptr;
-  *out = std::strtoull(s.c_str(), &end, 10);
-  return end && *end == '\0';
+  const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), *out);
+  return !s.empty() && ec == std::errc() && p == s.data() + s.size();
 }
 
 }  // namespace
+
+Status Signal::check_rate(int) const { return Status::Ok(); }
 
 std::unique_ptr<Signal> make_sine(double hz, double amplitude) {
   return std::make_unique<Sine>(hz, amplitude);
@@ -152,8 +165,13 @@ Expected<std::unique_ptr<Signal>> parse_signal(const std::string& spec) {
   if (kind == "silence" && parts.size() == 1) return make_silence();
   if (kind == "noise" || kind == "babble") {
     uint64_t seed = 1;
-    if (parts.size() > 2 || (parts.size() == 2 && !parse_u64(parts[1], &seed))) {
-      return bad("seed must be a non-negative integer");
+    const std::string range = "(0.." + std::to_string(std::numeric_limits<uint64_t>::max()) + ")";
+    if (parts.size() > 2) return bad("seed must be a whole number " + range);
+    if (parts.size() == 2 && !parse_u64(parts[1], &seed)) {
+      const bool digits = !parts[1].empty() &&
+                          parts[1].find_first_not_of("0123456789") == std::string::npos;
+      return bad(digits ? "seed " + parts[1] + " is out of range " + range
+                        : "seed must be a whole number " + range);
     }
     return kind == "noise" ? make_noise(seed) : make_babble(seed);
   }

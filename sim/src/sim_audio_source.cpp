@@ -56,6 +56,7 @@ std::string SimAudioSource::do_describe() const {
 }
 
 Status SimAudioSource::do_open(const hal::AudioConfig& config) {
+  if (signal_) MT_RETURN_IF_ERROR(signal_->check_rate(config.sample_rate));
   if (!signal_) {
     if (converted_.sample_rate != config.sample_rate || converted_.channels != config.channels) {
       auto c = convert_clip(original_, config.sample_rate, config.channels);

@@ -113,6 +113,23 @@ TEST_F(AlsaSourceTest, UpMixingIsNotSupported) {
   EXPECT_EQ(s.code(), Errc::kNotSupported);
 }
 
+// A name the configuration does not define never appears, unlike an unplugged headset:
+// `alsa:nonexistent` used to be retried forever (issue 21, item 6).
+TEST_F(AlsaSourceTest, ANameTheConfigurationDoesNotDefineIsRefusedAtOnceEvenWhenWaiting) {
+  make_mic(std::vector<float>(1600), "s16");
+  AlsaOptions o = options("nonexistent");
+  o.wait_for_device = true;
+  AlsaSource sut(o);
+  const int64_t t0 = monotonic_now_ns();
+  Status s = sut.open(AudioConfig{});
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), Errc::kNotFound);
+  EXPECT_NE(s.error().message().find("no such ALSA device 'nonexistent'"), std::string::npos)
+      << s.error().message();
+  EXPECT_NE(s.error().message().find(dir_.file("asound.conf")), std::string::npos);
+  EXPECT_LT(monotonic_now_ns() - t0, kNsPerSec);
+}
+
 TEST_F(AlsaSourceTest, AnAbsentMicrophoneIsReopenedWithBackoffWhenItAppears) {
   // The PCM's infile does not exist yet: opening it fails as an unplugged device would.
   testing::write_alsa_config(dir_.file("asound.conf"), "mic", dir_.file("in.raw"));

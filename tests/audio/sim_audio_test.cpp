@@ -157,6 +157,39 @@ TEST(Signal, ParseRejectsBadSpecsNamingThem) {
   }
 }
 
+// strtoull turned 2^64 into 2^64 - 1 without a word (issue 21, item 6).
+TEST(Signal, ASeedBeyond64BitsIsRefusedNamingTheRange) {
+  for (const char* spec : {"noise:18446744073709551616", "babble:99999999999999999999999"}) {
+    auto r = parse_signal(spec);
+    ASSERT_FALSE(r.ok()) << spec;
+    EXPECT_EQ(r.error().code(), Errc::kInvalidArgument);
+    EXPECT_NE(r.error().message().find(spec), std::string::npos);
+    EXPECT_NE(r.error().message().find("out of range (0..18446744073709551615)"), std::string::npos)
+        << r.error().message();
+  }
+  auto largest = parse_signal("noise:18446744073709551615");
+  ASSERT_TRUE(largest.ok());
+  EXPECT_EQ((*largest)->describe(), "noise:18446744073709551615");
+}
+
+// A tone at or above half the sample rate aliases to another frequency: refused at open, when
+// the rate is known.
+TEST(Signal, AToneAtOrAboveNyquistIsRefusedWhenOpened) {
+  for (const char* spec : {"tone:1e9", "tone:8000"}) {
+    auto sut = SimAudioSource::from_spec(spec);
+    ASSERT_TRUE(sut.ok()) << spec;
+    Status s = (*sut)->open(hal::AudioConfig{});
+    ASSERT_FALSE(s.ok()) << spec;
+    EXPECT_EQ(s.code(), Errc::kInvalidArgument);
+    EXPECT_NE(s.error().message().find("is not below the Nyquist frequency 8000 Hz of 16000 Hz audio"),
+              std::string::npos)
+        << s.error().message();
+  }
+  auto below = SimAudioSource::from_spec("tone:7999");
+  ASSERT_TRUE(below.ok());
+  EXPECT_TRUE((*below)->open(hal::AudioConfig{}).ok());
+}
+
 TEST(Signal, NoiseIsTheSameHoweverItIsCut) {
   auto sut = make_noise(42);
   std::vector<float> whole(1000), parts(1000);
