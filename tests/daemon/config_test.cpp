@@ -190,6 +190,18 @@ TEST(Config, ANonFiniteFlagValueIsRefusedAsNotFinite) {
   }
 }
 
+// A newline in a segment name was accepted (issue 21, item 6): it ends up in logs, unit files
+// and /dev/shm listings as two lines.
+TEST(Config, ASegmentNameWithAControlCharacterIsRefused) {
+  for (const char* name : {"/mesh\ntalk", "/mesh\ttalk", "/mesh\x7f"}) {
+    auto sut = resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--shm", name});
+    ASSERT_FALSE(sut.ok());
+    EXPECT_THAT(sut.error().message(), HasSubstr("shm.name / --shm: "));
+    EXPECT_THAT(sut.error().message(), HasSubstr("may not contain control characters"));
+  }
+  EXPECT_TRUE(resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--shm", "/mesh-talk_2"}).ok());
+}
+
 TEST(Config, AMissingFileIsNotFoundNamingIt) {
   Config sut;
   Status s = load_config_file("/nonexistent/meshtalkd.toml", &sut);

@@ -131,7 +131,8 @@ static inline uint64_t mt_shm_slot_size_for(uint32_t vertex_count) {
 }
 
 /* NULL when `name` is a usable segment name ("/meshtalk": a leading '/', no other '/', 1 to
- * MT_SHM_NAME_MAX further characters, not "." or ".."); otherwise why it is not. */
+ * MT_SHM_NAME_MAX further characters, none a control character, not "." or ".."); otherwise
+ * why it is not. */
 static inline const char* mt_shm_name_problem(const char* name) {
   if (name == NULL) return "no name given";
   if (name[0] != '/') return "a segment name must start with '/'";
@@ -139,6 +140,9 @@ static inline const char* mt_shm_name_problem(const char* name) {
   if (len == 0) return "a segment name needs characters after '/'";
   if (len > MT_SHM_NAME_MAX) return "segment name too long (at most 250 characters after '/')";
   if (strchr(name + 1, '/') != NULL) return "a segment name may not contain '/' after the first";
+  for (const char* p = name + 1; *p != '\0'; ++p)
+    if ((unsigned char)*p < 0x20 || *p == 0x7f)
+      return "a segment name may not contain control characters (newline, tab, ...)";
   if (strcmp(name, "/.") == 0 || strcmp(name, "/..") == 0) return "'.' and '..' are not names";
   return NULL;
 }
