@@ -11,6 +11,7 @@
 #include "args.h"
 #include "commands.h"
 #include "frame_stream.h"
+#include "meshtalk/shm_layout.h"
 #include "mt/core/clock.h"
 #include "mt/core/json.h"
 #include "mt/core/stats.h"
@@ -44,6 +45,18 @@ int cmd_bench(std::span<const std::string> argv) {
   }
   if (iterations == 0 || vertices < 3) {
     std::cerr << "error: need --iterations >= 1 and --vertices >= 3\n";
+    return kExitUsage;
+  }
+  // Before building the triangle list: 99999999 vertices took 12 s and gigabytes to reach
+  // the writer's refusal.
+  if (vertices > MT_SHM_MAX_VERTICES) {
+    std::cerr << "error: --vertices " << vertices << " is out of range (3.." << MT_SHM_MAX_VERTICES
+              << ", what a segment holds)\n";
+    return kExitUsage;
+  }
+  if (slots < MT_SHM_MIN_SLOTS || slots > MT_SHM_MAX_SLOTS) {
+    std::cerr << "error: --slots " << slots << " is out of range (" << MT_SHM_MIN_SLOTS << ".."
+              << MT_SHM_MAX_SLOTS << ")\n";
     return kExitUsage;
   }
 
