@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/mman.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 
@@ -184,6 +185,28 @@ TEST(ShmWriter, StaleSegmentOfKilledWriterIsReplaced) {
   EXPECT_EQ(mt_client_generation(fresh.get()), (*sut)->generation());
   sut->reset();
   EXPECT_FALSE(path_exists(lock_path_of(name))) << "the reused stale lock file is removed on exit";
+}
+
+// A reader that holds a lock on a dead writer's segment does not keep it alive for writers.
+TEST(ShmWriter, StaleSegmentLockedByAReaderIsStillReplaced) {
+  const std::string name = unique_name("stale-held");
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto w = Writer::create(grid_options(name));
+    ::_exit(w.ok() ? 0 : 1);  // no destructor: as if killed
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  UniqueFd reader(::shm_open(name.c_str(), O_RDONLY, 0));
+  ASSERT_TRUE(reader.valid());
+  ASSERT_EQ(::flock(reader.get(), LOCK_SH | LOCK_NB), 0);
+
+  auto sut = Writer::create(grid_options(name));
+
+  ASSERT_TRUE(sut.ok()) << sut.error().to_string();
+  EXPECT_EQ(open_client(name) != nullptr, true);
 }
 
 TEST(ShmWriter, LockFileLivesInTheLockDirectoryNotInDevShm) {

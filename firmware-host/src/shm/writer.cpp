@@ -3,8 +3,9 @@
 
 #include <fcntl.h>
 #include <grp.h>
-#include <pwd.h>
 #include <linux/futex.h>
+#include <pwd.h>
+#include <signal.h>
 #include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/random.h>
@@ -355,13 +356,17 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
     MT_RETURN_IF_ERROR(check_ours(*st, "segment " + o.name, squat_advice));
     auto free = take_stale_segment(stale.get(), o.name);
     if (!free) return free.error();
-    if (!*free)
+    // Locked: a live writer that resolved another lock directory, unless the pid it recorded
+    // is gone, and a reader (who may open the segment too) holds a lock on it instead.
+    const int32_t stale_pid = header_pid(stale.get());
+    if (!*free && !(stale_pid > 0 && ::kill(stale_pid, 0) != 0 && errno == ESRCH))
       return make_error(Errc::kBusy, "segment " + o.name +
                                          " is already published by a live writer (pid " +
-                                         std::to_string(header_pid(stale.get())) +
+                                         std::to_string(stale_pid) +
                                          ") that uses another lock directory than " + lock_dir);
-    MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid "
-                  << header_pid(stale.get()) << " (lock file pid " << previous_pid << ")";
+    MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid " << stale_pid
+                  << " (lock file pid " << previous_pid << ")"
+                  << (*free ? "" : "; another process still holds a lock on it");
     MT_RETURN_IF_ERROR(sys_shm_unlink(o.name));
   }
 

@@ -23,7 +23,9 @@
 //     exits.
 // The writer never uses a file it did not create: the segment is created with O_EXCL, a
 // pre-existing segment of another uid is an error naming that uid and user (and is never
-// unlinked), one of our own uid is replaced only when no writer holds its lock. The
+// unlinked), one of our own uid is replaced only when no writer holds its lock (or when
+// the process holding it is not the writer whose pid the header records, and that pid is
+// gone: a reader may lock it too). The
 // destructor marks the segment closed, wakes waiting readers, unlinks it and its lock file;
 // readers that still map it keep a valid (closed) mapping.
 //
