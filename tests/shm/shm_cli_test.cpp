@@ -142,6 +142,36 @@ TEST(MeshtalkCli, WatchFailsWhenNoFrameArrivesInTime) {
   EXPECT_EQ(json_number(sut.out, "frames"), 0);
 }
 
+// Issue 21, item 7: the segment of a killed writer still says LIVE; watch must say the writer
+// is gone, not time out waiting for frames.
+TEST(MeshtalkCli, WatchOfAKilledWritersSegmentSaysTheWriterIsGone) {
+  const std::string name = unique_name("cli-gone");
+  int ready[2];
+  ASSERT_EQ(::pipe(ready), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto w = Writer::create(grid_options(name));
+    const char byte = w.ok() ? 'y' : 'n';
+    (void)!::write(ready[1], &byte, 1);
+    for (;;) ::pause();
+  }
+  char byte = 0;
+  ASSERT_EQ(::read(ready[0], &byte, 1), 1);
+  ASSERT_EQ(byte, 'y');
+  ::kill(child, SIGKILL);
+  ::waitpid(child, nullptr, 0);
+  ::close(ready[0]);
+  ::close(ready[1]);
+
+  const Outcome sut = meshtalk({"watch", "--shm", name, "--timeout-ms", "5000", "--json"});
+
+  EXPECT_EQ(sut.exit_code, 1);
+  EXPECT_THAT(sut.err, HasSubstr("gone"));
+  EXPECT_THAT(sut.err, HasSubstr("pid " + std::to_string(child)));
+  EXPECT_THAT(sut.err, ::testing::Not(HasSubstr("within 5000 ms")));
+}
+
 TEST(MeshtalkCli, WatchJsonCountsFramesAndGaps) {
   const std::string name = unique_name("cli-watch");
   // Frames 0, 1, 2, ... every 50 ms with 40..44 left out: 60 frames seen means 5 missed.

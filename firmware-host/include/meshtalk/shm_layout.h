@@ -41,7 +41,8 @@ extern "C" {
 #define MT_SHM_MAGIC UINT64_C(0x4D48534B4C41544D)
 #define MT_SHM_ABI_VERSION 1u
 #define MT_SHM_DEFAULT_NAME "/meshtalk"
-/* The name without its leading '/' is at most this long, so that "<name>.lock" fits NAME_MAX. */
+/* The name without its leading '/' is at most this long, so that the writer's lock file
+ * "<name>.lock" (in its runtime directory) fits NAME_MAX. */
 #define MT_SHM_NAME_MAX 250u
 #define MT_SHM_ALIGN 64u
 #define MT_SHM_MIN_SLOTS 3u
@@ -132,7 +133,10 @@ static inline uint64_t mt_shm_slot_size_for(uint32_t vertex_count) {
 
 /* NULL when `name` is a usable segment name ("/meshtalk": a leading '/', no other '/', 1 to
  * MT_SHM_NAME_MAX further characters, none a control character, not "." or ".."); otherwise
- * why it is not. */
+ * why it is not. A name may end in ".lock": the writer's lock is not in /dev/shm but in its
+ * own runtime directory (mt/shm/writer.h), which holds lock files only, so no segment name can
+ * collide with a lock (refusing the suffix instead would leave locks in /dev/shm, where any
+ * user may create and hold them). */
 static inline const char* mt_shm_name_problem(const char* name) {
   if (name == NULL) return "no name given";
   if (name[0] != '/') return "a segment name must start with '/'";
