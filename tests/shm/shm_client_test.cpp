@@ -385,8 +385,8 @@ TEST_F(ShmClient, HeaderForgedAfterOpenChangesNothingTheClientUses) {
   publish(5);
   UniqueFd fd(::shm_open(name_.c_str(), O_RDWR, 0));
   ASSERT_TRUE(fd.valid());
-  void* map = ::mmap(nullptr, writer_->segment_size(), PROT_READ | PROT_WRITE, MAP_SHARED,
-                     fd.get(), 0);
+  void* map =
+      ::mmap(nullptr, writer_->segment_size(), PROT_READ | PROT_WRITE, MAP_SHARED, fd.get(), 0);
   ASSERT_NE(map, MAP_FAILED);
   auto* h = static_cast<mt_shm_header*>(map);
   h->vertex_count = MT_SHM_MAX_VERTICES;
@@ -463,14 +463,12 @@ TEST(ShmClientOwner, OptionsFollowTheirVersionRule) {
       << "unknown trailing options left at zero are harmless: " << err;
   mt_client_close(c);
   newer.later_option = 1;
-  EXPECT_EQ(mt_client_open_with(name.c_str(), &newer.v1, &c, err, sizeof err),
-            MT_CLIENT_E_INVALID);
+  EXPECT_EQ(mt_client_open_with(name.c_str(), &newer.v1, &c, err, sizeof err), MT_CLIENT_E_INVALID);
   EXPECT_THAT(err, HasSubstr("cannot honour"));
   mt_client_options too_old;
   mt_client_options_init(&too_old);
   too_old.struct_size = 4;
-  EXPECT_EQ(mt_client_open_with(name.c_str(), &too_old, &c, err, sizeof err),
-            MT_CLIENT_E_INVALID);
+  EXPECT_EQ(mt_client_open_with(name.c_str(), &too_old, &c, err, sizeof err), MT_CLIENT_E_INVALID);
   EXPECT_EQ(c, nullptr);
   EXPECT_EQ(mt_client_open_with(name.c_str(), nullptr, &c, err, sizeof err), MT_CLIENT_OK);
   mt_client_close(c);

@@ -4,8 +4,8 @@
 #include <grp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <sys/mman.h>
 #include <sys/file.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 
@@ -16,9 +16,9 @@ namespace {
 
 using testing::ClientPtr;
 using testing::grid_options;
-using testing::OtherUserProcess;
 using ::testing::HasSubstr;
 using testing::open_client;
+using testing::OtherUserProcess;
 using testing::unique_name;
 
 bool segment_exists(const std::string& name) {
@@ -253,8 +253,7 @@ TEST(ShmWriter, SegmentNamedLikeAnotherSegmentsLockLeavesBothIntact) {
   ClientPtr of_second = open_client(name + ".lock", &rc, &err);
   ASSERT_NE(of_second, nullptr) << err;
   EXPECT_EQ(mt_client_generation(of_second.get()), (*second)->generation());
-  EXPECT_EQ(stat_segment(name + ".lock").st_size,
-            static_cast<off_t>((*second)->segment_size()));
+  EXPECT_EQ(stat_segment(name + ".lock").st_size, static_cast<off_t>((*second)->segment_size()));
 }
 
 TEST(ShmWriter, LockDirectoryIsCreatedWritableByItsOwnerOnly) {

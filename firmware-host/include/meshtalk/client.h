@@ -122,8 +122,9 @@ MT_CLIENT_API int mt_client_open_with(const char* name, const mt_client_options*
  * err as for mt_client_open(). For tools and fuzzing; `image` must be 8-byte aligned. */
 MT_CLIENT_API int mt_client_check_image(const void* image, size_t size, char* err, size_t errlen);
 
-/* After MT_CLIENT_E_RESTARTED, MT_CLIENT_E_CLOSED or MT_CLIENT_E_WRITER_GONE: attaches to whatever segment the name
- * refers to now. On failure the client keeps its old mapping and returns the open error. */
+/* After MT_CLIENT_E_RESTARTED, MT_CLIENT_E_CLOSED or MT_CLIENT_E_WRITER_GONE: attaches to whatever
+ * segment the name refers to now. On failure the client keeps its old mapping and returns the open
+ * error. */
 MT_CLIENT_API int mt_client_reopen(mt_client* client);
 
 /* Unmaps and frees. NULL is allowed. */

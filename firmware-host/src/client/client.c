@@ -268,8 +268,8 @@ static int check_writer_holds_lock(int fd, const char* name, int32_t pid, char* 
   if (flock(fd, LOCK_SH | LOCK_NB) == 0) {
     flock(fd, LOCK_UN);
     return fail(err, errlen, MT_CLIENT_E_WRITER_GONE,
-                "segment %s: its writer (pid %" PRId32 ") is gone without closing it (killed or "
-                "crashed): no process holds its lock; waiting for a new writer",
+                "segment %s: its writer (pid %" PRId32
+                ") is gone without closing it (killed or crashed): no process holds its lock",
                 name, pid);
   }
   if (errno == EWOULDBLOCK) return MT_CLIENT_OK;
@@ -277,8 +277,7 @@ static int check_writer_holds_lock(int fd, const char* name, int32_t pid, char* 
 }
 
 /* Opens, maps read-only and validates `name` into *s. */
-static int attach(const char* name, uint32_t expected_uid, segment* s, char* err,
-                  size_t errlen) {
+static int attach(const char* name, uint32_t expected_uid, segment* s, char* err, size_t errlen) {
   memset(s, 0, sizeof *s);
   int fd = shm_open(name, O_RDONLY | O_CLOEXEC, 0);
   if (fd < 0) {
@@ -366,8 +365,7 @@ static int check_identity(mt_client* c) {
               "segment %s was replaced by a new writer: call mt_client_reopen()", c->name);
   else if (__atomic_load_n(&header(c)->state, __ATOMIC_ACQUIRE) != MT_SHM_STATE_LIVE)
     rc = fail(c->error, kErrorLen, MT_CLIENT_E_CLOSED,
-              "segment %s: its writer (pid %" PRId32 ") has closed it", c->name,
-              c->seg.writer_pid);
+              "segment %s: its writer (pid %" PRId32 ") has closed it", c->name, c->seg.writer_pid);
   else
     rc = check_writer_holds_lock(fd, c->name, c->seg.writer_pid, c->error, kErrorLen);
   close(fd);
@@ -397,15 +395,15 @@ static int read_options(const mt_client_options* given, mt_client_options* out, 
   const size_t v1 = offsetof(mt_client_options, expected_uid) + sizeof given->expected_uid;
   if (given->struct_size < v1)
     return fail(err, errlen, MT_CLIENT_E_INVALID,
-                "mt_client_options.struct_size %" PRIu32 " is below the first version's %zu "
-                "(call mt_client_options_init())",
+                "mt_client_options.struct_size %" PRIu32
+                " is below the first version's %zu (call mt_client_options_init())",
                 given->struct_size, v1);
   const unsigned char* extra = (const unsigned char*)given + sizeof *out;
   for (size_t i = sizeof *out; i < given->struct_size; ++i, ++extra) {
     if (*extra != 0)
       return fail(err, errlen, MT_CLIENT_E_INVALID,
-                  "mt_client_options: byte %zu of %" PRIu32 " is set, an option this library "
-                  "(which knows %zu bytes) cannot honour",
+                  "mt_client_options: byte %zu of %" PRIu32
+                  " is set, an option this library (which knows %zu bytes) cannot honour",
                   i, given->struct_size, sizeof *out);
   }
   memcpy(out, given, given->struct_size < sizeof *out ? given->struct_size : sizeof *out);

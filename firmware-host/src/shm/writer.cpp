@@ -132,10 +132,10 @@ Expected<UniqueFd> take_name_lock(int dir_fd, const std::string& dir, const std:
     if (!locked) return locked.error();
     if (!*locked) {
       const long pid = read_lock_pid(fd.get());
-      return make_error(Errc::kBusy, "segment " + segment +
-                                         " is already published by writer pid " +
-                                         (pid > 0 ? std::to_string(pid) : std::string("(unknown)")) +
-                                         " (it holds " + path + ")");
+      return make_error(Errc::kBusy,
+                        "segment " + segment + " is already published by writer pid " +
+                            (pid > 0 ? std::to_string(pid) : std::string("(unknown)")) +
+                            " (it holds " + path + ")");
     }
     struct stat now {};
     if (::fstatat(dir_fd, file.c_str(), &now, AT_SYMLINK_NOFOLLOW) == 0 &&
@@ -302,7 +302,8 @@ std::atomic_ref<T> atomic(T& field) {
 }  // namespace
 
 std::string default_lock_directory() {
-  if (const char* runtime = std::getenv("RUNTIME_DIRECTORY"); runtime != nullptr && *runtime == '/') {
+  if (const char* runtime = std::getenv("RUNTIME_DIRECTORY");
+      runtime != nullptr && *runtime == '/') {
     const std::string list = runtime;  // systemd: several directories are ':'-separated
     return list.substr(0, list.find(':'));
   }
@@ -447,7 +448,8 @@ Writer::~Writer() {
   }
   // The lock file goes while we still hold its lock (a writer that opened it meanwhile sees
   // the unlink once it gets the lock, and retries); only if the path is still our file.
-  struct stat mine {}, now {};
+  struct stat mine {};
+  struct stat now {};
   if (lock_fd_.valid() && ::fstat(lock_fd_.get(), &mine) == 0 &&
       ::lstat(lock_path_.c_str(), &now) == 0 && mine.st_ino == now.st_ino &&
       mine.st_dev == now.st_dev && ::unlink(lock_path_.c_str()) != 0) {
