@@ -8,7 +8,7 @@ set -euo pipefail
 out=$1
 meshtalk=$2
 root="$(cd "$(dirname "$0")/../.." && pwd)"
-stamp=$(cat "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum | cut -c1-16)
+stamp=$(cat "$0" "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum | cut -c1-16)
 if [ -f "$out/stamp" ] && [ "$(cat "$out/stamp")" = "$stamp" ] &&
    [ -f "$out/model.pt" ] && [ -f "$out/model_int8.pt" ] && [ -f "$out/baseline.pt" ]; then
   echo "test models in $out are up to date"
@@ -17,8 +17,12 @@ fi
 rm -rf "$out"
 mkdir -p "$out"
 cd "$root"
+# Without the waveform augmentation (training/augment.py): these models test the runtime's
+# plumbing, and 200 iterations on degraded audio leave the tiny context model so unsure that
+# int8 and float sampling part ways (Animator.TheInt8NativeContextStepStaysCloseToTheFloatLoop:
+# 87 % of codes equal instead of >= 90 %). The recipe's augmentation has its own tests.
 /usr/bin/python3 -m training.recipe --config tiny --out "$out/run" --meshtalk "$meshtalk" \
-  --no-progress
+  --no-progress --set train.aug_wave=false
 for f in model.pt model_int8.pt baseline.pt eval.json; do cp "$out/run/$f" "$out/$f"; done
 ln -sfn run/dataset "$out/dataset"
 echo "$stamp" > "$out/stamp"
