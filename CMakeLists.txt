@@ -21,12 +21,24 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 option(MT_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
 set(MT_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 option(MT_BUILD_TESTS "Build the test suites" ON)
+option(MT_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; scripts/fuzz.sh)" OFF)
 
 include(GNUInstallDirs)
 include(cmake/MtWarnings.cmake)
 
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
+
+if(MT_FUZZ)
+  # Every library of this build gets libFuzzer's coverage and the sanitizers; the fuzz targets
+  # add libFuzzer itself (tests/fuzz/CMakeLists.txt).
+  if(NOT CMAKE_C_COMPILER_ID STREQUAL "Clang" OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "MT_FUZZ needs clang (CC=clang CXX=clang++), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 add_subdirectory(core)
 add_subdirectory(hal)
@@ -36,6 +48,9 @@ add_subdirectory(firmware-host)
 if(MT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(MT_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 include(cmake/MtInstall.cmake)
