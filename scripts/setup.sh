@@ -6,6 +6,8 @@ set -euo pipefail
 PACKAGES=(
   # build
   build-essential cmake ninja-build pkg-config git
+  # fuzzing (scripts/fuzz.sh): clang 14 and its libFuzzer / sanitizer runtimes
+  clang libclang-rt-14-dev
   # tests, benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # hal: ALSA capture (+ alsa-utils for arecord/aplay and the demo's speech recordings),

@@ -8,16 +8,20 @@
 #                              sanitizer build and its `slow` tests (together with the default
 #                              run, the whole suite under the sanitizers)
 #   scripts/test.sh --no-sanitize   skip the sanitizer build
+#   scripts/test.sh --no-fuzz       skip the fuzz step (scripts/fuzz.sh, a few seconds per
+#                                   libFuzzer target, build-fuzz/ with clang)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 slow=0
 sanitize=1
+fuzz=1
 for a in "$@"; do
   case "$a" in
     --slow) slow=1 ;;
     --no-sanitize) sanitize=0 ;;
-    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize)" >&2; exit 2 ;;
+    --no-fuzz) fuzz=0 ;;
+    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize, --no-fuzz)" >&2; exit 2 ;;
   esac
 done
 
@@ -53,5 +57,9 @@ if [ $sanitize -eq 1 ]; then
   target=quick_tests
   [ $slow -eq 1 ] && target=all
   run_suite build-asan $target -DMT_SANITIZE=address,undefined -DCMAKE_BUILD_TYPE=Debug
+fi
+if [ $fuzz -eq 1 ] && [ $slow -eq 0 ]; then
+  echo "== fuzz ($(( $(date +%s) - start )) s)"
+  scripts/fuzz.sh 5
 fi
 echo "== all tests passed in $(( $(date +%s) - start )) s"
