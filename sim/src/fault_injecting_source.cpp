@@ -65,11 +65,16 @@ Expected<FaultScript> FaultScript::parse(const std::string& text) {
     const char* p = entry.c_str() + at + 1;
     char* end = nullptr;
     f.at_s = std::strtod(p, &end);
-    if (end == p || !std::isfinite(f.at_s) || f.at_s < 0) return bad("bad start time");
+    // Bounded so that the stream positions and clock times derived from them (seconds × rate,
+    // seconds × 1e9 ns) fit in 64 bits.
+    if (end == p || !std::isfinite(f.at_s) || f.at_s < 0 || f.at_s > kMaxFaultSeconds)
+      return bad("bad start time (0.." + std::to_string(static_cast<int>(kMaxFaultSeconds)) + " s)");
     if (*end != '+') return bad("missing '+DURATION'");
     p = end + 1;
     f.duration_s = std::strtod(p, &end);
-    if (end == p || !std::isfinite(f.duration_s) || f.duration_s < 0) return bad("bad duration");
+    if (end == p || !std::isfinite(f.duration_s) || f.duration_s < 0 ||
+        f.duration_s > kMaxFaultSeconds)
+      return bad("bad duration (0.." + std::to_string(static_cast<int>(kMaxFaultSeconds)) + " s)");
     if (*end == ':') {
       p = end + 1;
       f.amount = std::strtof(p, &end);

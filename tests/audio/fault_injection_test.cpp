@@ -115,6 +115,18 @@ TEST(FaultScript, RejectsBadEntriesNamingThem) {
   }
 }
 
+// Found by fuzzing (tests/fuzz/fuzz_faults.cpp): stall@0+1e300 parsed, then its end in
+// stream frames and clock nanoseconds overflowed 64 bits (undefined behaviour) when it fired.
+TEST(FaultScript, RejectsTimesBeyondTheBoundNamingIt) {
+  for (const char* text : {"stall@0+1e300", "overrun@1e300+1", "loss@1000001+1", "dc@1+2e6:0.1"}) {
+    auto r = FaultScript::parse(text);
+    ASSERT_FALSE(r.ok()) << text;
+    EXPECT_NE(r.error().message().find(text), std::string::npos) << r.error().message();
+    EXPECT_NE(r.error().message().find("1000000 s"), std::string::npos) << r.error().message();
+  }
+  EXPECT_TRUE(FaultScript::parse("loss@1000000+1000000").ok());
+}
+
 TEST(FaultScript, RandomIsReproducibleFromItsSeed) {
   auto a = FaultScript::random(7, 600, 10);
   auto b = FaultScript::random(7, 600, 10);

@@ -30,6 +30,9 @@ enum class FaultKind { kOverrun, kStall, kLoss, kClip, kSilence, kDc };
 inline constexpr std::size_t kFaultKinds = 6;
 const char* fault_kind_name(FaultKind kind);
 
+// The latest start and the longest duration of a scripted fault: 10^6 s, about 11.6 days.
+inline constexpr double kMaxFaultSeconds = 1e6;
+
 struct Fault {
   FaultKind kind = FaultKind::kOverrun;
   double at_s = 0;
@@ -42,7 +45,8 @@ class FaultScript {
   FaultScript() = default;
   explicit FaultScript(std::vector<Fault> faults);
   // "overrun@1.5+0.2; stall@3+0.5; loss@5+2; clip@7+1:0.2; silence@9+1; dc@11+1:0.3"
-  // (kind@start_s+duration_s[:amount], separated by ';'). Errors name the bad entry.
+  // (kind@start_s+duration_s[:amount], separated by ';'; start and duration within
+  // 0..kMaxFaultSeconds). Errors name the bad entry.
   static Expected<FaultScript> parse(const std::string& text);
   // Faults of the given kinds at exponentially distributed gaps (mean mean_gap_s) over
   // [0, total_s), with seeded durations (0.05..1 s) and amounts. Same seed, same script.
