@@ -116,6 +116,49 @@ TEST(MeshIo, GarbageFileIsCorrupt) {
   EXPECT_NE(sut.error().message().find("bad.ply"), std::string::npos);
 }
 
+// Found by fuzzing (tests/fuzz/fuzz_template.cpp): OpenMesh reserved memory for the header's
+// counts before reading a byte of the body, 38 GB for this file.
+TEST(MeshIo, PlyDeclaringMoreElementsThanItsBytesIsCorruptAndSaysSo) {
+  TempDir dir;
+  write_text(dir.file("forged.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 400000000\nproperty float x\n"
+             "property float y\nproperty float z\nend_header\n0 0 0\n");
+
+  const auto sut = read_mesh(dir.file("forged.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr("forged.ply"));
+  EXPECT_THAT(sut.error().message(), HasSubstr("forged.ply:3: PLY header: declares 400000000 vertex"));
+}
+
+// Found by fuzzing: OpenMesh's PLY reader looped forever on this header (a mangled property line).
+TEST(MeshIo, PlyHeaderWithAnUnknownLineIsCorruptNamingTheLine) {
+  TempDir dir;
+  write_text(dir.file("mangled.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\npr(operty float*y\n"
+             "pro0v 0 0 0\nv 1 0 0\nv 0 1 0\nv per");
+
+  const auto sut = read_mesh(dir.file("mangled.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr("mangled.ply:5: PLY header: unknown line"));
+}
+
+// Found by fuzzing: OpenMesh's PLY reader crashed (SIGSEGV) on a property before any element.
+TEST(MeshIo, PlyPropertyBeforeAnyElementIsCorrupt) {
+  TempDir dir;
+  write_text(dir.file("orphan.ply"),
+             "ply\nformat ascii 1.0\nproperty float z\nelement face 0\nend_header\n");
+
+  const auto sut = read_mesh(dir.file("orphan.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr("orphan.ply:3: PLY header: a property before"));
+}
+
 TEST(MeshIo, WriteRejectsAnIndexOutOfRange) {
   TempDir dir;
   const Mesh m = small_mesh();
