@@ -4,8 +4,10 @@
 // processes, are in daemon_integration_test.cpp.)
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <unistd.h>
 
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -238,6 +240,176 @@ TEST(DaemonReaders, ASlowReaderMissesFramesButNeverGetsATornOneNorSlowsTheDaemon
   }
   EXPECT_GT(frames.size(), read.size() * 2) << "the daemon did not wait for the reader";
   expect_contiguous(frames);
+}
+
+// ---- stopping (issue 21: SIGTERM stops the daemon within 2 s in every state) -------------
+
+using SteadyClock = std::chrono::steady_clock;
+constexpr auto kStopLimit = std::chrono::milliseconds(2000);
+
+// Something stuck that lets go when opened, or by itself after `limit` (so that a daemon
+// without a bound on its stop fails these tests instead of hanging them).
+class Gate {
+ public:
+  void open() {
+    {
+      std::lock_guard lock(mu_);
+      open_ = true;
+    }
+    cv_.notify_all();
+  }
+  void wait(std::chrono::milliseconds limit) {
+    std::unique_lock lock(mu_);
+    cv_.wait_for(lock, limit, [&] { return open_; });
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool open_ = false;
+};
+
+constexpr auto kStuckFor = std::chrono::milliseconds(6000);
+
+// A driver stuck inside read(): once `stick` is set, read() ignores its timeout and returns
+// only when the gate opens (or after kStuckFor).
+class StuckSource final : public hal::AudioSource {
+ public:
+  struct Control {
+    std::atomic<bool> stick{false}, inside{false};
+    Gate gate;
+  };
+  StuckSource(std::unique_ptr<hal::AudioSource> inner, std::shared_ptr<Control> control)
+      : inner_(std::move(inner)), control_(std::move(control)) {}
+
+ private:
+  Status do_open(const hal::AudioConfig& config) override { return inner_->open(config); }
+  Expected<hal::AudioBlock> do_read(std::span<float> out, int64_t timeout_ns) override {
+    if (control_->stick.load()) {
+      control_->inside = true;
+      control_->gate.wait(kStuckFor);
+    }
+    return inner_->read(out, timeout_ns);
+  }
+  void do_close() override { inner_->close(); }
+  std::string do_describe() const override { return "stuck " + inner_->description(); }
+
+  std::unique_ptr<hal::AudioSource> inner_;
+  std::shared_ptr<Control> control_;
+};
+
+// Real time from the stop request until wait() has returned and the Daemon is destroyed.
+template <typename Stop>
+std::chrono::milliseconds time_to_stop(DaemonRig& rig, Stop request_stop, Status* waited) {
+  const auto t0 = SteadyClock::now();
+  request_stop();
+  *waited = rig.sut().wait();
+  rig.destroy();
+  return std::chrono::duration_cast<std::chrono::milliseconds>(SteadyClock::now() - t0);
+}
+
+TEST(DaemonStop, SigtermDuringAReloadThatNeverFinishesStopsWithinTwoSeconds) {
+  auto gate = std::make_shared<Gate>();
+  auto entered = std::make_shared<std::atomic<bool>>(false);
+  RigOptions o;
+  o.loop = true;
+  o.daemon_options = [gate, entered](DaemonOptions& d) {
+    d.handle_signals = true;
+    d.reload_config = [gate, entered]() -> Expected<Config> {
+      *entered = true;  // a model load that takes for ever
+      gate->wait(kStuckFor);
+      return Error(Errc::kInvalidArgument, "test: the reload was let go");
+    };
+  };
+  DaemonRig rig("stop-reload", o);
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.log().wait_for(30, kLong));
+  ASSERT_EQ(::kill(::getpid(), SIGHUP), 0);
+  ASSERT_TRUE(DaemonRig::eventually([&] { return entered->load(); }));
+
+  Status waited;
+  const auto sut = time_to_stop(
+      rig, [] { ASSERT_EQ(::kill(::getpid(), SIGTERM), 0); }, &waited);
+  gate->open();
+
+  EXPECT_TRUE(waited.ok()) << waited.error().message();
+  EXPECT_LE(sut, kStopLimit) << "stop took " << sut.count() << " ms";
+  RecordProperty("stop_ms", static_cast<int>(sut.count()));
+}
+
+TEST(DaemonStop, StopWhileTheModelSpinsTakesAtMostTwoSeconds) {
+  auto spin = std::make_shared<std::atomic<bool>>(false);
+  RigOptions o;
+  o.loop = true;
+  o.real_time = true;  // the audio piles up in the ring behind the slow model...
+  o.configure = [](Config& c) { c.max_latency_ms = 5000; };  // ...and is not dropped
+  o.daemon_options = [spin](DaemonOptions& d) {
+    d.before_model_push = [spin] {
+      if (spin->load()) std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    };
+  };
+  DaemonRig rig("stop-spin", o);
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.log().wait_for(10, kLong));
+  *spin = true;  // 25 times slower than real time from now on
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+
+  Status waited;
+  const auto sut = time_to_stop(
+      rig, [&] { rig.sut().stop(); }, &waited);
+
+  EXPECT_TRUE(waited.ok()) << waited.error().message();
+  EXPECT_LE(sut, kStopLimit) << "stop took " << sut.count() << " ms";
+  RecordProperty("stop_ms", static_cast<int>(sut.count()));
+}
+
+TEST(DaemonStop, StopWhileTheSourceIsStuckInReadTakesAtMostTwoSeconds) {
+  auto control = std::make_shared<StuckSource::Control>();
+  RigOptions o;
+  o.loop = true;
+  o.wrap = [control](std::unique_ptr<hal::AudioSource> inner) -> std::unique_ptr<hal::AudioSource> {
+    return std::make_unique<StuckSource>(std::move(inner), control);
+  };
+  DaemonRig rig("stop-stuck", o);
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.log().wait_for(30, kLong));
+  control->stick = true;
+  ASSERT_TRUE(DaemonRig::eventually([&] { return control->inside.load(); }));
+
+  Status waited;
+  const auto sut = time_to_stop(
+      rig, [&] { rig.sut().stop(); }, &waited);
+  control->gate.open();
+
+  EXPECT_TRUE(waited.ok()) << waited.error().message();
+  EXPECT_LE(sut, kStopLimit) << "stop took " << sut.count() << " ms";
+  RecordProperty("stop_ms", static_cast<int>(sut.count()));
+}
+
+// ---- the ring's fill count (issue 21, item 8) ---------------------------------------------
+
+TEST(DaemonRing, AChunkTakenBeforeTheCaptureThreadGoesOnIsNeverCountedOutFirst) {
+  // The capture thread is held right after a commit, long enough for the inference thread to
+  // take the chunk and look at the fill again: a chunk counted in only after its commit would
+  // be counted out first, the fill would underflow and read as a full ring, dropping it all.
+  auto commits = std::make_shared<std::atomic<int>>(0);
+  RigOptions o;
+  o.clip = babble_clip(3.0);
+  o.daemon_options = [commits](DaemonOptions& d) {
+    d.after_ring_commit = [commits] {
+      if (++*commits == 100) std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    };
+  };
+  DaemonRig rig("ring-race", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const DaemonStats st = rig.sut().stats();
+  ASSERT_GE(commits->load(), 100);
+  EXPECT_EQ(st.animator_resets, 0u) << "the fill count underflowed: the ring was dropped";
+  EXPECT_EQ(st.samples_dropped, 0u);
+  expect_contiguous(rig.log().frames());
 }
 
 }  // namespace

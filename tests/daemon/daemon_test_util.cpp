@@ -141,6 +141,7 @@ Status DaemonRig::start() {
   o.lossless_capture = options_.lossless && !options_.real_time;
   o.on_publish = log_.hook();
   o.on_thread_start = options_.on_thread_start;
+  if (options_.daemon_options) options_.daemon_options(o);
   // The shared model, never loaded twice; the template as configured.
   auto assets = load_assets(config_, &shared_assets());
   if (!assets.ok()) return assets.error();

@@ -85,6 +85,7 @@ struct RigOptions {
   bool keep_positions = false;
   std::function<void(Config&)> configure;                   // adjust the config before create()
   std::function<void(const char* thread)> on_thread_start;  // DaemonOptions::on_thread_start
+  std::function<void(DaemonOptions&)> daemon_options;       // adjust the options before create()
   // Wraps the (possibly fault-injecting) source once more, e.g. with a witness.
   std::function<std::unique_ptr<hal::AudioSource>(std::unique_ptr<hal::AudioSource>)> wrap;
 };

@@ -155,8 +155,12 @@ void Daemon::Impl::capture_main() {
           b.capture_ns + static_cast<int64_t>(off) * kNsPerSec / audio_config.sample_rate;
       slot->frames = static_cast<uint32_t>(n);
       std::copy_n(block.data() + off, n, slot->samples.data());
-      ring.commit();
+      // Counted in before the chunk becomes visible: the inference thread can pop it (and
+      // count it out) the moment commit() returns, and fill_samples() must never see more out
+      // than in (an unsigned underflow that would read as a full ring and drop it all).
       ring_samples_in.fetch_add(n, std::memory_order_release);
+      ring.commit();
+      if (options.after_ring_commit) options.after_ring_commit();
     }
     work.ring();
   }

@@ -30,6 +30,11 @@ namespace {
 
 constexpr int64_t kAckTimeoutNs = 2 * kNsPerSec;  // capture thread confirms it stopped reading
 constexpr int64_t kGpioWaitNs = 100 * kNsPerMs;   // the gpio thread notices stop() this fast
+// The stop path (daemon.h, "Stopping"): the capture thread's confirmation, then the reload and
+// the inference thread, all within kControlStopNs, so that the control thread is done well
+// before wait() gives up on the threads at kStopBoundNs.
+constexpr int64_t kStopAckNs = 300 * kNsPerMs;
+constexpr int64_t kControlStopNs = 1000 * kNsPerMs;
 constexpr int kDaemonSignals[] = {SIGHUP, SIGINT, SIGTERM, SIGUSR1, SIGUSR2};
 
 // Signals arrive through a self-pipe: the handler only write()s the signal number (async-
@@ -69,6 +74,15 @@ void restore_signal_handlers() {
 }
 
 int64_t real_now() { return monotonic_now_ns(); }
+
+// An Impl that an abandoned thread may still use (daemon.h, "Stopping"): kept reachable for
+// ever, never destroyed.
+void keep_forever(std::unique_ptr<Daemon::Impl> impl) {
+  static std::mutex mu;
+  static auto* kept = new std::vector<std::unique_ptr<Daemon::Impl>>();
+  std::lock_guard lock(mu);
+  kept->push_back(std::move(impl));
+}
 
 log::Level level_of(const std::string& name) {
   log::Level l = log::Level::kInfo;
@@ -182,6 +196,40 @@ void Daemon::Impl::wake_all() {
   work.ring();
   capture_bell.ring();
   wake_control();
+  { std::lock_guard lock(exit_mu); }  // a wait() between its check and its sleep sees this
+  exit_cv.notify_all();
+}
+
+void Daemon::Impl::thread_done(bool Impl::*flag) {
+  {
+    std::lock_guard lock(exit_mu);
+    this->*flag = true;
+  }
+  exit_cv.notify_all();
+}
+
+bool Daemon::Impl::wait_done(bool Impl::*flag, int64_t deadline_ns) {
+  std::unique_lock lock(exit_mu);
+  while (!(this->*flag)) {
+    const int64_t left = deadline_ns - real_now();
+    if (left <= 0) return false;
+    exit_cv.wait_for(lock, std::chrono::nanoseconds(left));
+  }
+  return true;
+}
+
+bool Daemon::Impl::join_by(std::thread& t, bool Impl::*flag, int64_t deadline_ns,
+                           const char* name) {
+  if (!t.joinable()) return true;
+  if (wait_done(flag, deadline_ns)) {
+    t.join();
+    return true;
+  }
+  MT_LOG(kError) << "the " << name << " thread did not finish in time after the stop request; "
+                 << "abandoning it (what it uses is kept, never freed)";
+  t.detach();
+  abandoned = true;
+  return false;
 }
 
 void Daemon::Impl::fail(Error e) {
@@ -243,6 +291,7 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   if (!writer.ok()) return writer.error();
   d.writer = std::move(*writer);
   d.segment_name = c.shm_name;
+  d.segment_vertices = wo.vertex_count;
 
   if (hal::Gpio* g = d.devices.gpio.get()) {
     const int64_t debounce = static_cast<int64_t>(c.debounce_ms) * kNsPerMs;
@@ -297,10 +346,24 @@ Status Daemon::start() {
   Impl& d = *impl_;
   if (d.started) return Error(Errc::kInvalidArgument, "meshtalkd: already started");
   d.started = true;
-  d.capture_thread = std::thread([&d] { d.capture_main(); });
-  d.inference_thread = std::thread([&d] { d.inference_main(); });
-  if (d.devices.gpio) d.gpio_thread = std::thread([&d] { d.gpio_main(); });
-  d.control_thread = std::thread([&d] { d.control_main(); });
+  d.capture_thread = std::thread([&d] {
+    d.capture_main();
+    d.thread_done(&Impl::capture_done);
+  });
+  d.inference_thread = std::thread([&d] {
+    d.inference_main();
+    d.thread_done(&Impl::inference_done);
+  });
+  if (d.devices.gpio) {
+    d.gpio_thread = std::thread([&d] {
+      d.gpio_main();
+      d.thread_done(&Impl::gpio_done);
+    });
+  }
+  d.control_thread = std::thread([&d] {
+    d.control_main();
+    d.thread_done(&Impl::control_done);
+  });
   std::unique_lock lock(d.ready_mu);
   d.ready_cv.wait(lock, [&] { return d.ready || d.stop_requested.load(); });
   return Status::Ok();
@@ -309,9 +372,17 @@ Status Daemon::start() {
 Status Daemon::wait() {
   Impl& d = *impl_;
   if (d.started && !d.joined) {
-    for (std::thread* t :
-         {&d.control_thread, &d.capture_thread, &d.inference_thread, &d.gpio_thread})
-      if (t->joinable()) t->join();
+    {
+      std::unique_lock lock(d.exit_mu);
+      d.exit_cv.wait(lock, [&] { return d.stop_requested.load() || d.control_done; });
+    }
+    // From here on every wait is bounded (daemon.h, "Stopping").
+    const int64_t deadline = real_now() + kStopBoundNs;
+    (void)d.join_by(d.control_thread, &Impl::control_done, deadline, "control");
+    (void)d.join_by(d.capture_thread, &Impl::capture_done, deadline, "capture");
+    if (!d.join_by(d.inference_thread, &Impl::inference_done, deadline, "inference"))
+      d.inference_abandoned = true;
+    if (!d.join_by(d.gpio_thread, &Impl::gpio_done, deadline, "gpio")) d.gpio_abandoned = true;
     d.joined = true;
   }
   std::lock_guard lock(d.fatal_mu);
@@ -329,9 +400,12 @@ Daemon::~Daemon() {
   (void)wait();
   Impl& d = *impl_;
   if (d.signal_write_fd.valid()) restore_signal_handlers();
-  if (d.led_line && d.devices.gpio) (void)d.devices.gpio->set(*d.led_line, false);  // on every path
-  if (d.devices.gpio) d.devices.gpio->close();
-  d.writer.reset();  // marks the segment closed and unlinks it
+  if (d.devices.gpio && !d.gpio_abandoned) {
+    if (d.led_line) (void)d.devices.gpio->set(*d.led_line, false);  // on every path
+    d.devices.gpio->close();
+  }
+  if (!d.inference_abandoned) d.writer.reset();     // marks the segment closed and unlinks it
+  if (d.abandoned) keep_forever(std::move(impl_));  // a detached thread may still use it
 }
 
 const std::string& Daemon::segment_name() const { return impl_->segment_name; }
@@ -410,13 +484,12 @@ Status Daemon::Impl::reload(const Config& next) {
 
   auto loaded = load_assets(merged, &previous);
   if (!loaded.ok()) return refuse(loaded.error());
-  if (loaded->vertex_count() != d.writer->vertex_count() || loaded->triangles != previous.triangles)
-    return refuse(Error(Errc::kInvalidArgument,
-                        "the new face (" + loaded->template_origin + ", " +
-                            std::to_string(loaded->vertex_count()) +
-                            " vertices) has another topology than the segment " + d.segment_name +
-                            " publishes (" + std::to_string(d.writer->vertex_count()) +
-                            " vertices); restart meshtalkd to change it"));
+  if (loaded->vertex_count() != d.segment_vertices || loaded->triangles != previous.triangles)
+    return refuse(Error(
+        Errc::kInvalidArgument,
+        "the new face (" + loaded->template_origin + ", " + std::to_string(loaded->vertex_count()) +
+            " vertices) has another topology than the segment " + d.segment_name + " publishes (" +
+            std::to_string(d.segment_vertices) + " vertices); restart meshtalkd to change it"));
   if (loaded->model->meta().fps != previous.model->meta().fps)
     return refuse(Error(Errc::kInvalidArgument,
                         "the new model animates at " + std::to_string(loaded->model->meta().fps) +
@@ -488,14 +561,14 @@ void Daemon::Impl::start_capture() {
   capture_bell.ring();
 }
 
-void Daemon::Impl::stop_capture(bool close) {
+void Daemon::Impl::stop_capture(bool close, int64_t ack_timeout_ns) {
   if (capture_enabled.load()) {
     close_when_disabled = close;
     capture_enabled = false;
     capture_bell.ring();
   }
   // The LED goes off only once the capture thread has stopped reading.
-  const int64_t deadline = real_now() + kAckTimeoutNs;
+  const int64_t deadline = real_now() + ack_timeout_ns;
   while (capture_active.load() && real_now() < deadline) {
     pollfd p{control_fd.get(), POLLIN, 0};
     (void)::poll(&p, 1, 10);
@@ -505,7 +578,7 @@ void Daemon::Impl::stop_capture(bool close) {
     }
   }
   if (capture_active.load()) {
-    MT_LOG(kError) << "the capture thread did not stop reading within " << kAckTimeoutNs / kNsPerMs
+    MT_LOG(kError) << "the capture thread did not stop reading within " << ack_timeout_ns / kNsPerMs
                    << " ms; the LED stays on until it does";
     return;
   }
@@ -519,7 +592,8 @@ void Daemon::Impl::apply_policy() {
                                         : InferenceMode::kLive;
   if (want != InferenceMode::kLive) {
     const bool close = want == InferenceMode::kIdle || mute_mode == MuteMode::kClose;
-    if (capture_enabled.load() || capture_active.load() || led_on.load()) stop_capture(close);
+    if (capture_enabled.load() || capture_active.load() || led_on.load())
+      stop_capture(close, kAckTimeoutNs);
     if (close && !close_when_disabled.load()) {
       // Muted with the PCM left open (MuteMode::kStop), and now the headset is off: close it.
       close_when_disabled = true;
@@ -596,7 +670,14 @@ void Daemon::Impl::handle_signals() {
       // Loading a model takes a while: it runs beside the policy, which must keep reacting
       // to the mute switch meanwhile.
       if (reload_thread.joinable()) reload_thread.join();  // a finished one
-      reload_thread = std::thread([this] { reload_worker(); });
+      {
+        std::lock_guard lock(exit_mu);
+        reload_done = false;
+      }
+      reload_thread = std::thread([this] {
+        reload_worker();
+        thread_done(&Impl::reload_done);
+      });
     } else if (options.on_user_signal) {
       options.on_user_signal(signo);
     }
@@ -753,11 +834,19 @@ void Daemon::Impl::control_main() {
   }
   state = DaemonState::kStopping;
   notify_systemd("STOPPING=1\nSTATUS=stopping");
-  stop_capture(true);
+  // Every wait from here is bounded (daemon.h, "Stopping"): a stuck capture thread, reload or
+  // model delays the exit by kControlStopNs at most.
+  const int64_t deadline = real_now() + kControlStopNs;
+  stop_capture(true, kStopAckNs);
   if (led_on.load() || led_line) (void)set_led(false);
-  if (reload_thread.joinable()) reload_thread.join();
-  // Wait for the pipeline before the last status line, so that it counts every frame.
-  if (inference_thread.joinable()) inference_thread.join();
+  // A reload still loading (a model that takes for ever) is abandoned; the Impl it uses is
+  // kept (~Daemon).
+  (void)join_by(reload_thread, &Impl::reload_done, deadline, "reload");
+  // Wait for the pipeline before the last status line, so that it counts every frame (wait()
+  // joins the thread).
+  if (!wait_done(&Impl::inference_done, deadline))
+    MT_LOG(kError) << "the inference thread is still in the model; the last status line counts "
+                      "the frames published so far";
   send_status(true);
   state = DaemonState::kStopped;
 }

@@ -96,6 +96,7 @@ struct Daemon::Impl {
   MuteMode mute_mode = MuteMode::kClose;  // not reloadable: read without a lock
   std::unique_ptr<shm::Writer> writer;    // the inference thread publishes; created in create()
   std::string segment_name;
+  uint32_t segment_vertices = 0;  // the writer's, for reload() (which never touches the writer)
   std::optional<hal::LineId> mute_line, wear_line, led_line;
   int64_t model_delay_ns = 0;  // look-ahead + mel window: sound → frame, before any queueing
 
@@ -161,6 +162,19 @@ struct Daemon::Impl {
   bool ready = false;  // guarded by ready_mu: the control thread applied the initial state
   bool started = false, joined = false;
   std::thread capture_thread, inference_thread, control_thread, gpio_thread;
+  // Which threads have finished, so that the stop path waits for them with a time limit
+  // (daemon.h, "Stopping"). Each thread sets its flag as the last thing it does.
+  std::mutex exit_mu;
+  std::condition_variable exit_cv;  // a thread finished, or a stop was requested
+  bool capture_done = false, inference_done = false, control_done = false, gpio_done = false,
+       reload_done = true;  // guarded by exit_mu
+  void thread_done(bool Impl::*flag);
+  // Until `flag` is set or real time `deadline_ns` (monotonic) passes; whether it was set.
+  bool wait_done(bool Impl::*flag, int64_t deadline_ns);
+  // Joins `t` if `flag` is set by `deadline_ns`, else detaches it; whether it finished.
+  bool join_by(std::thread& t, bool Impl::*flag, int64_t deadline_ns, const char* name);
+  std::atomic<bool> abandoned{false};  // a thread was detached: the Impl must outlive it
+  std::atomic<bool> inference_abandoned{false}, gpio_abandoned{false};
   std::atomic<clockid_t> capture_cpu{0}, inference_cpu{0}, control_cpu{0};
   std::atomic<bool> capture_cpu_set{false}, inference_cpu_set{false}, control_cpu_set{false};
   // The inference thread's CPU time when it ended (its clock cannot be read after that), so
@@ -178,7 +192,7 @@ struct Daemon::Impl {
   void apply_policy();
   Status set_led(bool on);
   void start_capture();
-  void stop_capture(bool close);
+  void stop_capture(bool close, int64_t ack_timeout_ns);
   void handle_signals();
   void take_gpio_events();
   void send_status(bool final);
@@ -194,6 +208,8 @@ struct Daemon::Impl {
   InferenceSettings settings_from(const Config& c, bool fell_back) const;
   std::unique_ptr<inference::Animator> initial_animator;  // create() → inference thread
   InferenceSettings initial_settings;
+  // Audio in the ring, samples. ring_samples_in counts a chunk before commit() publishes it
+  // and ring_samples_out after pop(), so in >= out always (no underflow).
   uint64_t fill_samples() const {
     return ring_samples_in.load(std::memory_order_acquire) -
            ring_samples_out.load(std::memory_order_acquire);

@@ -130,7 +130,7 @@ void Pipeline::run() {
     }
 
     bool did = false;
-    for (int i = 0; i < kMaxChunksPerPass; ++i) {
+    for (int i = 0; i < kMaxChunksPerPass && !d_.stop_requested.load(); ++i) {
       if (mode_ != InferenceMode::kIdle) (void)check_drop();  // before every chunk: see there
       AudioChunk* c = d_.ring.front();
       if (c == nullptr) break;
@@ -378,7 +378,10 @@ void Pipeline::push_silence(int64_t from_ns, int64_t duration_ns, Kind kind) {
 }
 
 void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kind, bool record) {
-  if (samples.empty()) return;
+  // Once a stop is requested nothing more goes into the model: a slow or spinning model delays
+  // the stop by the push in progress only (daemon.h, "Stopping"), not by a pass, a silence
+  // fill or a reload's warm-up.
+  if (samples.empty() || d_.stop_requested.load()) return;
   // Per-frame levels first: the frames these samples complete are emitted inside push().
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const int64_t k = (utt_samples_ + static_cast<int64_t>(i)) * fps_ / rate_;
@@ -402,6 +405,7 @@ void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kin
   stream_ns_ = capture_ns + static_cast<int64_t>(samples.size()) * kNsPerSec / rate_;
   set_timeline();
   last_kind_ = kind;
+  if (d_.options.before_model_push) d_.options.before_model_push();
   Status s = animator_->push(samples, capture_ns, callback_);
   if (!s.ok()) {
     // kInternal resets the utterance inside the Animator; a model that keeps failing is fatal.

@@ -41,6 +41,20 @@
 //   inference thread) moves time forward. The Gpio keeps its own clock (use MonotonicClock
 //   with a SimGpioChip, IdleWait::kBlock).
 //
+// Stopping is bounded: wait() returns within kStopBoundNs (1.5 s) of the stop request (stop(),
+//   SIGTERM / SIGINT, the end of a finite source, a fatal error), whatever state the daemon is
+//   in. The inference thread checks the stop request before every push into the model, so a
+//   slow or spinning model delays the stop by at most one push; the capture thread by at most
+//   one read() (which the AudioSource contract bounds by its timeout). A thread that is still
+//   running at the bound (a SIGHUP reload inside reload_config or a model load, a source whose
+//   read() or open() does not return, one model call that does not return) is abandoned: it is
+//   detached, and everything it may touch (the Impl: configuration, assets, source, ring,
+//   counters, and the segment's writer while the inference thread is among them) is
+//   deliberately leaked, never freed, so the abandoned thread can finish on valid memory. The
+//   destructor then still turns the LED off and releases the GPIO (unless the gpio thread is
+//   the one stuck) and unlinks the segment (unless the inference thread is). wait() logs which
+//   thread it left behind. A process that exits right after (meshtalkd) loses nothing by it.
+//
 // Errors are values: create() and start() return them; a fatal error inside a thread (the
 //   writer refusing a frame, the model failing repeatedly) stops the daemon and wait()
 //   returns it. Nothing throws.
@@ -141,7 +155,15 @@ struct DaemonOptions {
   // with its name ("capture", "inference", "control", "gpio").
   std::function<void(const PublishedFrame&)> on_publish;
   std::function<void(const char* thread)> on_thread_start;
+  // Test hooks: on the capture thread after each chunk is in the ring (a test holds the thread
+  // there so that the inference thread takes the chunk first); on the inference thread before
+  // each push of audio into the model (a test makes the model slow or spin with it).
+  std::function<void()> after_ring_commit;
+  std::function<void()> before_model_push;
 };
+
+// How long wait() waits for the threads once a stop is requested (see "Stopping").
+inline constexpr int64_t kStopBoundNs = 1500 * kNsPerMs;
 
 class Daemon {
  public:
@@ -150,7 +172,8 @@ class Daemon {
   // kInvalidArgument when the config is invalid or the devices do not fit it.
   static Expected<std::unique_ptr<Daemon>> create(Config config, Assets assets, Devices devices,
                                                   DaemonOptions options = {});
-  // stop(), wait(), LED off, lines released, segment unlinked.
+  // stop(), wait(), LED off, lines released, segment unlinked; bounded like wait() (see
+  // "Stopping": what an abandoned thread still needs is leaked, not freed).
   ~Daemon();
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
@@ -159,7 +182,8 @@ class Daemon {
   // (READY=1 is sent then). Once only.
   Status start();
   // Blocks until the daemon has stopped: stop(), SIGTERM/SIGINT, the end of a finite source
-  // (after its last frames), or a fatal error, which it returns. Ok otherwise.
+  // (after its last frames), or a fatal error, which it returns. Ok otherwise. Returns at most
+  // kStopBoundNs after the stop request, abandoning a thread that is stuck (see "Stopping").
   Status wait();
   // Asks the threads to stop; returns at once. Any thread, any time, repeatedly.
   void stop();
