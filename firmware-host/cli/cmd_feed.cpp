@@ -3,6 +3,7 @@
 // capture time, a speech/silence flag from its level, and the degraded flag after lost audio.
 // The mesh published is the template itself, unanimated (the model arrives with the daemon).
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 
 #include "args.h"
@@ -26,6 +27,10 @@ constexpr int kRate = 16000;
 constexpr int kFps = 30;
 // A frame is speech when its RMS is above -40 dBFS.
 constexpr double kSpeechRms = 0.01;
+// --seconds counts audio, but a device that delivers none (an ALSA card that is absent, which
+// the source waits for) must not keep feed running for ever: it gives up this long after the
+// audio asked for should have been there.
+constexpr int64_t kWallGraceNs = 2 * kNsPerSec;
 
 // First stream sample of frame k, the smallest p with p * 30 / 16000 == k.
 uint64_t frame_start(uint64_t k) { return (k * kRate + kFps - 1) / kFps; }
@@ -54,7 +59,8 @@ int cmd_feed(std::span<const std::string> argv) {
       .option("--alsa-config", &alsa_config, "FILE", "ALSA configuration to resolve the PCM in")
       .option("--group", &group, "GROUP", "let GROUP read the segment (mode 0640)")
       .option("--seconds", &seconds, "N", "stop after N seconds of audio (default: until the "
-              "source ends or a signal)")
+              "source ends or a signal); a device that has not delivered them 2 s after that is "
+              "an error")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
 
@@ -97,12 +103,33 @@ int cmd_feed(std::span<const std::string> argv) {
   SlidingWindow latency_window(300);
   int64_t next_stats_ns = 0;
   const uint64_t stop_at = seconds > 0 ? seconds * kRate : UINT64_MAX;
-  std::string failure;
+  // Wall time, so that a device that never delivers still ends a --seconds run.
+  const bool bounded = seconds > 0 && seconds <= static_cast<uint64_t>(INT64_MAX / kNsPerSec / 2);
+  const int64_t give_up_ns =
+      bounded ? monotonic_now_ns() + static_cast<int64_t>(seconds) * kNsPerSec + kWallGraceNs
+              : INT64_MAX;
+  uint64_t captured = 0;  // stream position reached, in samples (lost audio included)
+  std::string failure, last_problem;
 
   while (!stop_requested()) {
+    if (monotonic_now_ns() >= give_up_ns) {
+      const double waited = static_cast<double>(seconds) + kWallGraceNs / 1e9;
+      char what[160];
+      if (captured == 0) {
+        std::snprintf(what, sizeof what, " never delivered any audio in %.0f s", waited);
+      } else {
+        std::snprintf(what, sizeof what, " delivered only %.2f s of the %llu s of audio asked for "
+                      "in %.0f s", static_cast<double>(captured) / kRate,
+                      static_cast<unsigned long long>(seconds), waited);
+      }
+      failure = "the audio source " + audio + what +
+                (last_problem.empty() ? std::string() : " (last: " + last_problem + ")");
+      break;
+    }
     auto r = mic.read(block, 200 * kNsPerMs);
     if (!r.ok()) {
       const Errc c = r.error().code();
+      if (c != Errc::kTimeout) last_problem = r.error().message();
       if (c == Errc::kEndOfStream) break;
       if (c == Errc::kOverrun) {
         ++overruns;
@@ -122,6 +149,7 @@ int cmd_feed(std::span<const std::string> argv) {
     if (was_gone) MT_LOG(kInfo) << "audio back: " << mic.description();
     was_gone = false;
     const hal::AudioBlock& b = *r;
+    captured = b.position + b.frames;
     for (std::size_t i = 0; i < b.frames; ++i) {
       const uint64_t pos = b.position + i;
       const uint64_t k = pos * kFps / kRate;

@@ -444,5 +444,20 @@ TEST(MeshtalkFeed, AMissingAlsaDeviceFailsWhenTheConfigurationIsMissing) {
   std::filesystem::remove(ply);
 }
 
+TEST(MeshtalkFeed, ADeviceThatNeverDeliversEndsASecondsRunNamingTheDevice) {
+  // hw:9,0 is a defined ALSA name whose card is absent: the source waits for it with backoff.
+  const std::string ply = write_grid_ply("absent");
+  const auto t0 = std::chrono::steady_clock::now();
+  const Outcome sut = meshtalk({"feed", "--audio", "alsa:hw:9,0", "--seconds", "1", "--shm",
+                                unique_name("feed-absent"), "--mesh", ply});
+  const auto took = std::chrono::steady_clock::now() - t0;
+
+  EXPECT_EQ(sut.exit_code, 1) << sut.err;
+  EXPECT_THAT(sut.err, HasSubstr("alsa:hw:9,0 never delivered any audio"));
+  // 1 s of audio plus the 2 s grace, and the start-up of a loaded machine.
+  EXPECT_LT(took, std::chrono::seconds(20));
+  std::filesystem::remove(ply);
+}
+
 }  // namespace
 }  // namespace mt::shm
