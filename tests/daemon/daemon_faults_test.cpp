@@ -276,7 +276,7 @@ constexpr auto kStuckFor = std::chrono::milliseconds(6000);
 class StuckSource final : public hal::AudioSource {
  public:
   struct Control {
-    std::atomic<bool> stick{false}, inside{false};
+    std::atomic<bool> stick{false}, inside{false}, closed{false};
     Gate gate;
   };
   StuckSource(std::unique_ptr<hal::AudioSource> inner, std::shared_ptr<Control> control)
@@ -291,7 +291,10 @@ class StuckSource final : public hal::AudioSource {
     }
     return inner_->read(out, timeout_ns);
   }
-  void do_close() override { inner_->close(); }
+  void do_close() override {
+    inner_->close();
+    control_->closed = true;
+  }
   std::string do_describe() const override { return "stuck " + inner_->description(); }
 
   std::unique_ptr<hal::AudioSource> inner_;
@@ -318,6 +321,7 @@ TEST(DaemonStop, SigtermDuringAReloadThatNeverFinishesStopsWithinTwoSeconds) {
     d.reload_config = [gate, entered]() -> Expected<Config> {
       *entered = true;  // a model load that takes for ever
       gate->wait(kStuckFor);
+      *entered = false;
       return Error(Errc::kInvalidArgument, "test: the reload was let go");
     };
   };
@@ -330,7 +334,8 @@ TEST(DaemonStop, SigtermDuringAReloadThatNeverFinishesStopsWithinTwoSeconds) {
   Status waited;
   const auto sut = time_to_stop(
       rig, [] { ASSERT_EQ(::kill(::getpid(), SIGTERM), 0); }, &waited);
-  gate->open();
+  gate->open();  // the abandoned reload ends on the Impl the daemon left to it
+  EXPECT_TRUE(DaemonRig::eventually([&] { return !entered->load(); }));
 
   EXPECT_TRUE(waited.ok()) << waited.error().message();
   EXPECT_LE(sut, kStopLimit) << "stop took " << sut.count() << " ms";
@@ -367,19 +372,23 @@ TEST(DaemonStop, StopWhileTheSourceIsStuckInReadTakesAtMostTwoSeconds) {
   auto control = std::make_shared<StuckSource::Control>();
   RigOptions o;
   o.loop = true;
+  // The abandoned capture thread still reads the clock when it comes back: one that lives for
+  // ever (daemon.h, "Stopping").
+  o.real_time = true;
   o.wrap = [control](std::unique_ptr<hal::AudioSource> inner) -> std::unique_ptr<hal::AudioSource> {
     return std::make_unique<StuckSource>(std::move(inner), control);
   };
   DaemonRig rig("stop-stuck", o);
   ASSERT_TRUE(rig.start().ok());
-  ASSERT_TRUE(rig.log().wait_for(30, kLong));
+  ASSERT_TRUE(rig.log().wait_for(10, kLong));
   control->stick = true;
   ASSERT_TRUE(DaemonRig::eventually([&] { return control->inside.load(); }));
 
   Status waited;
   const auto sut = time_to_stop(
       rig, [&] { rig.sut().stop(); }, &waited);
-  control->gate.open();
+  control->gate.open();  // the abandoned capture thread closes the source on its way out
+  EXPECT_TRUE(DaemonRig::eventually([&] { return control->closed.load(); }));
 
   EXPECT_TRUE(waited.ok()) << waited.error().message();
   EXPECT_LE(sut, kStopLimit) << "stop took " << sut.count() << " ms";

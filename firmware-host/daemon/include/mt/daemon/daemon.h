@@ -54,6 +54,8 @@
 //   destructor then still turns the LED off and releases the GPIO (unless the gpio thread is
 //   the one stuck) and unlinks the segment (unless the inference thread is). wait() logs which
 //   thread it left behind. A process that exits right after (meshtalkd) loses nothing by it.
+//   What the Impl does not own must outlive an abandoned thread too: Devices::clock (use
+//   MonotonicClock), the DaemonOptions callbacks' captures.
 //
 // Errors are values: create() and start() return them; a fatal error inside a thread (the
 //   writer refusing a frame, the model failing repeatedly) stops the daemon and wait()
