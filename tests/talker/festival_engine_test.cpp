@@ -18,6 +18,8 @@
 #include "mt/talker/festival_engine_testing.h"
 #include "mt/talker/phonemes.h"
 
+#include "audio_measure.h"
+
 namespace mt::talker {
 namespace {
 
@@ -49,41 +51,8 @@ Utterance say(const std::string& text, const Voice& v) {
   return u.ok() ? std::move(u).value() : Utterance{};
 }
 
-// Median f0 (Hz) of the clearly voiced 40 ms frames, by normalised autocorrelation
-// (60..400 Hz); 0 when none is voiced.
-std::vector<double> f0_track(const sim::AudioClip& a) {
-  const int rate = a.sample_rate, win = rate / 25, hop = rate / 100;
-  const int min_lag = rate / 400, max_lag = rate / 60;
-  std::vector<double> out;
-  const auto& s = a.samples;
-  for (std::size_t b = 0; b + win + max_lag < s.size(); b += hop) {
-    double energy = 0.0;
-    for (int i = 0; i < win; ++i) energy += s[b + i] * s[b + i];
-    if (std::sqrt(energy / win) < 0.03) continue;
-    double best = 0.0;
-    int best_lag = 0;
-    for (int lag = min_lag; lag <= max_lag; ++lag) {
-      double xy = 0.0, yy = 0.0;
-      for (int i = 0; i < win; ++i) {
-        xy += s[b + i] * s[b + i + lag];
-        yy += s[b + i + lag] * s[b + i + lag];
-      }
-      const double r = xy / std::sqrt(energy * yy + 1e-12);
-      if (r > best) {
-        best = r;
-        best_lag = lag;
-      }
-    }
-    if (best > 0.8) out.push_back(static_cast<double>(rate) / best_lag);
-  }
-  return out;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
+using testing::f0_track;
+using testing::median;
 
 const char* kLongText =
     "Yesterday, the judge's young nephew, a thoughtful boy, wrapped sixteen oranges in yellow "

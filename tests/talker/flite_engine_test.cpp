@@ -15,6 +15,8 @@
 
 #include "mt/talker/phonemes.h"
 
+#include "audio_measure.h"
+
 namespace mt::talker {
 namespace {
 
@@ -37,53 +39,10 @@ Voice flite_voice(const std::string& speaker, int pitch = 50, int range = 50, in
   return v;
 }
 
-double rms(const sim::AudioClip& a, double t0, double t1) {
-  const auto b = static_cast<std::size_t>(std::max(0.0, t0) * a.sample_rate);
-  const auto e = std::min(a.frames(), static_cast<std::size_t>(std::max(0.0, t1) * a.sample_rate));
-  double acc = 0.0;
-  for (std::size_t i = b; i < e; ++i) acc += a.samples[i] * a.samples[i];
-  return e > b ? std::sqrt(acc / static_cast<double>(e - b)) : 0.0;
-}
-
-// f0 (Hz) of every clearly voiced 40 ms frame (hop 20 ms): the lag of the highest normalised
-// autocorrelation between 60 and 450 Hz, kept when that correlation exceeds 0.7 and the frame
-// is within 20 dB of the loudest. Sorted.
-std::vector<double> f0_track(const sim::AudioClip& a) {
-  const int sr = a.sample_rate;
-  const std::size_t n = static_cast<std::size_t>(sr) * 40 / 1000;
-  double loudest = 0.0;
-  for (std::size_t s = 0; s + n < a.frames(); s += n / 2) {
-    loudest = std::max(loudest, rms(a, double(s) / sr, double(s + n) / sr));
-  }
-  std::vector<double> f0;
-  for (std::size_t s = 0; s + n < a.frames(); s += n / 2) {
-    if (rms(a, double(s) / sr, double(s + n) / sr) < 0.1 * loudest) continue;
-    const float* x = a.samples.data() + s;
-    double best = 0.0;
-    int best_lag = 0;
-    for (int lag = sr / 450; lag <= sr / 60; ++lag) {
-      double c = 0.0, e1 = 0.0, e2 = 0.0;
-      for (std::size_t i = 0; i + lag < n; ++i) {
-        c += double(x[i]) * x[i + lag];
-        e1 += double(x[i]) * x[i];
-        e2 += double(x[i + lag]) * x[i + lag];
-      }
-      const double r = c / std::sqrt(e1 * e2 + 1e-12);
-      if (r > best) {
-        best = r;
-        best_lag = lag;
-      }
-    }
-    if (best > 0.7) f0.push_back(double(sr) / best_lag);
-  }
-  std::sort(f0.begin(), f0.end());
-  return f0;
-}
-
-double median(const std::vector<double>& v) { return v.empty() ? 0.0 : v[v.size() / 2]; }
-double spread(const std::vector<double>& v) {  // p90 - p10
-  return v.empty() ? 0.0 : v[v.size() * 9 / 10] - v[v.size() / 10];
-}
+using testing::f0_track;
+using testing::median;
+using testing::rms;
+using testing::spread;
 
 class FliteEngineTest : public ::testing::Test {
  protected:

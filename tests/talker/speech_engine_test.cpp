@@ -12,6 +12,8 @@
 
 #include "mt/talker/phonemes.h"
 
+#include "audio_measure.h"
+
 namespace mt::talker {
 namespace {
 
@@ -32,13 +34,7 @@ Voice make_voice(const char* name, Engine engine, const char* language, const ch
   return v;
 }
 
-double rms(const sim::AudioClip& a, double t0, double t1) {
-  const auto b = static_cast<std::size_t>(std::max(0.0, t0) * a.sample_rate);
-  const auto e = std::min(a.frames(), static_cast<std::size_t>(std::max(0.0, t1) * a.sample_rate));
-  double acc = 0.0;
-  for (std::size_t i = b; i < e; ++i) acc += a.samples[i] * a.samples[i];
-  return e > b ? std::sqrt(acc / static_cast<double>(e - b)) : 0.0;
-}
+using testing::rms;
 
 class SpeechEngineConformance : public ::testing::TestWithParam<EngineCase> {
  protected:

@@ -10,6 +10,8 @@
 #include "mt/talker/phonemes.h"
 #include "mt/talker/sentences.h"
 
+#include "audio_measure.h"
+
 namespace mt::talker {
 namespace {
 
@@ -25,13 +27,7 @@ Utterance say(const std::string& text, const Voice& v) {
   return u.ok() ? std::move(u).value() : Utterance{};
 }
 
-double rms(const sim::AudioClip& a, double t0, double t1) {
-  const auto b = static_cast<std::size_t>(std::max(0.0, t0) * a.sample_rate);
-  const auto e = std::min(a.frames(), static_cast<std::size_t>(t1 * a.sample_rate));
-  double acc = 0.0;
-  for (std::size_t i = b; i < e; ++i) acc += a.samples[i] * a.samples[i];
-  return e > b ? std::sqrt(acc / (e - b)) : 0.0;
-}
+using testing::rms;
 
 // The timeline invariants of speech.h: phonemes tile [0, duration], in order, without gaps or
 // overlaps, each longer than zero.
