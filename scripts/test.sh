@@ -60,10 +60,6 @@ if [ $sanitize -eq 1 ]; then
 fi
 if [ $fuzz -eq 1 ] && [ $slow -eq 0 ]; then
   echo "== fuzz ($(( $(date +%s) - start )) s)"
-  # Not the template target yet: it finds OpenMesh's ASCII PLY reader growing a face list to
-  # 2 GB on a malformed body (tests/fuzz/findings/template-ply-face-count), which
-  # read_mesh does not refuse yet (the header check stops only forged headers). Back in
-  # once a check of the PLY body lands; `scripts/fuzz.sh 5 template` reproduces it.
-  scripts/fuzz.sh 5 audio_spec client config faults meta obj signal wav
+  scripts/fuzz.sh 5
 fi
 echo "== all tests passed in $(( $(date +%s) - start )) s"

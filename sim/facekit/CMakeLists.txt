@@ -13,6 +13,7 @@ add_library(mt_facekit STATIC
   src/manifest.cpp
   src/mesh_io.cpp
   src/obj_reader.cpp
+  src/ply_check.cpp
   src/region_masks.cpp)
 add_library(mt::facekit ALIAS mt_facekit)
 target_include_directories(mt_facekit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

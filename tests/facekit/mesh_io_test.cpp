@@ -159,6 +159,79 @@ TEST(MeshIo, PlyPropertyBeforeAnyElementIsCorrupt) {
   EXPECT_THAT(sut.error().message(), HasSubstr("orphan.ply:3: PLY header: a property before"));
 }
 
+// Found by fuzzing (tests/fuzz/findings, now corpus/template/ply-face-count): OpenMesh's ASCII
+// reader took "3-3" as a list length and grew the face list to 2 GB.
+TEST(MeshIo, PlyBodyWithAStrayTokenInAFaceIsCorruptNamingTheLine) {
+  TempDir dir;
+  write_text(dir.file("stray.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+             "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 3-3 0 2 3\n");
+
+  const auto sut = read_mesh(dir.file("stray.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr("stray.ply:15: PLY face 2 (1-based): '3-3' is not a int"));
+}
+
+TEST(MeshIo, PlyBodyShorterThanItsHeaderIsCorrupt) {
+  TempDir dir;
+  write_text(dir.file("short.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+             "property float z\nend_header\n0 0 0\n1 0 0\n");
+
+  const auto sut = read_mesh(dir.file("short.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("short.ply: the body ends before PLY vertex 3"));
+}
+
+TEST(MeshIo, PlyListLongerThanAPolygonIsCorrupt) {
+  TempDir dir;
+  write_text(dir.file("long.ply"),
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 1\nproperty list int int vertex_indices\n"
+             "end_header\n0 0 0\n100000 0 0 0\n");
+
+  const auto sut = read_mesh(dir.file("long.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("long.ply:11: PLY face 1 (1-based): list length '100000'"));
+}
+
+TEST(MeshIo, BinaryPlyWithAForgedListLengthIsCorrupt) {
+  TempDir dir;
+  const Mesh m = small_mesh();
+  ASSERT_TRUE(write_mesh(dir.file("m.ply"), m.positions, m.triangles).ok());
+  std::string bytes = read_text(dir.file("m.ply"));
+  // The first face's length byte (uchar) follows the vertices: 3 floats each.
+  const std::size_t body = bytes.find("end_header\n") + 11;
+  const std::size_t first_face = body + m.positions.size() * 4;
+  ASSERT_EQ(bytes[first_face], 3);
+  bytes[first_face] = static_cast<char>(200);
+  write_text(dir.file("m.ply"), bytes);
+
+  const auto sut = read_mesh(dir.file("m.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(sut.error().message(), HasSubstr("a list length outside [0, 64]"));
+}
+
+TEST(MeshIo, TruncatedBinaryPlyIsCorrupt) {
+  TempDir dir;
+  const Mesh m = small_mesh();
+  ASSERT_TRUE(write_mesh(dir.file("m.ply"), m.positions, m.triangles).ok());
+  std::string bytes = read_text(dir.file("m.ply"));
+  write_text(dir.file("m.ply"), bytes.substr(0, bytes.size() - 5));
+
+  const auto sut = read_mesh(dir.file("m.ply"));
+
+  ASSERT_FALSE(sut.ok());
+  EXPECT_THAT(sut.error().message(), HasSubstr("the body ends inside PLY face"));
+}
+
 TEST(MeshIo, WriteRejectsAnIndexOutOfRange) {
   TempDir dir;
   const Mesh m = small_mesh();

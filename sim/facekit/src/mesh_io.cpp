@@ -10,17 +10,16 @@
 
 #include <algorithm>
 #include <cctype>
-#include <charconv>
 #include <cmath>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <sstream>
 #include <system_error>
 #include <vector>
 
 #include "obj_reader.h"
+#include "ply_check.h"
 
 namespace mt::facekit {
 namespace {
@@ -35,79 +34,6 @@ Expected<std::string> mesh_extension(const std::string& path) {
   if (ext == ".obj" || ext == ".ply") return ext;
   return make_error(Errc::kNotSupported,
                     path + ": mesh format '" + ext + "' not supported (use .obj or .ply)");
-}
-
-bool is_ply_type(const std::string& t) {
-  static const char* const kTypes[] = {"char",  "uchar",  "short",  "ushort", "int",    "uint",
-                                       "float", "double", "int8",   "uint8",  "int16",  "uint16",
-                                       "int32", "uint32", "float32", "float64"};
-  return std::any_of(std::begin(kTypes), std::end(kTypes), [&](const char* k) { return t == k; });
-}
-
-// The PLY header, checked before OpenMesh sees the file (found by fuzzing,
-// tests/fuzz/fuzz_template.cpp): OpenMesh loops forever on some malformed property lines, and
-// reserves memory for the declared counts before reading a byte of the body ("element vertex
-// 400000000" in a 300-byte file asked for 38 GB). So: "ply", a format line, then only comment,
-// obj_info, element NAME COUNT and (after an element) property TYPE NAME / property list TYPE
-// TYPE NAME lines of printable ASCII up to end_header (OpenMesh crashes on a property before
-// the first element); every element takes at least one byte of the body, so a count above the
-// file's size is forged. kCorrupt naming the line (1-based).
-Status check_ply_header(const std::string& path) {
-  std::error_code ec;
-  const uintmax_t size = std::filesystem::file_size(path, ec);
-  if (ec) return make_error(Errc::kIo, path + ": " + ec.message());
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  bool in_element = false;
-  for (int number = 1; std::getline(in, line); ++number) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    auto bad = [&](const std::string& why) {
-      return make_error(Errc::kCorrupt,
-                        path + ":" + std::to_string(number) + ": PLY header: " + why);
-    };
-    if (std::any_of(line.begin(), line.end(), [](char c) {
-          const auto u = static_cast<unsigned char>(c);
-          return u > 0x7e || (u < 0x20 && u != '\t');
-        }))
-      return bad("a control byte or one above ASCII");
-    std::istringstream words(line);
-    std::vector<std::string> w;
-    for (std::string word; words >> word;) w.push_back(word);
-    const std::string first = w.empty() ? "" : w[0];
-    if (number == 1) {
-      if (line != "ply") return bad("the file does not start with 'ply'");
-      continue;
-    }
-    if (number == 2) {
-      if (w.size() != 3 || first != "format" || w[2] != "1.0" ||
-          (w[1] != "ascii" && w[1] != "binary_little_endian" && w[1] != "binary_big_endian"))
-        return bad("expected 'format ascii|binary_little_endian|binary_big_endian 1.0'");
-      continue;
-    }
-    if (first == "end_header" && w.size() == 1) return Status::Ok();
-    if (first == "comment" || first == "obj_info") continue;
-    if (first == "element") {
-      uintmax_t n = 0;
-      const std::string count = w.size() == 3 ? w[2] : "";
-      const auto r = std::from_chars(count.data(), count.data() + count.size(), n);
-      if (r.ec != std::errc() || r.ptr != count.data() + count.size())
-        return bad("expected 'element NAME COUNT'");
-      if (n > size)
-        return bad("declares " + count + " " + w[1] + " elements, more than the file's " +
-                   std::to_string(size) + " bytes can hold");
-      in_element = true;
-      continue;
-    }
-    if (first == "property") {
-      if (!in_element) return bad("a property before the first element");  // OpenMesh: SIGSEGV
-      if ((w.size() == 3 && is_ply_type(w[1])) ||
-          (w.size() == 5 && w[1] == "list" && is_ply_type(w[2]) && is_ply_type(w[3])))
-        continue;
-      return bad("expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'");
-    }
-    return bad("unknown line '" + line.substr(0, 40) + "'");
-  }
-  return make_error(Errc::kCorrupt, path + ": PLY header without end_header");
 }
 
 }  // namespace
@@ -185,7 +111,7 @@ Expected<Mesh> read_mesh(const std::string& path) {
     }
     return out;
   }
-  MT_RETURN_IF_ERROR(check_ply_header(path));
+  MT_RETURN_IF_ERROR(detail::check_ply(path));
   Mesh out;
   try {
     OmMesh mesh;
