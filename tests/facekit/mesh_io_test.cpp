@@ -129,7 +129,8 @@ TEST(MeshIo, PlyDeclaringMoreElementsThanItsBytesIsCorruptAndSaysSo) {
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
   EXPECT_THAT(sut.error().message(), HasSubstr("forged.ply"));
-  EXPECT_THAT(sut.error().message(), HasSubstr("forged.ply:3: PLY header: declares 400000000 vertex"));
+  EXPECT_THAT(sut.error().message(),
+              HasSubstr("forged.ply:3: PLY header: declares 400000000 vertex"));
 }
 
 // Found by fuzzing: OpenMesh's PLY reader looped forever on this header (a mangled property line).
@@ -172,7 +173,8 @@ TEST(MeshIo, PlyBodyWithAStrayTokenInAFaceIsCorruptNamingTheLine) {
 
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
-  EXPECT_THAT(sut.error().message(), HasSubstr("stray.ply:15: PLY face 2 (1-based): '3-3' is not a int"));
+  EXPECT_THAT(sut.error().message(),
+              HasSubstr("stray.ply:15: PLY face 2 (1-based): '3-3' is not a int"));
 }
 
 TEST(MeshIo, PlyBodyShorterThanItsHeaderIsCorrupt) {
@@ -197,7 +199,8 @@ TEST(MeshIo, PlyListLongerThanAPolygonIsCorrupt) {
   const auto sut = read_mesh(dir.file("long.ply"));
 
   ASSERT_FALSE(sut.ok());
-  EXPECT_THAT(sut.error().message(), HasSubstr("long.ply:11: PLY face 1 (1-based): list length '100000'"));
+  EXPECT_THAT(sut.error().message(),
+              HasSubstr("long.ply:11: PLY face 1 (1-based): list length '100000'"));
 }
 
 TEST(MeshIo, BinaryPlyWithAForgedListLengthIsCorrupt) {
@@ -291,8 +294,8 @@ TEST(MeshIoUntrusted, NonFiniteCoordinatesAreRefused) {
     TempDir dir;
     const Error sut =
         read_error(dir, "t.obj", std::string(kTriangle) + "v 0 0 " + bad + "\nf 1 2 3\n");
-    EXPECT_THAT(sut.message(), HasSubstr("t.obj:4:7: vertex coordinate 2 is '" +
-                                         std::string(bad) + "', not finite"));
+    EXPECT_THAT(sut.message(), HasSubstr("t.obj:4:7: vertex coordinate 2 is '" + std::string(bad) +
+                                         "', not finite"));
   }
 }
 
@@ -318,7 +321,10 @@ TEST(MeshIoUntrusted, AFaceReferringToAMissingVertexNamesItsLineAndColumn) {
 TEST(MeshIoUntrusted, ABinaryFileIsRefusedAsNotText) {
   TempDir dir;
   std::string bytes = std::string(kTriangle) + "f 1 2 3\n";
-  bytes += std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 11);
+  bytes += std::string(
+      "\x7f"
+      "ELF\x02\x01\x01\0\0\0",
+      11);
   const Error sut = read_error(dir, "t.obj", bytes);
   EXPECT_THAT(sut.message(), HasSubstr("t.obj:5:1: byte 0x7f: binary data, not OBJ text"));
 }
@@ -336,9 +342,11 @@ TEST(MeshIoUntrusted, APlyWithANonFiniteOrFarVertexIsRefusedNamingTheVertex) {
   const auto far = read_mesh(dir.file("f.ply"));
 
   ASSERT_FALSE(nan.ok());
-  EXPECT_THAT(nan.error().message(), HasSubstr("n.ply: vertex 2 (1-based) has a coordinate that is not finite"));
+  EXPECT_THAT(nan.error().message(),
+              HasSubstr("n.ply: vertex 2 (1-based) has a coordinate that is not finite"));
   ASSERT_FALSE(far.ok());
-  EXPECT_THAT(far.error().message(), HasSubstr("f.ply: vertex 4 (1-based) is 1e+30 mm from the origin"));
+  EXPECT_THAT(far.error().message(),
+              HasSubstr("f.ply: vertex 4 (1-based) is 1e+30 mm from the origin"));
 }
 
 }  // namespace

@@ -125,9 +125,9 @@ Expected<Mesh> read_mesh(const std::string& path) {
       const std::string which = path + ": vertex " + std::to_string(vh.idx() + 1) + " (1-based)";
       if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
         return make_error(Errc::kCorrupt, which + " has a coordinate that is not finite");
-      const double r = std::sqrt(static_cast<double>(p[0]) * p[0] +
-                                 static_cast<double>(p[1]) * p[1] +
-                                 static_cast<double>(p[2]) * p[2]);
+      const double r =
+          std::sqrt(static_cast<double>(p[0]) * p[0] + static_cast<double>(p[1]) * p[1] +
+                    static_cast<double>(p[2]) * p[2]);
       if (r > kMaxMeshRadiusMm) {
         std::ostringstream o;
         o << which << " is " << r << " mm from the origin, beyond the " << kMaxMeshRadiusMm

@@ -24,11 +24,11 @@ struct Type {
 };
 
 constexpr Type kTypes[] = {
-    {"char", 1, true, true},     {"uchar", 1, true, false},  {"short", 2, true, true},
-    {"ushort", 2, true, false},  {"int", 4, true, true},     {"uint", 4, true, false},
-    {"float", 4, false, true},   {"double", 8, false, true}, {"int8", 1, true, true},
-    {"uint8", 1, true, false},   {"int16", 2, true, true},   {"uint16", 2, true, false},
-    {"int32", 4, true, true},    {"uint32", 4, true, false}, {"float32", 4, false, true},
+    {"char", 1, true, true},    {"uchar", 1, true, false},  {"short", 2, true, true},
+    {"ushort", 2, true, false}, {"int", 4, true, true},     {"uint", 4, true, false},
+    {"float", 4, false, true},  {"double", 8, false, true}, {"int8", 1, true, true},
+    {"uint8", 1, true, false},  {"int16", 2, true, true},   {"uint16", 2, true, false},
+    {"int32", 4, true, true},   {"uint32", 4, true, false}, {"float32", 4, false, true},
     {"float64", 8, false, true}};
 
 const Type* find_type(const std::string& name) {
@@ -86,7 +86,7 @@ Expected<Header> parse_header(const std::string& path, const std::string& file) 
       if (w.size() != 3 || first != "format" || w[2] != "1.0" ||
           (w[1] != "ascii" && w[1] != "binary_little_endian" && w[1] != "binary_big_endian"))
         return bad("expected 'format ascii|binary_little_endian|binary_big_endian 1.0'");
-      h.format = w[1] == "ascii" ? Format::kAscii
+      h.format = w[1] == "ascii"                  ? Format::kAscii
                  : w[1] == "binary_little_endian" ? Format::kLittle
                                                   : Format::kBig;
       continue;
@@ -191,22 +191,26 @@ Status check_ascii_body(const std::string& path, const std::string& file, const 
                                "]");
           ++t;
           if (tokens.size() - t < static_cast<std::size_t>(n))
-            return corrupt(path, line, which + ": a list of " + std::to_string(n) +
-                                           " with fewer numbers after it");
+            return corrupt(
+                path, line,
+                which + ": a list of " + std::to_string(n) + " with fewer numbers after it");
           for (long i = 0; i < n; ++i, ++t)
             if (!ascii_number(tokens[t], *p.value))
-              return corrupt(path, line, which + ": '" + std::string(tokens[t].substr(0, 20)) +
-                                             "' is not a " + p.value->name);
+              return corrupt(path, line,
+                             which + ": '" + std::string(tokens[t].substr(0, 20)) + "' is not a " +
+                                 p.value->name);
         } else {
           if (!ascii_number(tokens[t], *p.value))
-            return corrupt(path, line, which + ": '" + std::string(tokens[t].substr(0, 20)) +
-                                           "' is not a " + p.value->name);
+            return corrupt(path, line,
+                           which + ": '" + std::string(tokens[t].substr(0, 20)) + "' is not a " +
+                               p.value->name);
           ++t;
         }
       }
       if (t != tokens.size())
-        return corrupt(path, line, which + ": " + std::to_string(tokens.size() - t) +
-                                       " numbers more than its properties");
+        return corrupt(
+            path, line,
+            which + ": " + std::to_string(tokens.size() - t) + " numbers more than its properties");
     }
   }
   return Status::Ok();
