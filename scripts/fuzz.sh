@@ -4,15 +4,26 @@
 # executions of each. Fails (exit 1) on any crash, sanitizer report, leak or timeout; the input
 # that did it is kept in build-fuzz/fuzz-artifacts/. Configures and builds build-fuzz/ with clang
 # when needed (-DMT_FUZZ=ON: the libraries of the targets are compiled with clang there too).
-#   scripts/fuzz.sh [SECONDS] [NAME...]    NAME: meta, config, obj, ... (default: all)
+#   scripts/fuzz.sh [SECONDS] [NAME...]       NAME: meta, config, obj, ... (default: all)
+#   scripts/fuzz.sh --runs N [NAME...]        each target until N executions, however long
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-seconds=${1:-20}
-[ $# -gt 0 ] && shift
-case "$seconds" in
-  '' | *[!0-9]*) echo "fuzz.sh: SECONDS must be a whole number, not '$seconds'" >&2; exit 2 ;;
-esac
+runs=0
+if [ "${1:-}" = --runs ]; then
+  runs=${2:-}
+  case "$runs" in
+    '' | *[!0-9]*) echo "fuzz.sh: --runs needs a whole number, not '$runs'" >&2; exit 2 ;;
+  esac
+  shift 2
+  seconds=0
+else
+  seconds=${1:-20}
+  [ $# -gt 0 ] && shift
+  case "$seconds" in
+    '' | *[!0-9]*) echo "fuzz.sh: SECONDS must be a whole number, not '$seconds'" >&2; exit 2 ;;
+  esac
+fi
 names=("$@")
 if [ ${#names[@]} -eq 0 ]; then
   names=()
@@ -32,7 +43,12 @@ fi
 targets=()
 for n in "${names[@]}"; do targets+=("fuzz_$n"); done
 nice cmake --build "$dir" -j "$(nproc)" --target "${targets[@]}"
-echo "== fuzz: built in $(( $(date +%s) - start )) s; ${seconds} s per target"
+if [ "$runs" -gt 0 ]; then
+  limit=(-runs="$runs") per="$runs executions per target"
+else
+  limit=(-max_total_time="$seconds") per="$seconds s per target"
+fi
+echo "== fuzz: built in $(( $(date +%s) - start )) s; $per"
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:allocator_may_return_null=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
@@ -46,12 +62,13 @@ for n in "${names[@]}"; do
   cp -r "tests/fuzz/corpus/$n" "$work/$n/corpus"
   log="$work/$n/log"
   rc=0
+  t0=$(date +%s)
   # -timeout: one input running longer than 10 s is a hang; -rss_limit_mb: more is a leak or
   # an unbounded allocation.
-  nice "$dir/fuzz/fuzz_$n" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+  nice "$dir/fuzz/fuzz_$n" "${limit[@]}" -timeout=10 -rss_limit_mb=2048 \
     -print_final_stats=1 -artifact_prefix="$artifacts/$n-" "$work/$n/corpus" >"$log" 2>&1 || rc=$?
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-  line=$(printf '%-12s %10s executions in %s s' "$n" "${execs:-?}" "$seconds")
+  line=$(printf '%-12s %10s executions in %s s' "$n" "${execs:-?}" "$(( $(date +%s) - t0 ))")
   if [ $rc -ne 0 ]; then
     line="$line  FAILED (exit $rc), log: $log"
     failed+=("$n")
