@@ -22,12 +22,16 @@ using SndfilePtr = std::unique_ptr<SNDFILE, SndfileCloser>;
 
 Expected<AudioClip> read_audio_file(const std::string& path) {
   struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) return errno_error("stat", "audio file " + path, errno);
+  if (::stat(path.c_str(), &st) != 0) {
+    if (errno == ENOENT) return Error(Errc::kNotFound, "audio file " + path + " does not exist");
+    return errno_error("stat", "audio file " + path, errno);
+  }
   if (S_ISDIR(st.st_mode)) return Error(Errc::kBadFormat, "audio file " + path + " is a directory");
   SF_INFO info{};
   SndfilePtr f(sf_open(path.c_str(), SFM_READ, &info));
   if (!f) {
-    return Error(Errc::kBadFormat, "audio file " + path + " cannot be read: " + sf_strerror(nullptr));
+    return Error(Errc::kBadFormat,
+                 "audio file " + path + " cannot be read: " + sf_strerror(nullptr));
   }
   if (info.channels < 1 || info.samplerate < 1 || info.frames < 1) {
     return Error(Errc::kBadFormat, "audio file " + path + " is empty or has no valid format (" +
@@ -35,16 +39,30 @@ Expected<AudioClip> read_audio_file(const std::string& path) {
                                        std::to_string(info.channels) + " channels, " +
                                        std::to_string(info.frames) + " frames)");
   }
+  if (info.samplerate < kMinFileSampleRate || info.samplerate > kMaxFileSampleRate) {
+    return Error(Errc::kBadFormat,
+                 "audio file " + path + ": sample rate " + std::to_string(info.samplerate) +
+                     " Hz is " + (info.samplerate < kMinFileSampleRate ? "below " : "above ") +
+                     std::to_string(info.samplerate < kMinFileSampleRate ? kMinFileSampleRate
+                                                                         : kMaxFileSampleRate) +
+                     " Hz (allowed: " + std::to_string(kMinFileSampleRate) + ".." +
+                     std::to_string(kMaxFileSampleRate) + " Hz)");
+  }
+  if (info.channels > kMaxFileChannels) {
+    return Error(Errc::kBadFormat, "audio file " + path + ": " + std::to_string(info.channels) +
+                                       " channels, more than " + std::to_string(kMaxFileChannels));
+  }
   AudioClip clip;
   clip.sample_rate = info.samplerate;
   clip.channels = info.channels;
-  clip.samples.resize(static_cast<std::size_t>(info.frames) * static_cast<std::size_t>(info.channels));
+  clip.samples.resize(static_cast<std::size_t>(info.frames) *
+                      static_cast<std::size_t>(info.channels));
   // Integer formats are scaled to [-1, 1); float files are clamped below.
   sf_command(f.get(), SFC_SET_NORM_FLOAT, nullptr, SF_TRUE);
   const sf_count_t got = sf_readf_float(f.get(), clip.samples.data(), info.frames);
   if (got <= 0) {
-    return Error(Errc::kBadFormat, "audio file " + path + ": no samples could be read: " +
-                                       sf_strerror(f.get()));
+    return Error(Errc::kBadFormat,
+                 "audio file " + path + ": no samples could be read: " + sf_strerror(f.get()));
   }
   clip.samples.resize(static_cast<std::size_t>(got) * static_cast<std::size_t>(info.channels));
   hal::to_float(hal::SampleFormat::kFloat32, clip.samples.data(), clip.samples.size(),
@@ -60,10 +78,18 @@ Status write_wav(const std::string& path, const AudioClip& clip, WavEncoding enc
   info.samplerate = clip.sample_rate;
   info.channels = clip.channels;
   switch (encoding) {
-    case WavEncoding::kPcm16: info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16; break;
-    case WavEncoding::kPcm24: info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_24; break;
-    case WavEncoding::kPcm32: info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_32; break;
-    case WavEncoding::kFloat32: info.format = SF_FORMAT_WAV | SF_FORMAT_FLOAT; break;
+    case WavEncoding::kPcm16:
+      info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+      break;
+    case WavEncoding::kPcm24:
+      info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_24;
+      break;
+    case WavEncoding::kPcm32:
+      info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_32;
+      break;
+    case WavEncoding::kFloat32:
+      info.format = SF_FORMAT_WAV | SF_FORMAT_FLOAT;
+      break;
   }
   SndfilePtr f(sf_open(path.c_str(), SFM_WRITE, &info));
   if (!f) {
@@ -102,8 +128,8 @@ Expected<AudioClip> convert_clip(const AudioClip& clip, int sample_rate, int cha
   if (!rs.ok()) return rs.error();
   MT_RETURN_IF_ERROR((*rs)->process(mixed.data(), clip.frames(), out.samples));
   MT_RETURN_IF_ERROR((*rs)->flush(out.samples));
-  const auto want = static_cast<std::size_t>(std::llround(
-      static_cast<double>(clip.frames()) * sample_rate / clip.sample_rate)) *
+  const auto want = static_cast<std::size_t>(std::llround(static_cast<double>(clip.frames()) *
+                                                          sample_rate / clip.sample_rate)) *
                     static_cast<std::size_t>(channels);
   out.samples.resize(want, 0.0f);
   return out;

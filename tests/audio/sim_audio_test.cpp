@@ -1,5 +1,6 @@
 // The simulated microphone beyond the shared contract: pacing on an injected clock, overruns
 // of a late reader, end of stream and looping, audio files of every encoding, signals.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -107,7 +108,8 @@ class WavEncodings : public ::testing::TestWithParam<WavEncoding> {};
 TEST_P(WavEncodings, ReplaysAnyEncodingRateAndChannelCountAt16kMono) {
   TempDir dir;
   const std::string path = dir.file("in.wav");
-  ASSERT_TRUE(write_wav(path, {44100, 3, mt::testing::tone(300, 44100, 44100, 3)}, GetParam()).ok());
+  ASSERT_TRUE(
+      write_wav(path, {44100, 3, mt::testing::tone(300, 44100, 44100, 3)}, GetParam()).ok());
   SimulatedClock clock;
   auto sut = SimAudioSource::from_file(path, {.clock = &clock});
   ASSERT_TRUE(sut.ok()) << sut.error().to_string();
@@ -137,6 +139,40 @@ TEST(SimAudioSource, AFileThatIsNotAudioIsBadFormat) {
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kBadFormat);
   EXPECT_NE(sut.error().message().find("junk.wav"), std::string::npos);
+}
+
+// A 1 Hz file failed later with "soxr_process made no progress" (issue 21: a message that
+// names the wrong cause).
+TEST(SimAudioSource, AFileRateOutsideTheAllowedRangeIsRefusedNamingIt) {
+  TempDir dir;
+  for (int rate : {1, 7999, 384001}) {
+    AudioClip clip;
+    clip.sample_rate = rate;
+    clip.channels = 1;
+    clip.samples.assign(100, 0.0f);
+    const std::string path = dir.file("rate" + std::to_string(rate) + ".wav");
+    ASSERT_TRUE(write_wav(path, clip, WavEncoding::kPcm16).ok());
+
+    auto sut = read_audio_file(path);
+
+    ASSERT_FALSE(sut.ok()) << rate;
+    EXPECT_EQ(sut.error().code(), Errc::kBadFormat);
+    EXPECT_THAT(sut.error().message(),
+                ::testing::HasSubstr(path + ": sample rate " + std::to_string(rate) + " Hz is " +
+                                     (rate < 8000 ? "below 8000" : "above 384000")));
+  }
+  AudioClip ok;
+  ok.sample_rate = 8000;
+  ok.channels = 1;
+  ok.samples.assign(100, 0.0f);
+  ASSERT_TRUE(write_wav(dir.file("ok.wav"), ok, WavEncoding::kPcm16).ok());
+  EXPECT_TRUE(read_audio_file(dir.file("ok.wav")).ok());
+}
+
+TEST(SimAudioSource, AMissingFileSaysItDoesNotExist) {
+  auto sut = read_audio_file("/nonexistent/talk.wav");
+  ASSERT_FALSE(sut.ok());
+  EXPECT_EQ(sut.error().message(), "audio file /nonexistent/talk.wav does not exist");
 }
 
 TEST(SimAudioSource, FromSpecPicksSignalOrFile) {
@@ -181,8 +217,9 @@ TEST(Signal, AToneAtOrAboveNyquistIsRefusedWhenOpened) {
     Status s = (*sut)->open(hal::AudioConfig{});
     ASSERT_FALSE(s.ok()) << spec;
     EXPECT_EQ(s.code(), Errc::kInvalidArgument);
-    EXPECT_NE(s.error().message().find("is not below the Nyquist frequency 8000 Hz of 16000 Hz audio"),
-              std::string::npos)
+    EXPECT_NE(
+        s.error().message().find("is not below the Nyquist frequency 8000 Hz of 16000 Hz audio"),
+        std::string::npos)
         << s.error().message();
   }
   auto below = SimAudioSource::from_spec("tone:7999");

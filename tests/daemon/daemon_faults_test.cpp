@@ -112,6 +112,68 @@ TEST(DaemonFaults, AStalledDeviceIsBridgedWithSilenceAndLateAudioIsDropped) {
       << "speech after the stall";
 }
 
+// A source whose first `failures` open() calls fail with `code`, then opens the wrapped one.
+class FailingOpenSource final : public hal::AudioSource {
+ public:
+  FailingOpenSource(std::unique_ptr<hal::AudioSource> inner, Errc code, int failures,
+                    std::shared_ptr<std::atomic<int>> opens)
+      : inner_(std::move(inner)), code_(code), failures_(failures), opens_(std::move(opens)) {}
+
+ private:
+  Status do_open(const hal::AudioConfig& config) override {
+    if (opens_->fetch_add(1) < failures_) return Error(code_, "test: open refused");
+    return inner_->open(config);
+  }
+  Expected<hal::AudioBlock> do_read(std::span<float> out, int64_t timeout_ns) override {
+    return inner_->read(out, timeout_ns);
+  }
+  void do_close() override { inner_->close(); }
+  std::string do_describe() const override { return "failing " + inner_->description(); }
+
+  std::unique_ptr<hal::AudioSource> inner_;
+  Errc code_;
+  int failures_;
+  std::shared_ptr<std::atomic<int>> opens_;
+};
+
+RigOptions failing_open(Errc code, int failures, std::shared_ptr<std::atomic<int>> opens) {
+  RigOptions o;
+  o.real_time = true;  // the retry waits a second of real time
+  o.wrap = [=](std::unique_ptr<hal::AudioSource> inner) -> std::unique_ptr<hal::AudioSource> {
+    return std::make_unique<FailingOpenSource>(std::move(inner), code, failures, opens);
+  };
+  return o;
+}
+
+// A 1 Hz WAV, a tone above Nyquist, an undefined ALSA name: before, the daemon retried such
+// an open every second for ever, publishing silence as if the microphone were unplugged.
+TEST(DaemonFaults, ASourceThatCanNeverOpenIsFatalNamingTheCause) {
+  for (Errc code :
+       {Errc::kInvalidArgument, Errc::kBadFormat, Errc::kNotSupported, Errc::kNotFound}) {
+    auto opens = std::make_shared<std::atomic<int>>(0);
+    DaemonRig rig(std::string("open-") + errc_name(code), failing_open(code, 1000, opens));
+    ASSERT_TRUE(rig.start().ok());
+
+    const Status sut = rig.sut().wait();
+
+    ASSERT_FALSE(sut.ok()) << errc_name(code);
+    EXPECT_EQ(sut.error().code(), code);
+    EXPECT_THAT(sut.error().message(), HasSubstr("cannot open the microphone: test: open refused"));
+    EXPECT_EQ(opens->load(), 1) << "not retried";
+  }
+}
+
+TEST(DaemonFaults, AnOpenThatMaySucceedLaterIsRetried) {
+  auto opens = std::make_shared<std::atomic<int>>(0);
+  DaemonRig rig("open-busy", failing_open(Errc::kBusy, 1, opens));
+  ASSERT_TRUE(rig.start().ok());
+
+  EXPECT_TRUE(rig.log().wait_for(60, kLong)) << "frames after the second open";
+  EXPECT_EQ(opens->load(), 2);
+  rig.sut().stop();
+  EXPECT_TRUE(rig.sut().wait().ok());
+}
+
 // ---- reloads ------------------------------------------------------------------------------------
 
 class DaemonReload : public ::testing::Test {

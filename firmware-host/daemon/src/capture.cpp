@@ -15,6 +15,14 @@ namespace {
 constexpr int64_t kReadTimeoutNs = 100 * kNsPerMs;  // bounds every wait: stop and mute react fast
 constexpr int64_t kOpenRetryNs = kNsPerSec;
 
+// An AudioSource waits for an absent device itself (its open() succeeds, state kUnavailable),
+// so these open() errors are a set-up that can never work (a rate the device cannot give, a
+// file that is no audio, an ALSA name that is not defined): fatal, not retried for ever.
+bool open_error_is_permanent(Errc code) {
+  return code == Errc::kInvalidArgument || code == Errc::kBadFormat ||
+         code == Errc::kNotSupported || code == Errc::kNotFound;
+}
+
 }  // namespace
 
 void Daemon::Impl::capture_main() {
@@ -50,6 +58,11 @@ void Daemon::Impl::capture_main() {
       capture_heartbeat.fetch_add(1, std::memory_order_relaxed);  // retrying is progress too
       Status s = source.open(audio_config);
       if (!s.ok()) {
+        if (open_error_is_permanent(s.code())) {
+          Error e = s.error();
+          fail(e.context("cannot open the microphone"));
+          break;
+        }
         if (failed_opens++ == 0)
           MT_LOG(kError) << "cannot open the microphone: " << s.error().message();
         if (!source_gone.exchange(true)) wake_control();

@@ -18,8 +18,18 @@ struct AudioClip {
   }
 };
 
-// Any file libsndfile reads (WAV PCM16/PCM24/PCM32/float, FLAC, ...), any rate and channel
-// count. Errors: kNotFound (no such file), kBadFormat (not audio, or empty), naming the file.
+// The sample rates an audio file may have: below 8 kHz (telephone speech) no speech is
+// left to animate, and resampling from 1 Hz makes no progress; 384 kHz is the highest any
+// audio interface records.
+inline constexpr int kMinFileSampleRate = 8000;
+inline constexpr int kMaxFileSampleRate = 384000;
+// The most channels a file may have (7.1 is 8; more is no recording of one voice).
+inline constexpr int kMaxFileChannels = 64;
+
+// Any file libsndfile reads (WAV PCM16/PCM24/PCM32/float, FLAC, ...) at a rate within
+// [kMinFileSampleRate, kMaxFileSampleRate] with 1..kMaxFileChannels channels. Errors: kNotFound
+// (no such file), kBadFormat (not audio, empty, or rate or channels out of range), naming the
+// file and the value.
 Expected<AudioClip> read_audio_file(const std::string& path);
 enum class WavEncoding { kPcm16, kPcm24, kPcm32, kFloat32 };
 // Writes a WAV file; 16-bit PCM is the dataset format.

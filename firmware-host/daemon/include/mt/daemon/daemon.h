@@ -58,7 +58,8 @@
 //   MonotonicClock), the DaemonOptions callbacks' captures.
 //
 // Errors are values: create() and start() return them; a fatal error inside a thread (the
-//   writer refusing a frame, the model failing repeatedly) stops the daemon and wait()
+//   writer refusing a frame, the model failing repeatedly, an audio source that cannot open
+//   for a reason waiting will not cure: kInvalidArgument, kBadFormat, kNotSupported, kNotFound) stops the daemon and wait()
 //   returns it. Nothing throws.
 #pragma once
 
