@@ -253,6 +253,8 @@ TEST(Config, TomlOutputReadsBackToTheSameConfiguration) {
   Config c;
   c.audio_source = "sim:talker:3";
   c.model_path = "/m \"quoted\".pt";
+  // Found by fuzzing (fuzz_config): a control character was written raw, which TOML refuses.
+  c.template_path = std::string("/t\r\x01\x7f\t\\.obj");
   c.seed = 18446744073709551615ull >> 1;
   c.mute_mode = MuteMode::kStop;
   c.speech_threshold_dbfs = -37.25;

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <climits>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <sstream>
 
@@ -225,14 +226,24 @@ std::string value_text(const ConfigKey& k, const Config& c) {
       k.field);
 }
 
-// A TOML value for to_toml(): strings quoted and escaped.
+// A TOML value for to_toml(): strings quoted and escaped, control characters (which TOML
+// forbids raw in a basic string; a path may hold any but NUL) as \uXXXX.
 std::string toml_value(const ConfigKey& k, const Config& c) {
   const std::string v = value_text(k, c);
   if (!is_string_key(k)) return v;
   std::string q = "\"";
   for (char ch : v) {
-    if (ch == '"' || ch == '\\') q += '\\';
-    q += ch;
+    const auto u = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == '\\') {
+      q += '\\';
+      q += ch;
+    } else if (u < 0x20 || u == 0x7f) {
+      char esc[8];
+      std::snprintf(esc, sizeof esc, "\\u%04X", u);
+      q += esc;
+    } else {
+      q += ch;
+    }
   }
   return q + "\"";
 }
