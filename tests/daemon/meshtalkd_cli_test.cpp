@@ -147,6 +147,84 @@ TEST(Meshtalkd, SigtermStopsCleanlyUnlinksTheSegmentAndExitsZero) {
   EXPECT_THAT(sut->err(), HasSubstr("stopping on SIGTERM"));
 }
 
+// ---- SIGTERM in every state ends the process within 2 s, exit 0 (issue 21) -----------------
+// (The states only a test inside the process can make — a reload that never finishes, a
+// model far slower than real time, a read() that never returns — are DaemonStop in
+// daemon_faults_test.cpp.)
+
+constexpr auto kStopLimit = 2000ms;
+
+// SIGTERM, then the milliseconds until the process has exited; its exit code in *code.
+long sigterm_to_exit_ms(Child& c, int* code) {
+  const auto t0 = std::chrono::steady_clock::now();
+  c.signal(SIGTERM);
+  *code = c.wait(10s);
+  return static_cast<long>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0)
+          .count());
+}
+
+void expect_stops_in_time(Child& c, const std::string& state) {
+  int code = -1;
+  const long ms = sigterm_to_exit_ms(c, &code);
+  EXPECT_EQ(code, 0) << state << "\n" << c.err();
+  EXPECT_LE(ms, kStopLimit.count()) << state << ": " << ms << " ms";
+  EXPECT_THAT(c.out(), HasSubstr("\"event\":\"exit\"")) << state;
+  ::testing::Test::RecordProperty("stop_ms_" + state, static_cast<int>(ms));
+}
+
+TEST(MeshtalkdStop, SigtermWhileTheSourceStallsEndsItWithinTwoSeconds) {
+  std::vector<std::string> args = sim_daemon_args(testing::unique_segment("stop-stall"));
+  args.insert(args.end(), {"--faults", "stall@0.5+1000"});
+  auto sut = start_daemon(args);
+  ASSERT_TRUE(sut);
+  ASSERT_TRUE(
+      testing::eventually([&] { return last_json_number(sut->out(), "frames_degraded") > 5; }, 10s))
+      << "the stall is bridged with silence";
+
+  expect_stops_in_time(*sut, "stalled");
+}
+
+TEST(MeshtalkdStop, SigtermWhileWaitingForAnAbsentMicrophoneEndsItWithinTwoSeconds) {
+  std::vector<std::string> args = sim_daemon_args(testing::unique_segment("stop-absent"));
+  args[1] = "alsa:hw:9,0";  // "hw" is defined, card 9 is not there: waited for
+  auto sut = start_daemon(args);
+  ASSERT_TRUE(sut);
+  ASSERT_TRUE(testing::eventually(
+      [&] { return sut->err().find("waiting for it to come back") != std::string::npos; }, 10s))
+      << sut->err();
+
+  expect_stops_in_time(*sut, "absent");
+}
+
+TEST(MeshtalkdStop, SigtermWhileMutedEndsItWithinTwoSeconds) {
+  std::vector<std::string> args = sim_daemon_args(testing::unique_segment("stop-muted"));
+  args.insert(args.end(), {"--gpio", "sim"});
+  auto sut = start_daemon(args);
+  ASSERT_TRUE(sut);
+  sut->signal(SIGUSR1);
+  ASSERT_TRUE(testing::eventually(
+      [&] { return sut->out().find("\"state\":\"muted\"") != std::string::npos; }, 10s));
+
+  expect_stops_in_time(*sut, "muted");
+}
+
+// The reload loads another model; SIGTERM follows its log line at once, mostly while it loads.
+TEST(MeshtalkdStop, SigtermJustAfterASighupReloadBeganEndsItWithinTwoSeconds) {
+  const std::string shm = testing::unique_segment("stop-reload");
+  TempFile f("stop-reload");
+  f.write(config_text(shm, testing::kFloatModel, 1));
+  auto sut = start_daemon({"--config", f.path(), "--json-status"});
+  ASSERT_TRUE(sut);
+  f.write(config_text(shm, testing::kInt8Model, 1));
+  sut->signal(SIGHUP);
+  ASSERT_TRUE(testing::eventually(
+      [&] { return sut->err().find("SIGHUP: reloading") != std::string::npos; }, 10s))
+      << sut->err();
+
+  expect_stops_in_time(*sut, "reloading");
+}
+
 TEST(Meshtalkd, SighupReloadsTheFileAndABadOneKeepsTheRunningModel) {
   const std::string shm = testing::unique_segment("hup");
   TempFile f("hup");
