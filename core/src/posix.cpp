@@ -40,6 +40,21 @@ Status check_neg_errno(long rc, const std::string& call, const std::string& args
   return errno_error(call, args, static_cast<int>(-rc));
 }
 
+Status check_regular_file(const std::string& path, const std::string& what) {
+  const std::string named = what + " " + path;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    const int err = errno;
+    if (err == ENOENT || err == ENOTDIR) return Error(Errc::kNotFound, named + " does not exist");
+    return errno_error("stat", named, err);
+  }
+  if (S_ISDIR(st.st_mode)) return Error(Errc::kInvalidArgument, named + " is a directory");
+  if (!S_ISREG(st.st_mode))
+    return Error(Errc::kInvalidArgument,
+                 named + " is not a regular file (a FIFO, socket or device)");
+  return Status::Ok();
+}
+
 Status write_file_atomically(const std::string& path, std::string_view data) {
   std::string temp = path + ".tmp-XXXXXX";
   UniqueFd fd(::mkstemp(temp.data()));

@@ -5,13 +5,13 @@
 #include <ATen/Parallel.h>
 #include <caffe2/serialize/inline_container.h>
 #include <dlfcn.h>
-#include <sys/stat.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cstring>
 
 #include "mt/core/log.h"
+#include "mt/core/posix.h"
 
 namespace mt::inference {
 namespace {
@@ -441,10 +441,7 @@ Model::~Model() = default;
 
 Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
                                                    const LoadOptions& options) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0)
-    return make_error(Errc::kNotFound, path + ": model file missing");
-  if (!S_ISREG(st.st_mode)) return make_error(Errc::kInvalidArgument, path + ": not a file");
+  MT_RETURN_IF_ERROR(check_regular_file(path, "model file"));
   auto text = read_meta(path);
   if (!text) return text.error();
   auto meta = parse_model_meta(*text, path);

@@ -1,7 +1,6 @@
 #include "mt/sim/wav_file.h"
 
 #include <sndfile.h>
-#include <sys/stat.h>
 
 #include <cerrno>
 #include <cmath>
@@ -21,12 +20,7 @@ using SndfilePtr = std::unique_ptr<SNDFILE, SndfileCloser>;
 }  // namespace
 
 Expected<AudioClip> read_audio_file(const std::string& path) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    if (errno == ENOENT) return Error(Errc::kNotFound, "audio file " + path + " does not exist");
-    return errno_error("stat", "audio file " + path, errno);
-  }
-  if (S_ISDIR(st.st_mode)) return Error(Errc::kBadFormat, "audio file " + path + " is a directory");
+  MT_RETURN_IF_ERROR(check_regular_file(path, "audio file"));
   SF_INFO info{};
   SndfilePtr f(sf_open(path.c_str(), SFM_READ, &info));
   if (!f) {

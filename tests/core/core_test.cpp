@@ -47,6 +47,19 @@ TEST(ErrnoError, NamesCallArgumentsAndMapsCode) {
   EXPECT_EQ(check_neg_errno(-EBUSY, "x", "").code(), Errc::kBusy);
 }
 
+TEST(CheckRegularFile, NamesTheRealCauseOfAPathThatIsNoFile) {
+  EXPECT_TRUE(check_regular_file("/proc/self/status", "status file").ok());
+  const Status missing = check_regular_file("/nonexistent/x.wav", "audio file");
+  EXPECT_EQ(missing.code(), Errc::kNotFound);
+  EXPECT_EQ(missing.error().message(), "audio file /nonexistent/x.wav does not exist");
+  EXPECT_EQ(check_regular_file("/proc/self/status/x", "audio file").code(), Errc::kNotFound);
+  const Status dir = check_regular_file("/tmp", "model file");
+  EXPECT_EQ(dir.code(), Errc::kInvalidArgument);
+  EXPECT_EQ(dir.error().message(), "model file /tmp is a directory");
+  EXPECT_EQ(check_regular_file("/dev/null", "model file").error().message(),
+            "model file /dev/null is not a regular file (a FIFO, socket or device)");
+}
+
 TEST(SimulatedClock, FastForwardSleepJumpsTime) {
   SimulatedClock sut(SimulatedClock::Mode::kFastForward, 0);
   sut.sleep_until(60 * kNsPerSec);

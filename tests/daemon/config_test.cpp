@@ -3,6 +3,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -110,6 +111,21 @@ TEST(Config, ATomlSyntaxErrorNamesFileAndLine) {
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.code(), Errc::kBadFormat);
   EXPECT_THAT(s.error().message(), HasSubstr(f.path() + ":3:"));
+}
+
+TEST(Config, AConfigurationPathThatIsNoFileSaysWhatItIs) {
+  Config sut;
+  const std::string dir = std::filesystem::temp_directory_path().string();
+  EXPECT_EQ(load_config_file("/nonexistent/m.toml", &sut).error().message(),
+            "configuration file /nonexistent/m.toml does not exist");
+  EXPECT_EQ(load_config_file(dir, &sut).error().message(),
+            "configuration file " + dir + " is a directory");
+  const std::string fifo = dir + "/mt-config-fifo-" + std::to_string(::getpid());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const Status s = load_config_file(fifo, &sut);
+  std::filesystem::remove(fifo);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr(fifo + " is not a regular file"));
 }
 
 TEST(Config, AnUnknownKeyIsNamedWithItsLine) {

@@ -265,7 +265,7 @@ TEST(MeshtalkAnimate, BadInputsFailNamingTheFile) {
 
   const Outcome missing = meshtalk({"animate", "--model", "/nonexistent.pt", "--audio", wav, "--out", out});
   EXPECT_EQ(missing.exit_code, 1);
-  EXPECT_THAT(missing.err, HasSubstr("/nonexistent.pt: model file missing"));
+  EXPECT_THAT(missing.err, HasSubstr("model file /nonexistent.pt does not exist"));
   const Outcome corrupt = meshtalk({"animate", "--model", (dir / "broken.pt").string(), "--audio", wav, "--out", out});
   EXPECT_EQ(corrupt.exit_code, 1);
   EXPECT_THAT(corrupt.err, HasSubstr("broken.pt: not a TorchScript model file"));

@@ -216,7 +216,7 @@ TEST(ModelLoad, AMissingFileIsNotFoundNamingIt) {
   auto sut = Model::load("/nonexistent/model.pt");
   ASSERT_FALSE(sut.ok());
   EXPECT_EQ(sut.error().code(), Errc::kNotFound);
-  EXPECT_THAT(sut.error().message(), HasSubstr("/nonexistent/model.pt: model file missing"));
+  EXPECT_THAT(sut.error().message(), HasSubstr("model file /nonexistent/model.pt does not exist"));
 }
 
 TEST(ModelLoad, AFileThatIsNotAModelIsCorrupt) {

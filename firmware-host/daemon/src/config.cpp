@@ -7,10 +7,10 @@
 #include <climits>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <sstream>
 
 #include "meshtalk/shm_layout.h"
+#include "mt/core/posix.h"
 
 namespace mt::daemon {
 namespace {
@@ -341,10 +341,7 @@ Status set_from_text(const ConfigKey& k, const std::string& text, Config* c) {
 }
 
 Status load_config_file(const std::string& path, Config* config) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    return Error(Errc::kNotFound,
-                 "configuration file " + path + " does not exist (or is not a file)");
+  MT_RETURN_IF_ERROR(check_regular_file(path, "configuration file"));
   toml::table table;
   try {
     table = toml::parse_file(path);

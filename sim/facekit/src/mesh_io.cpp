@@ -18,6 +18,7 @@
 #include <system_error>
 #include <vector>
 
+#include "mt/core/posix.h"
 #include "obj_reader.h"
 #include "ply_check.h"
 
@@ -94,9 +95,7 @@ Status write_mesh(const std::string& path, std::span<const float> positions,
 Expected<Mesh> read_mesh(const std::string& path) {
   auto ext = mesh_extension(path);
   if (!ext) return ext.error();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    return make_error(Errc::kNotFound, path + ": no such file");
+  MT_RETURN_IF_ERROR(check_regular_file(path, "mesh file"));
   if (*ext == ".obj") {
     // Not OpenMesh: it skips a `v` line it cannot parse, and reads nan and inf.
     auto obj = detail::read_obj<float>(path, true, kMaxMeshRadiusMm);

@@ -1,7 +1,5 @@
 #include "mt/talker/sentences.h"
 
-#include <sys/stat.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <fstream>
@@ -98,9 +96,7 @@ Expected<std::shared_ptr<const WordList>> WordList::load(const SentenceOptions& 
     return Error(Errc::kInvalidArgument, "word lengths " + std::to_string(options.min_word_length) +
                                              ".." + std::to_string(options.max_word_length));
   }
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) return errno_error("stat", "word list " + path, errno);
-  if (S_ISDIR(st.st_mode)) return Error(Errc::kBadFormat, "word list " + path + " is a directory");
+  MT_RETURN_IF_ERROR(check_regular_file(path, "word list"));
   std::ifstream in(path);
   if (!in) return Error(Errc::kIo, "cannot open word list " + path);
   std::shared_ptr<WordList> list(new WordList());

@@ -48,6 +48,12 @@ class UniqueFd {
   int fd_ = -1;
 };
 
+// Ok when `path` is a regular file (or a link to one). Otherwise an error that names `what`
+// ("audio file", "model file", ...), the path and the real cause: kNotFound "<what> <path> does
+// not exist", kInvalidArgument "... is a directory" or "... is not a regular file (a FIFO,
+// socket or device)", or the failing stat() call (permission denied on a folder above it).
+Status check_regular_file(const std::string& path, const std::string& what);
+
 // Writes `data` to a temporary file beside `path` (mode 0644) and renames it over `path`: a
 // reader sees the old file or the whole new one, never a part. Errors name the call and file.
 Status write_file_atomically(const std::string& path, std::string_view data);
