@@ -36,7 +36,11 @@ class Sine final : public Signal {
                          static_cast<float>(amplitude_ * std::sin(2 * std::numbers::pi * hz_ * t)));
     }
   }
-  std::string describe() const override { return "tone:" + std::to_string(hz_); }
+  std::string describe() const override {
+    std::ostringstream o;
+    o << "tone:" << hz_;  // as written: tone:440, tone:1e+09
+    return o.str();
+  }
   Status check_rate(int rate) const override {
     const double nyquist = rate / 2.0;
     if (hz_ < nyquist) return Status::Ok();

@@ -178,7 +178,7 @@ TEST(SimAudioSource, AMissingFileSaysItDoesNotExist) {
 TEST(SimAudioSource, FromSpecPicksSignalOrFile) {
   auto tone = SimAudioSource::from_spec("tone:440");
   ASSERT_TRUE(tone.ok());
-  EXPECT_EQ((*tone)->description(), "sim:tone:440.000000");
+  EXPECT_EQ((*tone)->description(), "sim:tone:440");
   auto missing = SimAudioSource::from_spec("nope.wav");
   ASSERT_FALSE(missing.ok());
   EXPECT_EQ(missing.error().code(), Errc::kNotFound);

@@ -159,6 +159,21 @@ Expected<std::string> check_everything(const Config& c) {
   if (!assets.ok()) return assets.error();
   auto devices = make_devices(c);
   if (!devices.ok()) return devices.error();
+  // A source that lives in this process is opened at the model's format, so that what only the
+  // format can refuse (a tone above the Nyquist frequency) is found now; an ALSA PCM is not
+  // opened, as a running daemon may hold it.
+  if (c.audio_source.rfind("alsa:", 0) != 0) {
+    hal::AudioConfig ac;
+    ac.sample_rate = assets->model->meta().sample_rate;
+    ac.channels = 1;
+    ac.period_ns = static_cast<int64_t>(c.period_ms) * kNsPerMs;
+    ac.periods = c.periods;
+    if (Status s = devices->audio->open(ac); !s.ok()) {
+      Error e = s.error();
+      return e.context("audio.source");
+    }
+    devices->audio->close();
+  }
   if (devices->gpio) {
     const std::pair<const char*, int> lines[] = {{"gpio.mute_line", c.mute_line},
                                                  {"gpio.wear_line", c.wear_line},
