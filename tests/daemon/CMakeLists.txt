@@ -6,6 +6,7 @@
 #                            the soak, lip error against `meshtalk eval`             integration
 #   meshtalkd_test           the binary: signals, systemd, --check-config, a second
 #                            daemon, `meshtalk watch`                                integration
+#   bad_input_test           the binaries handed broken files, flags and specs      integration
 #   meshtalkd_unit_verify    systemd-analyze verify of the unit                      unit
 set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
 
@@ -48,6 +49,18 @@ mt_add_gtest(meshtalkd_test
 target_compile_definitions(meshtalkd_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
   MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(meshtalkd_test meshtalkd meshtalk)
+
+# The bad-input table: meshtalkd and meshtalk handed broken files, flags and specs (issue 21).
+# Each row is a short process of its own, so ctest may run them side by side.
+mt_add_gtest(bad_input_test
+  SOURCES bad_input_test.cpp process_util.cpp
+  LIBS mt::core mt::shm
+  LABELS integration
+  FIXTURES test_models
+  TORCH)
+target_compile_definitions(bad_input_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
+  MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
+add_dependencies(bad_input_test meshtalkd meshtalk)
 
 # The systemd unit as systemd reads it (skipped where systemd-analyze is absent). Its
 # ExecStart is pointed at the built binary, which verify requires to exist.
