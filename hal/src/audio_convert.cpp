@@ -21,14 +21,6 @@ std::size_t sample_format_bytes(SampleFormat format) {
   return format == SampleFormat::kS16 ? 2 : 4;
 }
 
-Expected<SampleFormat> parse_sample_format(const std::string& text) {
-  if (text == "s16") return SampleFormat::kS16;
-  if (text == "s32") return SampleFormat::kS32;
-  if (text == "float" || text == "f32" || text == "float32") return SampleFormat::kFloat32;
-  return Error(Errc::kInvalidArgument,
-               "unknown sample format '" + text + "' (expected s16, s32 or float)");
-}
-
 void to_float(SampleFormat format, const void* in, std::size_t samples, float* out) {
   switch (format) {
     case SampleFormat::kS16: {

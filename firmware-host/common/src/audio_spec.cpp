@@ -42,8 +42,6 @@ Expected<std::unique_ptr<hal::AudioSource>> make_talker_source(const std::string
 
 }  // namespace
 
-bool is_simulated_audio(const std::string& spec) { return spec.rfind("sim:", 0) == 0; }
-
 Expected<std::unique_ptr<hal::AudioSource>> make_audio_source(const std::string& spec,
                                                               const AudioSpecOptions& options) {
   std::unique_ptr<hal::AudioSource> source;

@@ -239,22 +239,6 @@ uint32_t animation_frame_count(std::size_t audio_samples_16k) {
                                kSpeechSampleRate);
 }
 
-const char* articulator_name(Articulator a) {
-  switch (a) {
-    case Articulator::kJaw:
-      return "jaw";
-    case Articulator::kRounding:
-      return "rounding";
-    case Articulator::kSpreading:
-      return "spreading";
-    case Articulator::kClosure:
-      return "closure";
-    case Articulator::kLabiodental:
-      return "labiodental";
-  }
-  return "?";
-}
-
 double articulation_centre_s(const Phoneme& p) {
   if (p.event_s > p.start_s + 1e-3 && p.event_s < p.end_s) return 0.5 * (p.start_s + p.event_s);
   return 0.5 * (p.start_s + p.end_s);

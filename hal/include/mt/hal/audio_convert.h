@@ -18,8 +18,6 @@ namespace mt::hal {
 enum class SampleFormat { kS16, kS32, kFloat32 };
 const char* sample_format_name(SampleFormat format);
 std::size_t sample_format_bytes(SampleFormat format);
-// "s16" | "s32" | "float" (also "f32", "float32").
-Expected<SampleFormat> parse_sample_format(const std::string& text);
 
 // Converts `samples` values of `format` at `in` to float in [-1, 1].
 void to_float(SampleFormat format, const void* in, std::size_t samples, float* out);

@@ -33,7 +33,4 @@ struct AudioSpecOptions {
 Expected<std::unique_ptr<hal::AudioSource>> make_audio_source(const std::string& spec,
                                                               const AudioSpecOptions& options);
 
-// True for the specs make_audio_source() replays in simulation ("sim:...").
-bool is_simulated_audio(const std::string& spec);
-
 }  // namespace mt::hostcommon

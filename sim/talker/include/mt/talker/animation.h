@@ -51,8 +51,8 @@
 // per-sequence seed, through the project's own uniform/normal/gamma transforms (not std::
 // distributions), so the same inputs and seed give the same weights bit for bit.
 //
-// Cost: about 17 µs per frame on a 2-core x86 VM (tests/talker/animation_test.cpp, "IsFast"):
-// 4 hours of audio (432,000 frames) animate in about 8 s on one core.
+// Cost: 2.5–4.7 µs per frame on one thread of a 2-core x86 VM (`build/tests/talker_speed 300`,
+// its second line): 4 hours of audio (432,000 frames) animate in about 2 s.
 #pragma once
 
 #include <array>
@@ -87,7 +87,6 @@ enum class Articulator : uint32_t {
   kLabiodental,  // lower lip to upper teeth (/f v/)
 };
 inline constexpr std::size_t kArticulatorCount = 5;
-const char* articulator_name(Articulator a);
 
 // The moment a phoneme's articulation is centred on, seconds: for a voiceless stop whose
 // start espeak-ng's timing was moved back (event_s > start_s, see speech.h) the middle of its
