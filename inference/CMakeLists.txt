@@ -1,5 +1,6 @@
-# inference/: mt::mel (log-mel front end, no libtorch) and, later, mt::runtime (the one
-# target that includes libtorch). See ../shared/DESIGN.md, "Folders and targets".
+# inference/: mt::mel (log-mel front end), mt::metrics, mt::native (the int8 steps),
+# mt::model_meta (meta.json) — none of them with libtorch — and mt::runtime, the one target
+# that includes libtorch. See ../shared/DESIGN.md, "Folders and targets".
 
 # mt::mel: radix-2 real FFT, HTK mel filterbank, offline and streaming log-mel.
 # Specification of the features: include/mt/inference/mel.h.
