@@ -289,6 +289,7 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
 
   d.mute_mode = c.mute_mode;
   d.audio_config.sample_rate = meta.sample_rate;
+  d.model_fps = meta.fps;
   d.audio_config.channels = 1;
   d.audio_config.period_ns = static_cast<int64_t>(c.period_ms) * kNsPerMs;
   d.audio_config.periods = c.periods;
@@ -435,7 +436,7 @@ DaemonStats Daemon::stats() const {
   s.frames_muted = d.frames_muted.load();
   s.frames_degraded = d.frames_degraded.load();
   s.samples_dropped = d.samples_dropped.load();
-  s.frames_dropped = s.samples_dropped * 30 / static_cast<uint64_t>(d.audio_config.sample_rate);
+  s.frames_dropped = d.frames_spanned(s.samples_dropped);
   s.samples_discarded_unlit = d.unlit_samples.load();
   s.audio_overruns = d.overruns.load();
   s.device_losses = d.device_losses.load();
@@ -758,7 +759,7 @@ void Daemon::Impl::send_status(bool final) {
         .add("state", daemon_state_name(s))
         .add("frames", frames_published.load())
         .add("fps", f)
-        .add("frames_dropped", dropped * 30 / static_cast<uint64_t>(audio_config.sample_rate))
+        .add("frames_dropped", frames_spanned(dropped))
         .add("audio_overruns", overruns.load())
         .add("device_losses", device_losses.load())
         .add("frames_degraded", frames_degraded.load())

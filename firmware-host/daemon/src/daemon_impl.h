@@ -93,6 +93,7 @@ struct Daemon::Impl {
   bool real_clock = true;
   DaemonOptions options;
   hal::AudioConfig audio_config;
+  int model_fps = 30;  // the model's (a reload may not change it, nor the rate)
   MuteMode mute_mode = MuteMode::kClose;  // not reloadable: read without a lock
   std::unique_ptr<shm::Writer> writer;    // the inference thread publishes; created in create()
   std::string segment_name;
@@ -181,6 +182,11 @@ struct Daemon::Impl {
   // that the statistics of a stopped daemon (the last --json-status line) still have it.
   std::atomic<int64_t> inference_cpu_final_ns{0};
   int64_t inference_cpu_now() const;  // the inference thread's CPU time so far
+  // How many frames `samples` of audio at the model's rate span (for drop counts).
+  uint64_t frames_spanned(uint64_t samples) const {
+    return samples * static_cast<uint64_t>(model_fps) /
+           static_cast<uint64_t>(audio_config.sample_rate);
+  }
 
   // Threads.
   void capture_main();
