@@ -45,8 +45,8 @@ Status make_folder(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir))
-    return make_error(Errc::kIo, "cannot create output folder " + dir + ": " +
-                                     (ec ? ec.message() : "not a folder"));
+    return Error(Errc::kIo, "cannot create output folder " + dir + ": " +
+                                (ec ? ec.message() : "not a folder"));
   return Status::Ok();
 }
 

@@ -79,12 +79,12 @@ Expected<json> evaluate(const EvalOptions& o) {
   if (!model) return model.error();
   const Model& m = **model;
   if (m.meta().kind != inference::ModelKind::kMeshTalk)
-    return make_error(Errc::kInvalidArgument, o.model + ": not a MeshTalk model (a baseline? "
+    return Error(Errc::kInvalidArgument, o.model + ": not a MeshTalk model (a baseline? "
                                                         "pass it with --baseline)");
   auto split = EvalSplit::open(o.data, o.facekit);
   if (!split) return split.error();
   if (split->vertex_count() != m.meta().vertex_count)
-    return make_error(Errc::kInvalidArgument,
+    return Error(Errc::kInvalidArgument,
                       o.data + ": " + std::to_string(split->vertex_count()) +
                           " vertices, the model " + std::to_string(m.meta().vertex_count));
   MT_RETURN_IF_ERROR(m.check_template(split->face().neutral(), split->face().triangles(),
@@ -94,9 +94,9 @@ Expected<json> evaluate(const EvalOptions& o) {
     auto b = Model::load(o.baseline);
     if (!b) return b.error();
     if ((*b)->meta().kind != inference::ModelKind::kRegressionBaseline)
-      return make_error(Errc::kInvalidArgument, o.baseline + ": not a regression baseline");
+      return Error(Errc::kInvalidArgument, o.baseline + ": not a regression baseline");
     if ((*b)->meta().vertex_count != m.meta().vertex_count)
-      return make_error(Errc::kInvalidArgument, o.baseline + ": another vertex count");
+      return Error(Errc::kInvalidArgument, o.baseline + ": another vertex count");
     base = *b;
   }
   const auto mk = [&] {
@@ -126,7 +126,7 @@ Expected<json> evaluate(const EvalOptions& o) {
   const int h = m.meta().heads, c = m.meta().classes;
   Progress progress("eval", n, o.progress);
   for (size_t i = 0; i < n; ++i) {
-    if (stop_requested()) return make_error(Errc::kEndOfStream, "interrupted");
+    if (stop_requested()) return Error(Errc::kEndOfStream, "interrupted");
     auto item = split->load(i);
     if (!item) return item.error();
     const auto& tm = item->templ;

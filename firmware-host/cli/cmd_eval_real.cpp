@@ -54,7 +54,7 @@ std::string trim(const std::string& s) {
 
 Expected<std::vector<ListEntry>> read_list(const std::string& list_path) {
   std::ifstream in(list_path);
-  if (!in) return make_error(Errc::kNotFound, list_path + ": cannot open the list");
+  if (!in) return Error(Errc::kNotFound, list_path + ": cannot open the list");
   const fs::path base = fs::path(list_path).parent_path();
   std::vector<ListEntry> out;
   std::string line;
@@ -64,22 +64,22 @@ Expected<std::vector<ListEntry>> read_list(const std::string& list_path) {
     if (t.empty() || t[0] == '#') continue;
     const size_t tab = line.find('\t');
     if (tab == std::string::npos)
-      return make_error(Errc::kInvalidArgument,
+      return Error(Errc::kInvalidArgument,
                         where + ": expected 'recording<TAB>transcript', found no tab in '" + t + "'");
     ListEntry e;
     e.given = trim(line.substr(0, tab));
     e.transcript = trim(line.substr(tab + 1));
     e.where = where;
-    if (e.given.empty()) return make_error(Errc::kInvalidArgument, where + ": no recording before the tab");
+    if (e.given.empty()) return Error(Errc::kInvalidArgument, where + ": no recording before the tab");
     if (e.transcript.empty())
-      return make_error(Errc::kInvalidArgument, where + ": no transcript after the tab");
+      return Error(Errc::kInvalidArgument, where + ": no transcript after the tab");
     const fs::path p(e.given);
     e.path = (p.is_absolute() ? p : base / p).lexically_normal().string();
     if (!fs::is_regular_file(e.path))
-      return make_error(Errc::kNotFound, where + ": recording " + e.path + " not found");
+      return Error(Errc::kNotFound, where + ": recording " + e.path + " not found");
     out.push_back(std::move(e));
   }
-  if (out.empty()) return make_error(Errc::kInvalidArgument, list_path + ": lists no recording");
+  if (out.empty()) return Error(Errc::kInvalidArgument, list_path + ": lists no recording");
   return out;
 }
 

@@ -42,14 +42,14 @@ std::string json_array(std::span<const float> values) {
 // Names, one per line; blank lines and surrounding blanks ignored.
 Expected<std::vector<std::string>> read_names(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return make_error(Errc::kNotFound, path + ": cannot open");
+  if (!in) return Error(Errc::kNotFound, path + ": cannot open");
   std::vector<std::string> names;
   for (std::string line; std::getline(in, line);) {
     const auto b = line.find_first_not_of(" \t\r");
     if (b == std::string::npos) continue;
     names.push_back(line.substr(b, line.find_last_not_of(" \t\r") - b + 1));
   }
-  if (names.empty()) return make_error(Errc::kBadFormat, path + ": no names");
+  if (names.empty()) return Error(Errc::kBadFormat, path + ": no names");
   return names;
 }
 

@@ -77,9 +77,9 @@ Expected<std::unique_ptr<FrameStream>> FrameStream::open(const std::string& name
       std::string message = err;
       if (transient && wait_ms > 0)
         message += " (waited " + std::to_string(wait_ms) + " ms)";
-      return make_error(errc_from_client(rc), message);
+      return Error(errc_from_client(rc), message);
     }
-    if (stop_requested()) return make_error(Errc::kEndOfStream, "stopped by a signal");
+    if (stop_requested()) return Error(Errc::kEndOfStream, "stopped by a signal");
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   return std::unique_ptr<FrameStream>(new FrameStream(ClientPtr(raw)));
@@ -91,10 +91,10 @@ Status FrameStream::reattach(int64_t deadline_ns) {
     if (rc == MT_CLIENT_OK) break;
     if (rc != MT_CLIENT_E_NOENT && rc != MT_CLIENT_E_NOT_READY && rc != MT_CLIENT_E_CLOSED &&
         rc != MT_CLIENT_E_WRITER_GONE)
-      return make_error(errc_from_client(rc), mt_client_last_error(client_.get()));
-    if (stop_requested()) return make_error(Errc::kEndOfStream, "stopped by a signal");
+      return Error(errc_from_client(rc), mt_client_last_error(client_.get()));
+    if (stop_requested()) return Error(Errc::kEndOfStream, "stopped by a signal");
     if (monotonic_now_ns() >= deadline_ns)
-      return make_error(Errc::kTimeout, std::string("writer gone and not back: ") +
+      return Error(Errc::kTimeout, std::string("writer gone and not back: ") +
                                             mt_client_last_error(client_.get()));
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
@@ -113,7 +113,7 @@ Status FrameStream::next(int timeout_ms) {
       timeout_ms < 0 ? INT64_MAX : monotonic_now_ns() + int64_t{timeout_ms} * kNsPerMs;
   new_writer_ = false;  // reattach() sets it when the writer changed
   for (;;) {
-    if (stop_requested()) return make_error(Errc::kEndOfStream, "stopped by a signal");
+    if (stop_requested()) return Error(Errc::kEndOfStream, "stopped by a signal");
     const int64_t left_ms = (deadline - monotonic_now_ns()) / kNsPerMs;
     const int slice = static_cast<int>(std::clamp<int64_t>(left_ms, 0, kSliceMs));
     const int rc = mt_client_wait_newer(client_.get(), last_frame_, slice, positions_.data(),
@@ -128,12 +128,12 @@ Status FrameStream::next(int timeout_ms) {
     }
     if (rc == MT_CLIENT_E_TIMEOUT || rc == MT_CLIENT_E_INTERRUPTED || rc == MT_CLIENT_E_BUSY) {
       if (monotonic_now_ns() >= deadline)
-        return make_error(Errc::kTimeout, std::string("no frame from ") +
+        return Error(Errc::kTimeout, std::string("no frame from ") +
                                               mt_client_name(client_.get()) + " within " +
                                               std::to_string(timeout_ms) + " ms");
       continue;
     }
-    return make_error(errc_from_client(rc), mt_client_last_error(client_.get()));
+    return Error(errc_from_client(rc), mt_client_last_error(client_.get()));
   }
 }
 

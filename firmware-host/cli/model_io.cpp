@@ -53,12 +53,12 @@ namespace {
 // Headerless 16 kHz mono signed 16-bit little-endian.
 Expected<std::vector<float>> read_raw_s16le(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return make_error(Errc::kNotFound, path + ": cannot open");
+  if (!in) return Error(Errc::kNotFound, path + ": cannot open");
   std::vector<float> out;
   unsigned char b[2];
   while (in.read(reinterpret_cast<char*>(b), 2))
     out.push_back(static_cast<float>(static_cast<int16_t>(b[0] | (b[1] << 8))) / 32768.0f);
-  if (out.empty()) return make_error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
+  if (out.empty()) return Error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
   return out;
 }
 
@@ -70,7 +70,7 @@ Expected<std::vector<float>> read_audio_16k(const std::string& path) {
   if (ext == ".raw") return read_raw_s16le(path);
   auto clip = sim::read_audio_file(path);
   if (!clip) return clip.error();
-  if (clip->frames() == 0) return make_error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
+  if (clip->frames() == 0) return Error(Errc::kInvalidArgument, path + ": no audio (0 samples)");
   if (clip->sample_rate == 16000 && clip->channels == 1) return std::move(clip->samples);
   auto mono = sim::convert_clip(*clip, 16000, 1);
   if (!mono) return mono.error().context(path);
@@ -92,7 +92,7 @@ Status animate_streaming(const std::shared_ptr<const inference::Model>& model,
   constexpr size_t kBlock = 160;  // 10 ms, as the microphone delivers it
   for (size_t i = 0; i < audio.size(); i += kBlock) {
     if (stop_requested())
-      return make_error(Errc::kEndOfStream, "interrupted after " + std::to_string(frames) + " frames");
+      return Error(Errc::kEndOfStream, "interrupted after " + std::to_string(frames) + " frames");
     const auto t0 = std::chrono::steady_clock::now();
     Status st = (*animator)->push(audio.subspan(i, std::min(kBlock, audio.size() - i)), 0, count);
     spent += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -109,13 +109,13 @@ Status write_mesh_folder(const std::string& dir, std::span<const float> meshes,
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir))
-    return make_error(Errc::kIo, "cannot create output folder " + dir + ": " +
+    return Error(Errc::kIo, "cannot create output folder " + dir + ": " +
                                      (ec ? ec.message() : "not a folder"));
   uint32_t v = 0;
   for (uint32_t i : triangles) v = std::max(v, i + 1);
   const size_t stride = size_t{v} * 3;
   if (stride == 0 || meshes.size() % stride != 0)
-    return make_error(Errc::kInvalidArgument, "meshes do not match the triangles' vertex count");
+    return Error(Errc::kInvalidArgument, "meshes do not match the triangles' vertex count");
   const size_t t = meshes.size() / stride;
   Progress progress(label, t, !label.empty());
   for (size_t f = 0; f < t; ++f) {
@@ -141,7 +141,7 @@ Expected<std::vector<float>> read_mesh_folder(const std::string& dir, uint32_t v
   for (size_t i = 0; i < (*src)->frame_count(); ++i) {
     MT_RETURN_IF_ERROR((*src)->read(i, &mesh));
     if (mesh.vertex_count() != vertex_count)
-      return make_error(Errc::kInvalidArgument,
+      return Error(Errc::kInvalidArgument,
                         (*src)->files()[i] + ": " + std::to_string(mesh.vertex_count()) +
                             " vertices, the model animates " + std::to_string(vertex_count));
     out.insert(out.end(), mesh.positions.begin(), mesh.positions.end());
@@ -156,10 +156,10 @@ Expected<EvalSplit> EvalSplit::open(const std::string& path, const std::string& 
   EvalSplit s;
   fs::path p(path);
   if (fs::is_regular_file(p / "dataset.json"))
-    return make_error(Errc::kInvalidArgument,
+    return Error(Errc::kInvalidArgument,
                       path + ": a whole dataset; give one split, e.g. " + (p / "test").string());
   if (!fs::is_regular_file(p.parent_path() / "dataset.json"))
-    return make_error(Errc::kNotFound, (p.parent_path() / "dataset.json").string() +
+    return Error(Errc::kNotFound, (p.parent_path() / "dataset.json").string() +
                                            ": missing (" + path + " is not a dataset split)");
   s.root_ = p.parent_path().string();
   s.split_ = p.filename().string();
@@ -172,21 +172,21 @@ Expected<EvalSplit> EvalSplit::open(const std::string& path, const std::string& 
     try {
       info = nlohmann::json::parse(ss.str());
     } catch (const nlohmann::json::exception& e) {
-      return make_error(Errc::kCorrupt, info_path + ": not JSON: " + e.what());
+      return Error(Errc::kCorrupt, info_path + ": not JSON: " + e.what());
     }
   }
   if (info.value("format_version", 0) != 1)
-    return make_error(Errc::kBadFormat, info_path + ": format_version is not 1");
+    return Error(Errc::kBadFormat, info_path + ": format_version is not 1");
   const auto splits = info.find("splits");
   if (splits == info.end() || !splits->contains(s.split_))
-    return make_error(Errc::kInvalidArgument, info_path + ": no split '" + s.split_ + "'");
+    return Error(Errc::kInvalidArgument, info_path + ": no split '" + s.split_ + "'");
   for (const auto& name : (*splits)[s.split_]) s.sequences_.push_back((p / name.get<std::string>()).string());
   if (s.sequences_.empty())
-    return make_error(Errc::kInvalidArgument, info_path + ": split '" + s.split_ + "' is empty");
+    return Error(Errc::kInvalidArgument, info_path + ": split '" + s.split_ + "' is empty");
   const std::string topology = info.value("topology", "narrow");
   s.fps_ = info.value("fps", 30);
   if (s.fps_ <= 0 || s.fps_ > 1000)
-    return make_error(Errc::kCorrupt, info_path + ": fps " + std::to_string(s.fps_) + " is not a frame rate");
+    return Error(Errc::kCorrupt, info_path + ": fps " + std::to_string(s.fps_) + " is not a frame rate");
   auto dir = facekit::find_facekit_dir(facekit_dir);
   if (!dir) return dir.error();
   auto face = facekit::FaceModel::load(
@@ -196,7 +196,7 @@ Expected<EvalSplit> EvalSplit::open(const std::string& path, const std::string& 
   auto masks = facekit::read_masks_json((p.parent_path() / "masks.json").string());
   if (!masks) return masks.error();
   if (masks->upper_face.size() != s.face_->vertex_count())
-    return make_error(Errc::kCorrupt, (p.parent_path() / "masks.json").string() +
+    return Error(Errc::kCorrupt, (p.parent_path() / "masks.json").string() +
                                           ": masks for another vertex count");
   s.upper_face_ = std::move(masks->upper_face);
   s.lips_ = std::move(masks->lip_vertices);
@@ -213,7 +213,7 @@ Expected<EvalSplit::Item> EvalSplit::load(size_t i) const {
   auto seq = talker::read_sequence(sequences_[i]);
   if (!seq) return seq.error();
   if (seq->channels != face_->expression_count())
-    return make_error(Errc::kCorrupt, sequences_[i] + ": " + std::to_string(seq->channels) +
+    return Error(Errc::kCorrupt, sequences_[i] + ": " + std::to_string(seq->channels) +
                                           " weights per frame, the face model has " +
                                           std::to_string(face_->expression_count()));
   Item item;

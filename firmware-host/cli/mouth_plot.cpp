@@ -50,7 +50,7 @@ Status write_mouth_plot(const std::string& path, const std::string& title,
                         std::span<const double> opening, std::span<const double> loudness,
                         int fps) {
   const size_t n = std::min(opening.size(), loudness.size());
-  if (n == 0) return make_error(Errc::kInvalidArgument, path + ": no frame to plot");
+  if (n == 0) return Error(Errc::kInvalidArgument, path + ": no frame to plot");
   const double seconds = static_cast<double>(n) / fps;
   const double open_top = std::max(1.0, *std::max_element(opening.begin(), opening.begin() + n));
   const double db_top = 0.0, db_bottom = -80.0;
@@ -128,7 +128,7 @@ Status write_phone_gap_plot(const std::string& path, const std::string& title,
                             std::span<const double> gap, int fps,
                             std::span<const inference::PhoneSpan> phones, double closed_mm) {
   const size_t n = gap.size();
-  if (n == 0 || fps <= 0) return make_error(Errc::kInvalidArgument, path + ": no frame to plot");
+  if (n == 0 || fps <= 0) return Error(Errc::kInvalidArgument, path + ": no frame to plot");
   double seconds = static_cast<double>(n) / fps;
   for (const auto& p : phones) seconds = std::max(seconds, p.end_s);
   const double top = std::max(closed_mm * 2, *std::max_element(gap.begin(), gap.end())) * 1.05;

@@ -45,7 +45,7 @@ Animator::~Animator() = default;
 Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model> model,
                                                      std::span<const float> template_positions,
                                                      const AnimatorOptions& options) {
-  if (!model) return make_error(Errc::kInvalidArgument, "Animator: no model");
+  if (!model) return Error(Errc::kInvalidArgument, "Animator: no model");
   const ModelMeta& meta = model->meta();
   auto mel = StreamingMel::create(meta.mel);
   if (!mel) return mel.error();
@@ -67,7 +67,7 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   if (impl.native_audio) {
     const AudioWeights& w = *impl.native_audio;
     if (audio0->numel() != w.state_size())
-      return make_error(Errc::kCorrupt, a->model_->path() + ": audio state of " +
+      return Error(Errc::kCorrupt, a->model_->path() + ": audio state of " +
                                             std::to_string(audio0->numel()) +
                                             " values, the encoder's layers need " +
                                             std::to_string(w.state_size()));
@@ -84,7 +84,7 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
       const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
       if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0 ||
           (w.native_bases() && s.context_initial.numel() != per_frame * w.history))
-        return make_error(Errc::kCorrupt, a->model_->path() + ": context state of " +
+        return Error(Errc::kCorrupt, a->model_->path() + ": context state of " +
                                               std::to_string(s.context_initial.numel()) +
                                               " values is not a history of " +
                                               std::to_string(per_frame));
@@ -109,13 +109,13 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
 Status Animator::set_template(std::span<const float> positions) {
   const ModelMeta& meta = model_->meta();
   if (positions.size() != static_cast<size_t>(meta.vertex_count) * 3)
-    return make_error(Errc::kInvalidArgument, "template has " +
+    return Error(Errc::kInvalidArgument, "template has " +
                                                   std::to_string(positions.size() / 3) +
                                                   " vertices, the model " + model_->path() +
                                                   " animates " + std::to_string(meta.vertex_count));
   for (size_t i = 0; i < positions.size(); ++i)
     if (!std::isfinite(positions[i]))
-      return make_error(Errc::kInvalidArgument,
+      return Error(Errc::kInvalidArgument,
                         "template vertex " + std::to_string(i / 3) + " is not finite");
   const Model::Impl& impl = model_->impl();
   // clone(): the template code must not alias the caller's buffer.
@@ -123,7 +123,7 @@ Status Animator::set_template(std::span<const float> positions) {
                                   {float_view(positions, {meta.vertex_count, 3}).clone()}));
   if (!code) return code.error();
   if (state_->decoder_native && !state_->decoder_native->set_template(to_vector<float>(*code)))
-    return make_error(Errc::kCorrupt, model_->path() + ": encode_template gave a code of another "
+    return Error(Errc::kCorrupt, model_->path() + ": encode_template gave a code of another "
                                                        "size than the decoder's layout");
   state_->template_code = *code;
   state_->positions.assign(positions.begin(), positions.end());
@@ -170,7 +170,7 @@ Status Animator::push(std::span<const float> samples, int64_t capture_ns,
                       const FrameCallback& on_frame) {
   for (size_t i = 0; i < samples.size(); ++i)
     if (!std::isfinite(samples[i]))
-      return make_error(Errc::kInvalidArgument,
+      return Error(Errc::kInvalidArgument,
                         "audio sample " + std::to_string(i) + " of the block is not finite");
   if (samples.empty()) return Status::Ok();
   blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {state_->mel.samples_pushed(), capture_ns};

@@ -33,13 +33,13 @@ Expected<std::string> read_meta(const std::string& path) {
   try {
     caffe2::serialize::PyTorchStreamReader reader(path);
     if (!reader.hasRecord("extra/meta.json"))
-      return make_error(Errc::kCorrupt, path +
+      return Error(Errc::kCorrupt, path +
                                             ": no meta.json in the model file (not exported "
                                             "by training/export.py?)");
     auto [data, size] = reader.getRecord("extra/meta.json");
     return std::string(static_cast<const char*>(data.get()), size);
   } catch (const std::exception& e) {
-    return make_error(Errc::kCorrupt,
+    return Error(Errc::kCorrupt,
                       path + ": not a TorchScript model file (" + torch_message(e) + ")");
   }
 }
@@ -91,12 +91,12 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("context"))
-      return make_error(Errc::kCorrupt, path + ": exports context_bases but has no context model");
+      return Error(Errc::kCorrupt, path + ": exports context_bases but has no context model");
     torch::jit::Module ctx = impl.module.attr("context").toModule();
     for (const char* a : {"step_cur_w", "step_cur_b", "step_out_w", "step_out_b", "slope", "emb",
                           "layers", "out", "out_audio"})
       if (!ctx.hasattr(a))
-        return make_error(Errc::kCorrupt, path + ": the context model lacks " + std::string(a));
+        return Error(Errc::kCorrupt, path + ": the context model lacks " + std::string(a));
     const torch::Tensor emb =
         ctx.attr("emb").toModule().attr("weight").toTensor().to(torch::kFloat32).contiguous();
     torch::jit::Module layers = ctx.attr("layers").toModule();
@@ -104,7 +104,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     while (layers.hasattr(std::to_string(l))) ++l;
     const int64_t h = meta.heads, c = meta.classes, d = emb.dim() == 2 ? emb.size(1) : 0;
     if (d < 1 || d > 1024 || l < 1 || emb.size(0) != h * c)
-      return make_error(Errc::kCorrupt, path + ": the context model's code embedding is " +
+      return Error(Errc::kCorrupt, path + ": the context model's code embedding is " +
                                             c10::str(emb.sizes()) + ", not [H·C, D ≤ 1024] for H=" +
                                             std::to_string(h) + ", C=" + std::to_string(c));
     auto w = std::make_shared<ContextWeights>();
@@ -133,7 +133,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       const torch::Tensor out_b = tensor("step_out_b");
       if (!is(cur_w, {l, h, d, h * d}) || !is(cur_b, {l, h, d}) || !is(out_w, {h, c, d}) ||
           !is(out_b, {h, c}))
-        return make_error(Errc::kCorrupt,
+        return Error(Errc::kCorrupt,
                           path +
                               ": the context model's packed step weights have unexpected "
                               "shapes (step_cur_w " +
@@ -157,10 +157,10 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       for (int64_t hh = 0; hh < h; ++hh) {
         const std::string what = "context layer " + name + " head " + std::to_string(hh);
         if (!cur.hasattr(std::to_string(hh)))
-          return make_error(Errc::kCorrupt, path + ": " + what + " is missing");
+          return Error(Errc::kCorrupt, path + ": " + what + " is missing");
         w->cur_q.push_back(int8_linear(cur.attr(std::to_string(hh)).toModule(), what));
         if (w->cur_q.back().rows != d || w->cur_q.back().cols != (hh + 1) * d)
-          return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+          return Error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
       }
       ContextWeights::Tap tap;
       tap.dilation = static_cast<int>(layer.attr("dilation").toInt());
@@ -170,7 +170,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       if (tap.first != (li == 0) || tap.dilation < 1 || tap.past.rows != hd ||
           tap.past.cols != (tap.first ? 1 : 2) * hd || tap.audio.rows != hd ||
           tap.audio.cols != meta.code_size)
-        return make_error(Errc::kCorrupt,
+        return Error(Errc::kCorrupt,
                           path + ": context layer " + name + " has unexpected sizes or dilation");
       history = std::max(history, tap.dilation);
       w->taps.push_back(std::move(tap));
@@ -179,14 +179,14 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     for (int64_t hh = 0; hh < h; ++hh) {
       const std::string what = "context output head " + std::to_string(hh);
       if (!out.hasattr(std::to_string(hh)))
-        return make_error(Errc::kCorrupt, path + ": " + what + " is missing");
+        return Error(Errc::kCorrupt, path + ": " + what + " is missing");
       w->out_q.push_back(int8_linear(out.attr(std::to_string(hh)).toModule(), what));
       if (w->out_q.back().rows != c || w->out_q.back().cols != d)
-        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+        return Error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
     }
     w->out_audio = int8_linear(ctx.attr("out_audio").toModule(), "context out_audio");
     if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
-      return make_error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
+      return Error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
     w->history = history;
     // The past taps' parts on the code embeddings as tables (context_heads.h), when they take
     // at most 32 MB (H=16, C=128: 8 MB, and 4 MB fewer weights read per frame; H=64 would
@@ -202,7 +202,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
       }
     const int64_t state = ctx.hasattr("state_size") ? ctx.attr("state_size").toInt() : -1;
     if (state != l * history * hd)
-      return make_error(Errc::kCorrupt, path + ": the context state has " +
+      return Error(Errc::kCorrupt, path + ": the context state has " +
                                             std::to_string(state) + " values, not layers × " +
                                             "largest dilation × H·D = " +
                                             std::to_string(l * history * hd));
@@ -213,7 +213,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(Model::Im
     impl.native_tensors = {emb};
     return std::shared_ptr<const ContextWeights>(std::move(w));
   } catch (const std::exception& e) {
-    return make_error(Errc::kCorrupt,
+    return Error(Errc::kCorrupt,
                       path + ": cannot read the context model's step weights: " + torch_message(e));
   }
 }
@@ -256,9 +256,9 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
     for (const char* a : {"displacement", "lstm_residual", "slope", "sizes", "bias", "bottleneck",
                           "lstm", "up"})
       if (!dec.hasattr(a))
-        return make_error(Errc::kCorrupt, path + ": the decoder lacks " + std::string(a));
+        return Error(Errc::kCorrupt, path + ": the decoder lacks " + std::string(a));
     if (!dec.attr("displacement").toBool())
-      return make_error(Errc::kCorrupt, path + ": the decoder does not output displacements");
+      return Error(Errc::kCorrupt, path + ": the decoder does not output displacements");
     auto w = std::make_shared<DecoderWeights>();
     w->heads = meta.heads;
     w->classes = meta.classes;
@@ -271,7 +271,7 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
     const int n = w->bottleneck.rows;
     if (w->sizes.size() < 2 || w->sizes.front() != w->v3 || w->sizes.back() != n ||
         w->bottleneck.cols != meta.heads * meta.classes + n)
-      return make_error(Errc::kCorrupt, path + ": the decoder's template code layout does not "
+      return Error(Errc::kCorrupt, path + ": the decoder's template code layout does not "
                                                "match its bottleneck and the meta's sizes");
     // The quantized LSTM: one CellParamsBase per layer, whose state is ("quantized_dynamic",
     // [b_ih, b_hh], [], [...], [packed w_ih, packed w_hh]).
@@ -284,27 +284,27 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
       const std::vector<c10::IValue> inner =
           call_object(param, "__getstate__").toTupleRef().elements().vec();
       if (inner.size() != 5 || inner[0].toStringRef() != "quantized_dynamic")
-        return make_error(Errc::kCorrupt, path + ": " + what + " is not dynamically quantized");
+        return Error(Errc::kCorrupt, path + ": " + what + " is not dynamically quantized");
       const auto biases = inner[1].toTensorVector();
       const auto packed = inner[4].toListRef();
       if (biases.size() != 2 || packed.size() != 2)
-        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected parameters");
+        return Error(Errc::kCorrupt, path + ": " + what + " has unexpected parameters");
       const torch::Tensor b = (biases[0] + biases[1]).to(torch::kFloat32).contiguous();
       DecoderWeights::Lstm cell;
       cell.ih = int8_packed(packed[0], b, what + " w_ih");
       cell.hh = int8_packed(packed[1], torch::Tensor(), what + " w_hh");
       if (cell.ih.rows != 4 * n || cell.ih.cols != n || cell.hh.rows != 4 * n || cell.hh.cols != n)
-        return make_error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
+        return Error(Errc::kCorrupt, path + ": " + what + " has unexpected sizes");
       w->lstm.push_back(std::move(cell));
     }
-    if (w->lstm.empty()) return make_error(Errc::kCorrupt, path + ": the decoder has no LSTM");
+    if (w->lstm.empty()) return Error(Errc::kCorrupt, path + ": the decoder has no LSTM");
     torch::jit::Module up = dec.attr("up").toModule();
     int in = n;
     for (int i = 0; up.hasattr(std::to_string(i)); ++i) {
       w->up.push_back(int8_linear(up.attr(std::to_string(i)).toModule(),
                                   "decoder up layer " + std::to_string(i)));
       if (w->up.back().cols != in)
-        return make_error(Errc::kCorrupt, path + ": decoder up layer " + std::to_string(i) +
+        return Error(Errc::kCorrupt, path + ": decoder up layer " + std::to_string(i) +
                                               " has unexpected sizes");
       in = w->up.back().rows;
     }
@@ -314,7 +314,7 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
     for (size_t i = 0; skips_fit && i + 1 < ups; ++i)
       skips_fit = w->up[i].rows == w->sizes[w->sizes.size() - 2 - i];
     if (!skips_fit)
-      return make_error(Errc::kCorrupt, path + ": the decoder's up layers do not mirror its "
+      return Error(Errc::kCorrupt, path + ": the decoder's up layers do not mirror its "
                                                "template encoder");
     w->bias = float_values(dec.attr("bias"));
     w->expr_mean = float_values(impl.module.attr("expr_mean"));
@@ -323,7 +323,7 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
     w->vertex_std = float_values(impl.module.attr("vertex_std"));
     for (const auto* v : {&w->bias, &w->expr_mean, &w->expr_std, &w->vertex_mean, &w->vertex_std})
       if (v->size() != static_cast<size_t>(w->v3))
-        return make_error(Errc::kCorrupt, path + ": the decoder's normalisation has " +
+        return Error(Errc::kCorrupt, path + ": the decoder's normalisation has " +
                                               std::to_string(v->size()) + " values, not V*3");
     // Drop the module's copies of the last layer (TorchScript's decode paths are unusable from
     // here on; Model::Impl loses them).
@@ -334,7 +334,7 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(Model::Im
                            c10::IValue());
     return std::shared_ptr<const DecoderWeights>(std::move(w));
   } catch (const std::exception& e) {
-    return make_error(Errc::kCorrupt,
+    return Error(Errc::kCorrupt,
                       path + ": cannot read the decoder's int8 weights: " + torch_message(e));
   }
 }
@@ -347,12 +347,12 @@ Expected<std::shared_ptr<const AudioWeights>> native_audio_weights(Model::Impl& 
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("audio"))
-      return make_error(Errc::kCorrupt, path + ": the model has no audio encoder");
+      return Error(Errc::kCorrupt, path + ": the model has no audio encoder");
     torch::jit::Module enc = impl.module.attr("audio").toModule();
     for (const char* a : {"first", "convs", "out", "slope", "n_mels", "channels", "pool",
                           "window", "state_sizes", "mel_mean", "mel_std"})
       if (!enc.hasattr(a))
-        return make_error(Errc::kCorrupt, path + ": the audio encoder lacks " + std::string(a));
+        return Error(Errc::kCorrupt, path + ": the audio encoder lacks " + std::string(a));
     if (!enc.attr("out").toModule().hasattr("_packed_params"))
       return std::shared_ptr<const AudioWeights>{};  // float audio encoder
     auto w = std::make_shared<AudioWeights>();
@@ -387,11 +387,11 @@ Expected<std::shared_ptr<const AudioWeights>> native_audio_weights(Model::Impl& 
         w->out.cols != w->channels || w->out.rows != meta.code_size ||
         w->mel_mean.size() != static_cast<size_t>(w->n_mels) ||
         w->mel_std.size() != static_cast<size_t>(w->n_mels) || sizes != w->state_sizes())
-      return make_error(Errc::kCorrupt, path + ": the audio encoder's sizes or state layout "
+      return Error(Errc::kCorrupt, path + ": the audio encoder's sizes or state layout "
                                                "do not match its layers");
     return std::shared_ptr<const AudioWeights>(std::move(w));
   } catch (const std::exception& e) {
-    return make_error(Errc::kCorrupt,
+    return Error(Errc::kCorrupt,
                       path + ": cannot read the audio encoder's int8 weights: " + torch_message(e));
   }
 }
@@ -421,12 +421,12 @@ std::string torch_message(const std::exception& e) {
 
 Expected<c10::IValue> Model::Impl::call(const std::optional<torch::jit::Method>& method,
                                         const char* name, std::vector<c10::IValue> args) const {
-  if (!method) return make_error(Errc::kNotSupported, path + ": the model has no method " + name);
+  if (!method) return Error(Errc::kNotSupported, path + ": the model has no method " + name);
   try {
     c10::InferenceMode guard;
     return (*method)(std::move(args));
   } catch (const std::exception& e) {
-    return make_error(Errc::kInternal, path + ": " + name + ": " + torch_message(e));
+    return Error(Errc::kInternal, path + ": " + name + ": " + torch_message(e));
   }
 }
 
@@ -465,12 +465,12 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
         auto m = load(options.float_fallback, fallback);
         if (!m) return m.error();
         if ((*m)->meta().quantized)
-          return make_error(Errc::kInvalidArgument,
+          return Error(Errc::kInvalidArgument,
                             options.float_fallback + ": the float fallback is quantized too");
         const_cast<Model&>(**m).fell_back_ = true;
         return m;
       }
-      return make_error(Errc::kNotSupported,
+      return Error(Errc::kNotSupported,
                         path + ": an int8 model, but " + why +
                             " (has: " + (joined.empty() ? "none" : joined) +
                             "); use the float model or a libtorch built with onednn");
@@ -490,7 +490,7 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     impl->module = torch::jit::load(path, torch::kCPU);
     impl->module.eval();
   } catch (const std::exception& e) {
-    return make_error(Errc::kCorrupt, path + ": libtorch cannot load it: " + torch_message(e));
+    return Error(Errc::kCorrupt, path + ": libtorch cannot load it: " + torch_message(e));
   }
   auto find = [&](const char* name, std::optional<torch::jit::Method>* dst) {
     if (auto m = impl->module.find_method(name)) *dst = *m;
@@ -532,7 +532,7 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   if (!missing.empty()) {
     std::string list;
     for (const char* m : missing) list += (list.empty() ? "" : ", ") + std::string(m);
-    return make_error(Errc::kCorrupt, path + ": the model lacks the exported method(s) " + list);
+    return Error(Errc::kCorrupt, path + ": the model lacks the exported method(s) " + list);
   }
 
   if (meta->kind == ModelKind::kMeshTalk && options.native_context && impl->context_bases) {
@@ -571,12 +571,12 @@ Status Model::check_template(std::span<const float> positions, std::span<const u
                              const std::string& origin) const {
   const size_t v = positions.size() / 3;
   if (positions.size() % 3 != 0 || v != meta_.vertex_count)
-    return make_error(Errc::kInvalidArgument,
+    return Error(Errc::kInvalidArgument,
                       origin + ": " + std::to_string(v) + " vertices, but the model " + path_ +
                           " animates a face of " + std::to_string(meta_.vertex_count));
   const std::string sha = topology_sha256(triangles);
   if (sha != meta_.triangles_sha256)
-    return make_error(Errc::kInvalidArgument, origin + ": another topology than the model's (" +
+    return Error(Errc::kInvalidArgument, origin + ": another topology than the model's (" +
                                                   std::to_string(triangles.size() / 3) +
                                                   " triangles, sha256 " + sha.substr(0, 12) +
                                                   "..., the model has " +
@@ -591,7 +591,7 @@ namespace {
 
 Status check_size(const std::string& path, const char* what, size_t got, size_t want) {
   if (got == want) return Status::Ok();
-  return make_error(Errc::kInvalidArgument, path + ": " + what + " has " + std::to_string(got) +
+  return Error(Errc::kInvalidArgument, path + ": " + what + " has " + std::to_string(got) +
                                                 " values, expected " + std::to_string(want));
 }
 
@@ -599,7 +599,7 @@ Status check_size(const std::string& path, const char* what, size_t got, size_t 
 
 Expected<std::vector<float>> Model::audio_codes(const MelFrames& mel, int64_t frames) const {
   if (mel.n_mels != meta_.mel.n_mels && !mel.data.empty())
-    return make_error(Errc::kInvalidArgument, path_ + ": mel has " + std::to_string(mel.n_mels) +
+    return Error(Errc::kInvalidArgument, path_ + ": mel has " + std::to_string(mel.n_mels) +
                                                   " bands, the model " +
                                                   std::to_string(meta_.mel.n_mels));
   if (frames <= 0) return std::vector<float>{};
@@ -674,7 +674,7 @@ Expected<std::vector<int64_t>> Model::sample(std::span<const float> codes,
             std::span<int64_t>(out).subspan(static_cast<size_t>(i * h), static_cast<size_t>(h))));
       }
     } catch (const std::exception& e) {
-      return make_error(Errc::kInternal, path_ + ": sample: " + torch_message(e));
+      return Error(Errc::kInternal, path_ + ": sample: " + torch_message(e));
     }
     return out;
   }
@@ -722,7 +722,7 @@ Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
   if (impl_->native_decoder) {  // the Animator's step, frame after frame
     for (int64_t code : codes)
       if (code < 0 || code >= meta_.classes)
-        return make_error(Errc::kInvalidArgument, path_ + ": decode: code " +
+        return Error(Errc::kInvalidArgument, path_ + ": decode: code " +
                                                       std::to_string(code) + " is not below " +
                                                       std::to_string(meta_.classes));
     auto tcode = impl_->call(impl_->encode_template, "encode_template",
@@ -730,7 +730,7 @@ Expected<std::vector<float>> Model::decode(std::span<const int64_t> codes,
     if (!tcode) return tcode.error();
     NativeDecoder dec(impl_->native_decoder);
     if (!dec.set_template(to_vector<float>(tcode->toTensor())))
-      return make_error(Errc::kCorrupt, path_ + ": encode_template gave a code of another size "
+      return Error(Errc::kCorrupt, path_ + ": encode_template gave a code of another size "
                                                 "than the decoder's layout");
     std::vector<float> out(static_cast<size_t>(t * v * 3));
     for (int64_t i = 0; i < t; ++i)
@@ -757,7 +757,7 @@ Expected<std::vector<float>> Model::baseline_animate(const MelFrames& mel,
                                                      std::span<const float> templ,
                                                      int64_t frames) const {
   if (meta_.kind != ModelKind::kRegressionBaseline)
-    return make_error(Errc::kInvalidArgument, path_ + ": not a regression baseline");
+    return Error(Errc::kInvalidArgument, path_ + ": not a regression baseline");
   const int64_t v = meta_.vertex_count;
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (frames <= 0) return std::vector<float>{};

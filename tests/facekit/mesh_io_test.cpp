@@ -278,7 +278,7 @@ constexpr const char* kTriangle = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\n";
 Error read_error(TempDir& dir, const std::string& name, const std::string& text) {
   write_text(dir.file(name), text);
   auto sut = read_mesh(dir.file(name));
-  if (sut.ok()) return make_error(Errc::kInternal, "(accepted)");
+  if (sut.ok()) return Error(Errc::kInternal, "(accepted)");
   EXPECT_EQ(sut.error().code(), Errc::kCorrupt);
   return sut.error();
 }

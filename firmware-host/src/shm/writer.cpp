@@ -87,17 +87,16 @@ std::string shm_path(const std::string& name) { return "/dev/shm" + name; }
 // Refuses `st` (of `what`) unless it belongs to our effective uid; `advice` says what to do.
 Status check_ours(const struct stat& st, const std::string& what, const std::string& advice) {
   if (st.st_uid == ::geteuid()) return Status::Ok();
-  return make_error(Errc::kPermissionDenied,
-                    what + " belongs to " + describe_uid(st.st_uid) + ", not to this writer (" +
-                        describe_uid(::geteuid()) + "): refusing to use or remove it; " + advice);
+  return Error(Errc::kPermissionDenied, what + " belongs to " + describe_uid(st.st_uid) +
+                                            ", not to this writer (" + describe_uid(::geteuid()) +
+                                            "): refusing to use or remove it; " + advice);
 }
 
 // The lock directory, created 0700 if missing, opened without following a symbolic link and
 // checked: ours, and writable by us alone (so nobody else can create a file in it).
 Expected<UniqueFd> open_lock_directory(const std::string& dir) {
   if (dir.empty() || dir[0] != '/')
-    return make_error(Errc::kInvalidArgument,
-                      "lock directory \"" + dir + "\" is not an absolute path");
+    return Error(Errc::kInvalidArgument, "lock directory \"" + dir + "\" is not an absolute path");
   if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST)
     return errno_error("mkdir", "\"" + dir + "\", 0700", errno);
   UniqueFd fd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC));
@@ -109,10 +108,10 @@ Expected<UniqueFd> open_lock_directory(const std::string& dir) {
                                 "set RUNTIME_DIRECTORY or XDG_RUNTIME_DIR to a directory of "
                                 "this user"));
   if ((st->st_mode & (S_IWGRP | S_IWOTH)) != 0)
-    return make_error(Errc::kPermissionDenied,
-                      "lock directory " + dir + " has mode " + octal(st->st_mode & 07777) +
-                          ": others could create its lock files; it must be writable by its "
-                          "owner only (0700)");
+    return Error(Errc::kPermissionDenied,
+                 "lock directory " + dir + " has mode " + octal(st->st_mode & 07777) +
+                     ": others could create its lock files; it must be writable by its "
+                     "owner only (0700)");
   return fd;
 }
 
@@ -132,17 +131,15 @@ Expected<UniqueFd> take_name_lock(int dir_fd, const std::string& dir, const std:
     if (!locked) return locked.error();
     if (!*locked) {
       const long pid = read_lock_pid(fd.get());
-      return make_error(Errc::kBusy,
-                        "segment " + segment + " is already published by writer pid " +
-                            (pid > 0 ? std::to_string(pid) : std::string("(unknown)")) +
-                            " (it holds " + path + ")");
+      return Error(Errc::kBusy, "segment " + segment + " is already published by writer pid " +
+                                    (pid > 0 ? std::to_string(pid) : std::string("(unknown)")) +
+                                    " (it holds " + path + ")");
     }
     struct stat now {};
     if (::fstatat(dir_fd, file.c_str(), &now, AT_SYMLINK_NOFOLLOW) == 0 &&
         now.st_ino == st->st_ino && now.st_dev == st->st_dev)
       return fd;
-    if (attempt >= 100)
-      return make_error(Errc::kBusy, "lock file " + path + " keeps being replaced");
+    if (attempt >= 100) return Error(Errc::kBusy, "lock file " + path + " keeps being replaced");
   }
 }
 
@@ -227,7 +224,7 @@ Expected<gid_t> resolve_group(const std::string& group) {
   const char* end = group.data() + group.size();
   if (auto [p, ec] = std::from_chars(group.data(), end, gid); ec == std::errc() && p == end) {
     if (gid >= static_cast<unsigned long>(static_cast<gid_t>(-1)))
-      return make_error(Errc::kInvalidArgument, "group id " + group + " out of range");
+      return Error(Errc::kInvalidArgument, "group id " + group + " out of range");
     return static_cast<gid_t>(gid);
   }
   const long hint = ::sysconf(_SC_GETGR_R_SIZE_MAX);
@@ -241,40 +238,38 @@ Expected<gid_t> resolve_group(const std::string& group) {
       continue;
     }
     if (rc != 0) return errno_error("getgrnam_r", "\"" + group + "\"", rc);
-    if (found == nullptr) return make_error(Errc::kNotFound, "no group named \"" + group + "\"");
+    if (found == nullptr) return Error(Errc::kNotFound, "no group named \"" + group + "\"");
     return found->gr_gid;
   }
 }
 
 Status validate(const WriterOptions& o) {
   if (const char* problem = mt_shm_name_problem(o.name.c_str()))
-    return make_error(Errc::kInvalidArgument, "bad segment name \"" + o.name + "\": " + problem);
+    return Error(Errc::kInvalidArgument, "bad segment name \"" + o.name + "\": " + problem);
   if (o.name.find('\0') != std::string::npos)
-    return make_error(Errc::kInvalidArgument, "segment name contains a NUL byte");
+    return Error(Errc::kInvalidArgument, "segment name contains a NUL byte");
   if (o.vertex_count == 0 || o.vertex_count > MT_SHM_MAX_VERTICES)
-    return make_error(Errc::kInvalidArgument, "vertex count " + std::to_string(o.vertex_count) +
-                                                  " out of range (1.." +
-                                                  std::to_string(MT_SHM_MAX_VERTICES) + ")");
+    return Error(Errc::kInvalidArgument, "vertex count " + std::to_string(o.vertex_count) +
+                                             " out of range (1.." +
+                                             std::to_string(MT_SHM_MAX_VERTICES) + ")");
   if (o.triangles.size() % 3 != 0 || o.triangles.size() / 3 > MT_SHM_MAX_TRIANGLES)
-    return make_error(Errc::kInvalidArgument,
-                      std::to_string(o.triangles.size()) +
-                          " triangle indices: need a multiple of 3, at most 3 x " +
-                          std::to_string(MT_SHM_MAX_TRIANGLES));
+    return Error(Errc::kInvalidArgument,
+                 std::to_string(o.triangles.size()) +
+                     " triangle indices: need a multiple of 3, at most 3 x " +
+                     std::to_string(MT_SHM_MAX_TRIANGLES));
   for (std::size_t i = 0; i < o.triangles.size(); ++i) {
     if (o.triangles[i] >= o.vertex_count)
-      return make_error(Errc::kInvalidArgument, "triangle " + std::to_string(i / 3) +
-                                                    " uses vertex " +
-                                                    std::to_string(o.triangles[i]) + " of " +
-                                                    std::to_string(o.vertex_count));
+      return Error(Errc::kInvalidArgument, "triangle " + std::to_string(i / 3) + " uses vertex " +
+                                               std::to_string(o.triangles[i]) + " of " +
+                                               std::to_string(o.vertex_count));
   }
   if (o.fps_num == 0 || o.fps_den == 0)
-    return make_error(Errc::kInvalidArgument,
-                      "frame rate " + std::to_string(o.fps_num) + "/" + std::to_string(o.fps_den));
+    return Error(Errc::kInvalidArgument,
+                 "frame rate " + std::to_string(o.fps_num) + "/" + std::to_string(o.fps_den));
   if (o.slot_count < MT_SHM_MIN_SLOTS || o.slot_count > MT_SHM_MAX_SLOTS)
-    return make_error(Errc::kInvalidArgument, "slot count " + std::to_string(o.slot_count) +
-                                                  " out of range (" +
-                                                  std::to_string(MT_SHM_MIN_SLOTS) + ".." +
-                                                  std::to_string(MT_SHM_MAX_SLOTS) + ")");
+    return Error(Errc::kInvalidArgument, "slot count " + std::to_string(o.slot_count) +
+                                             " out of range (" + std::to_string(MT_SHM_MIN_SLOTS) +
+                                             ".." + std::to_string(MT_SHM_MAX_SLOTS) + ")");
   return Status::Ok();
 }
 
@@ -361,10 +356,10 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
     // is gone, and a reader (who may open the segment too) holds a lock on it instead.
     const int32_t stale_pid = header_pid(stale.get());
     if (!*free && !(stale_pid > 0 && ::kill(stale_pid, 0) != 0 && errno == ESRCH))
-      return make_error(Errc::kBusy, "segment " + o.name +
-                                         " is already published by a live writer (pid " +
-                                         std::to_string(stale_pid) +
-                                         ") that uses another lock directory than " + lock_dir);
+      return Error(Errc::kBusy, "segment " + o.name +
+                                    " is already published by a live writer (pid " +
+                                    std::to_string(stale_pid) +
+                                    ") that uses another lock directory than " + lock_dir);
     MT_LOG(kWarn) << "replacing stale segment " << o.name << " left by writer pid " << stale_pid
                   << " (lock file pid " << previous_pid << ")"
                   << (*free ? "" : "; another process still holds a lock on it");
@@ -384,8 +379,8 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   auto own = sys_try_flock_exclusive(fd->get(), o.name);
   if (!own) return own.error();
   if (!*own)
-    return make_error(Errc::kBusy, "segment " + o.name +
-                                       " was locked by another process as soon as it was created");
+    return Error(Errc::kBusy,
+                 "segment " + o.name + " was locked by another process as soon as it was created");
   if (!o.group.empty()) MT_RETURN_IF_ERROR(sys_fchown_group(fd->get(), gid, o.name));
   MT_RETURN_IF_ERROR(sys_fchmod(fd->get(), o.group.empty() ? 0600 : 0640, o.name));
 
@@ -460,14 +455,14 @@ Writer::~Writer() {
 Status Writer::publish(const FrameMeta& meta, std::span<const float> positions) {
   const std::size_t need = static_cast<std::size_t>(vertex_count_) * 3;
   if (positions.size() != need)
-    return make_error(Errc::kInvalidArgument, "publish to " + name_ + ": got " +
-                                                  std::to_string(positions.size()) +
-                                                  " floats, a frame needs " + std::to_string(need));
+    return Error(Errc::kInvalidArgument, "publish to " + name_ + ": got " +
+                                             std::to_string(positions.size()) +
+                                             " floats, a frame needs " + std::to_string(need));
   if (meta.frame_number == MT_SHM_NO_FRAME ||
       (last_frame_ != MT_SHM_NO_FRAME && meta.frame_number <= last_frame_))
-    return make_error(Errc::kInvalidArgument,
-                      "publish to " + name_ + ": frame " + std::to_string(meta.frame_number) +
-                          " does not follow frame " + std::to_string(last_frame_));
+    return Error(Errc::kInvalidArgument,
+                 "publish to " + name_ + ": frame " + std::to_string(meta.frame_number) +
+                     " does not follow frame " + std::to_string(last_frame_));
 
   unsigned char* slot = map_.get() + slots_offset_ + (meta.frame_number % slot_count_) * slot_size_;
   auto* s = reinterpret_cast<mt_shm_slot*>(slot);

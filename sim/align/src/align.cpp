@@ -125,11 +125,11 @@ Aligner::~Aligner() = default;
 Expected<std::unique_ptr<Aligner>> Aligner::create(const AlignerOptions& options) {
   namespace fs = std::filesystem;
   if (!fs::is_regular_file(fs::path(options.acoustic_model) / "mdef"))
-    return make_error(Errc::kNotFound,
+    return Error(Errc::kNotFound,
                       "pocketsphinx acoustic model " + options.acoustic_model +
                           ": missing (no mdef there; Debian package pocketsphinx-en-us)");
   if (!fs::is_regular_file(options.dictionary))
-    return make_error(Errc::kNotFound, "pocketsphinx dictionary " + options.dictionary +
+    return Error(Errc::kNotFound, "pocketsphinx dictionary " + options.dictionary +
                                            ": missing (Debian package pocketsphinx-en-us)");
   // Before anything logs: pocketsphinx writes its whole configuration and progress to stderr.
   err_set_logfp(options.verbose ? stderr : nullptr);
@@ -148,12 +148,12 @@ Expected<std::unique_ptr<Aligner>> Aligner::create(const AlignerOptions& options
   }
   ConfigPtr config(cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()),
                                   const_cast<char**>(argv.data()), TRUE));
-  if (!config) return make_error(Errc::kInternal, "pocketsphinx refused its configuration");
+  if (!config) return Error(Errc::kInternal, "pocketsphinx refused its configuration");
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   impl->ps.reset(ps_init(config.get()));  // keeps its own reference to the configuration
   if (!impl->ps)
-    return make_error(Errc::kInternal, "pocketsphinx could not load " + options.acoustic_model +
+    return Error(Errc::kInternal, "pocketsphinx could not load " + options.acoustic_model +
                                            " with " + options.dictionary +
                                            " (run with --verbose to see its log)");
   impl->frame_rate = cmd_ln_int32_r(config.get(), "-frate");
@@ -176,7 +176,7 @@ Expected<std::vector<std::vector<std::string>>> Aligner::pronunciations(const st
     if (!p.empty()) out.push_back(std::move(p));
   }
   if (out.empty())
-    return make_error(Errc::kInvalidArgument, "word '" + word + "' is not in the dictionary " +
+    return Error(Errc::kInvalidArgument, "word '" + word + "' is not in the dictionary " +
                                                   impl_->options.dictionary);
   return out;
 }
@@ -184,7 +184,7 @@ Expected<std::vector<std::vector<std::string>>> Aligner::pronunciations(const st
 Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_view transcript) {
   ps_decoder_t* ps = impl_->ps.get();
   const std::vector<std::string> words = transcript_words(transcript);
-  if (words.empty()) return make_error(Errc::kInvalidArgument, "the transcript has no word");
+  if (words.empty()) return Error(Errc::kInvalidArgument, "the transcript has no word");
   std::vector<std::vector<std::vector<std::string>>> prons;
   int32 states = 1;
   for (const std::string& w : words) {
@@ -197,7 +197,7 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
   // The grammar: state 0, then one state per word end; the phones of each alternative run
   // through states of their own from the previous word's end to this word's end.
   FsgPtr fsg(fsg_model_init("mt_align", ps_get_logmath(ps), 1.0f, states));
-  if (!fsg) return make_error(Errc::kInternal, "pocketsphinx: fsg_model_init failed");
+  if (!fsg) return Error(Errc::kInternal, "pocketsphinx: fsg_model_init failed");
   const int32 sil = fsg_model_word_add(fsg.get(), kSilence);
   int32 next = 1, boundary = 0;
   fsg_model_trans_add(fsg.get(), boundary, boundary, 0, sil);
@@ -213,7 +213,7 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
           std::string upper = phones[k];
           for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
           if (ps_add_word(ps, name.c_str(), upper.c_str(), FALSE) < 0)
-            return make_error(Errc::kInternal, "pocketsphinx refused the phone '" + phones[k] +
+            return Error(Errc::kInternal, "pocketsphinx refused the phone '" + phones[k] +
                                                    "' of '" + words[w] + "'");
           impl_->phone_words.emplace(name, key);
         }
@@ -228,7 +228,7 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
   fsg->start_state = 0;
   fsg->final_state = boundary;
   if (ps_set_fsg(ps, kSearch, fsg.get()) < 0 || ps_set_search(ps, kSearch) < 0)
-    return make_error(Errc::kInternal, "pocketsphinx refused the grammar of '" +
+    return Error(Errc::kInternal, "pocketsphinx refused the grammar of '" +
                                            std::string(transcript) + "'");
 
   std::vector<int16> pcm(audio.size());
@@ -239,15 +239,15 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
   std::snprintf(audio_len, sizeof audio_len, "%.2f s", audio_s);
   const std::string what = "alignment failed: " + std::to_string(words.size()) + " words in " +
                            audio_len + " of audio";
-  if (ps_start_utt(ps) < 0) return make_error(Errc::kInternal, "pocketsphinx: ps_start_utt failed");
+  if (ps_start_utt(ps) < 0) return Error(Errc::kInternal, "pocketsphinx: ps_start_utt failed");
   if (ps_process_raw(ps, pcm.data(), pcm.size(), FALSE, TRUE) < 0) {
     ps_end_utt(ps);
-    return make_error(Errc::kBadFormat, what + ": the decoder refused the audio");
+    return Error(Errc::kBadFormat, what + ": the decoder refused the audio");
   }
   ps_end_utt(ps);
   int32 score = 0;
   if (ps_get_hyp(ps, &score) == nullptr)
-    return make_error(Errc::kBadFormat,
+    return Error(Errc::kBadFormat,
                       what + ": no path through the grammar reaches its end (audio too short "
                              "for the transcript, or not this speech)");
 
@@ -270,14 +270,14 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
     } else {
       const auto it = impl_->phone_words.find(name);
       if (it == impl_->phone_words.end())
-        return make_error(Errc::kInternal, what + ": the decoder returned '" + name +
+        return Error(Errc::kInternal, what + ": the decoder returned '" + name +
                                                "', which is not in the grammar");
       const PhoneKey& k = it->second;
       const size_t w = static_cast<size_t>(k.word);
       // The grammar allows nothing else; check anyway (the path must walk the words in order).
       if (k.word < last_word || k.position != next_pos[w] ||
           (chosen[w] >= 0 && chosen[w] != k.alternative))
-        return make_error(Errc::kInternal, what + ": the decoder's path leaves the grammar at '" +
+        return Error(Errc::kInternal, what + ": the decoder's path leaves the grammar at '" +
                                                name + "'");
       last_word = k.word;
       chosen[w] = k.alternative;
@@ -289,13 +289,13 @@ Expected<Alignment> Aligner::align(std::span<const float> audio, std::string_vie
       aw.end_s = ph.end_s;
     }
     if (!out.phones.empty() && ph.start_s < out.phones.back().end_s - 1e-9)
-      return make_error(Errc::kInternal, what + ": segments out of time order");
+      return Error(Errc::kInternal, what + ": segments out of time order");
     if (ph.end_s > ph.start_s) out.phones.push_back(std::move(ph));
   }
   for (size_t w = 0; w < words.size(); ++w) {
     if (chosen[w] < 0 ||
         next_pos[w] != static_cast<int>(prons[w][static_cast<size_t>(chosen[w])].size()))
-      return make_error(Errc::kBadFormat, what + ": the word '" + words[w] +
+      return Error(Errc::kBadFormat, what + ": the word '" + words[w] +
                                               "' is not complete in the decoder's path");
     std::string p;
     for (const auto& s : prons[w][static_cast<size_t>(chosen[w])]) p += (p.empty() ? "" : " ") + s;

@@ -26,9 +26,9 @@ void accumulate(const float* basis, std::size_t stride, std::span<const float> c
 
 Status check_size(const char* what, std::size_t got, std::size_t want, bool may_be_empty) {
   if (got == want || (may_be_empty && got == 0)) return Status::Ok();
-  return make_error(Errc::kInvalidArgument, std::string(what) + " has " + std::to_string(got) +
-                                                " values, expected " + std::to_string(want) +
-                                                (may_be_empty ? " (or none)" : ""));
+  return Error(Errc::kInvalidArgument, std::string(what) + " has " + std::to_string(got) +
+                                           " values, expected " + std::to_string(want) +
+                                           (may_be_empty ? " (or none)" : ""));
 }
 
 }  // namespace

@@ -18,8 +18,8 @@ const char* topology_name(Topology topology) {
 Expected<Topology> parse_topology(std::string_view text) {
   if (text == "narrow") return Topology::kNarrow;
   if (text == "full") return Topology::kFull;
-  return make_error(Errc::kInvalidArgument,
-                    "topology '" + std::string(text) + "': expected narrow or full");
+  return Error(Errc::kInvalidArgument,
+               "topology '" + std::string(text) + "': expected narrow or full");
 }
 
 std::span<const float> FaceModel::identity_basis(uint32_t k) const {
@@ -38,8 +38,8 @@ Expected<uint32_t> FaceModel::expression_index(std::string_view name) const {
   for (std::size_t j = 0; j < names_.size(); ++j) {
     if (names_[j] == name) return static_cast<uint32_t>(j);
   }
-  return make_error(Errc::kNotFound, "no expression '" + std::string(name) + "' among the " +
-                                         std::to_string(names_.size()) + " in " + dir_);
+  return Error(Errc::kNotFound, "no expression '" + std::string(name) + "' among the " +
+                                    std::to_string(names_.size()) + " in " + dir_);
 }
 
 // Builds a FaceModel from a folder; the one friend that fills its members.
@@ -52,7 +52,7 @@ namespace {
 
 using detail::join;
 
-Error corrupt(const std::string& what) { return make_error(Errc::kCorrupt, what); }
+Error corrupt(const std::string& what) { return Error(Errc::kCorrupt, what); }
 
 // The names in expressions.txt: one per line, surrounding blanks and a trailing empty line
 // ignored. Each non-empty and unique.

@@ -18,7 +18,7 @@ Expected<UniqueFd> open_for_reading(const std::string& path) {
   UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (!fd.valid()) {
     const int err = errno;
-    if (err == ENOENT) return make_error(Errc::kNotFound, path + ": no such file");
+    if (err == ENOENT) return Error(Errc::kNotFound, path + ": no such file");
     return errno_error("open", path, err);
   }
   return fd;
@@ -33,7 +33,7 @@ Status read_exactly(int fd, const std::string& path, char* dst, std::size_t size
       if (errno == EINTR) continue;
       return errno_error("read", path, errno);
     }
-    if (n == 0) return make_error(Errc::kIo, path + ": file shrank while being read");
+    if (n == 0) return Error(Errc::kIo, path + ": file shrank while being read");
     done += static_cast<std::size_t>(n);
   }
   return Status::Ok();
@@ -42,7 +42,7 @@ Status read_exactly(int fd, const std::string& path, char* dst, std::size_t size
 Expected<std::size_t> file_size(int fd, const std::string& path) {
   struct stat st {};
   if (::fstat(fd, &st) != 0) return errno_error("fstat", path, errno);
-  if (!S_ISREG(st.st_mode)) return make_error(Errc::kBadFormat, path + ": not a regular file");
+  if (!S_ISREG(st.st_mode)) return Error(Errc::kBadFormat, path + ": not a regular file");
   return static_cast<std::size_t>(st.st_size);
 }
 
@@ -55,9 +55,9 @@ Expected<UniqueFd> open_f32_file(const std::string& path, std::size_t count,
   if (!size) return size.error();
   const std::size_t expected = count * sizeof(float);
   if (*size != expected) {
-    return make_error(Errc::kCorrupt, path + ": " + std::to_string(*size) + " bytes, expected " +
-                                          std::to_string(expected) + " (shape " + shape_text +
-                                          " × 4 bytes)");
+    return Error(Errc::kCorrupt, path + ": " + std::to_string(*size) + " bytes, expected " +
+                                     std::to_string(expected) + " (shape " + shape_text +
+                                     " × 4 bytes)");
   }
   return fd;
 }

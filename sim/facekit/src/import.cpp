@@ -21,20 +21,19 @@ using detail::join;
 constexpr const char* kNeutralSource = "generic_neutral_mesh.obj";
 
 Error invalid(const std::string& what) {
-  return make_error(Errc::kInvalidArgument, "facekit import: " + what);
+  return Error(Errc::kInvalidArgument, "facekit import: " + what);
 }
 
 // The folder holding the OBJ files: CHECKOUT/FaceXModel, or CHECKOUT itself.
 Expected<std::string> model_folder(const std::string& checkout) {
   std::error_code ec;
-  if (!fs::is_directory(checkout, ec))
-    return make_error(Errc::kNotFound, checkout + ": no such folder");
+  if (!fs::is_directory(checkout, ec)) return Error(Errc::kNotFound, checkout + ": no such folder");
   const std::string sub = join(checkout, "FaceXModel");
   if (fs::is_regular_file(join(sub, kNeutralSource), ec)) return sub;
   if (fs::is_regular_file(join(checkout, kNeutralSource), ec)) return checkout;
-  return make_error(Errc::kNotFound, checkout + ": neither FaceXModel/" + kNeutralSource + " nor " +
-                                         kNeutralSource +
-                                         " is there (is this an ICT-FaceKit checkout?)");
+  return Error(Errc::kNotFound, checkout + ": neither FaceXModel/" + kNeutralSource + " nor " +
+                                    kNeutralSource +
+                                    " is there (is this an ICT-FaceKit checkout?)");
 }
 
 bool plain_file_name(const std::string& name) {
@@ -110,23 +109,22 @@ Expected<std::vector<uint32_t>> read_landmarks(const std::string& path) {
   if (first != std::string::npos && (*text)[first] == '{') {
     using nlohmann::json;
     const json root = json::parse(*text, nullptr, /*allow_exceptions=*/false);
-    if (root.is_discarded()) return make_error(Errc::kCorrupt, path + ": not valid JSON");
+    if (root.is_discarded()) return Error(Errc::kCorrupt, path + ": not valid JSON");
     const auto lm = root.find("landmarks68");
     if (lm == root.end() || !lm->is_object() || !lm->contains("indices") ||
         !(*lm)["indices"].is_array())
-      return make_error(Errc::kCorrupt, path + ": no landmarks68.indices array");
+      return Error(Errc::kCorrupt, path + ": no landmarks68.indices array");
     std::vector<uint32_t> out;
     const json& a = (*lm)["indices"];
     for (std::size_t i = 0; i < a.size(); ++i) {
       if (!a[i].is_number_unsigned() || a[i].get<uint64_t>() > UINT32_MAX)
-        return make_error(Errc::kCorrupt, path + ": landmarks68.indices[" + std::to_string(i) +
-                                              "] is " + a[i].dump() + ", not a vertex index");
+        return Error(Errc::kCorrupt, path + ": landmarks68.indices[" + std::to_string(i) + "] is " +
+                                         a[i].dump() + ", not a vertex index");
       out.push_back(static_cast<uint32_t>(a[i].get<uint64_t>()));
     }
     if (out.size() != kLandmarkCount)
-      return make_error(Errc::kCorrupt, path + ": " + std::to_string(out.size()) +
-                                            " landmarks, expected " +
-                                            std::to_string(kLandmarkCount));
+      return Error(Errc::kCorrupt, path + ": " + std::to_string(out.size()) +
+                                       " landmarks, expected " + std::to_string(kLandmarkCount));
     return out;
   }
   std::vector<uint32_t> out;
@@ -140,14 +138,14 @@ Expected<std::vector<uint32_t>> read_landmarks(const std::string& path) {
     const char* e = text->data() + end;
     const auto [p, ec] = std::from_chars(b, e, value);
     if (ec != std::errc() || p != e)
-      return make_error(Errc::kCorrupt, path + ": entry " + std::to_string(out.size()) + " is '" +
-                                            std::string(b, e) + "', not a vertex index");
+      return Error(Errc::kCorrupt, path + ": entry " + std::to_string(out.size()) + " is '" +
+                                       std::string(b, e) + "', not a vertex index");
     out.push_back(value);
     pos = end;
   }
   if (out.size() != kLandmarkCount)
-    return make_error(Errc::kCorrupt, path + ": " + std::to_string(out.size()) +
-                                          " landmarks, expected " + std::to_string(kLandmarkCount));
+    return Error(Errc::kCorrupt, path + ": " + std::to_string(out.size()) +
+                                     " landmarks, expected " + std::to_string(kLandmarkCount));
   return out;
 }
 
@@ -196,9 +194,9 @@ Status import_ict_facekit(const std::string& checkout, const std::string& out_di
   if (!neutral) return neutral.error();
   const std::size_t head_v = neutral->vertex_count();
   if (head_v < n) {
-    return make_error(Errc::kCorrupt, neutral_path + ": " + std::to_string(head_v) +
-                                          " vertices, fewer than the " + std::to_string(n) +
-                                          " of the face area (--vertices)");
+    return Error(Errc::kCorrupt, neutral_path + ": " + std::to_string(head_v) +
+                                     " vertices, fewer than the " + std::to_string(n) +
+                                     " of the face area (--vertices)");
   }
   std::vector<float> neutral_mm(std::size_t{n} * 3);
   for (std::size_t i = 0; i < neutral_mm.size(); ++i)
@@ -215,8 +213,8 @@ Status import_ict_facekit(const std::string& checkout, const std::string& out_di
     }
   }
   if (narrow_polys.empty())
-    return make_error(Errc::kCorrupt, neutral_path + ": no polygon lies within the first " +
-                                          std::to_string(options.narrow_vertices) + " vertices");
+    return Error(Errc::kCorrupt, neutral_path + ": no polygon lies within the first " +
+                                     std::to_string(options.narrow_vertices) + " vertices");
 
   // Offsets of every shape from neutral, first N vertices, in mm.
   const auto offsets = [&](const std::string& file, std::vector<float>* out) -> Status {
@@ -225,10 +223,10 @@ Status import_ict_facekit(const std::string& checkout, const std::string& out_di
     auto shape = detail::read_obj<double>(path, false);
     if (!shape) return shape.error();
     if (shape->vertex_count() != head_v) {
-      return make_error(Errc::kCorrupt, path + ": " + std::to_string(shape->vertex_count()) +
-                                            " vertices, " + kNeutralSource + " has " +
-                                            std::to_string(head_v) +
-                                            " (every shape must share its topology)");
+      return Error(Errc::kCorrupt, path + ": " + std::to_string(shape->vertex_count()) +
+                                       " vertices, " + kNeutralSource + " has " +
+                                       std::to_string(head_v) +
+                                       " (every shape must share its topology)");
     }
     for (std::size_t i = 0; i < std::size_t{n} * 3; ++i)
       out->push_back(
@@ -249,8 +247,8 @@ Status import_ict_facekit(const std::string& checkout, const std::string& out_di
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (ec || !fs::is_directory(out_dir, ec))
-    return make_error(Errc::kIo, out_dir + ": cannot create the output folder" +
-                                     (ec ? ": " + ec.message() : std::string()));
+    return Error(Errc::kIo, out_dir + ": cannot create the output folder" +
+                                (ec ? ": " + ec.message() : std::string()));
   detail::Manifest m;
   m.source = "ICT-FaceKit (USC ICT Vision and Graphics Lab), MIT license, see LICENSE";
   m.vertices = n;

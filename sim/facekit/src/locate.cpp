@@ -45,14 +45,13 @@ Expected<std::string> find_facekit_dir(const std::string& explicit_path) {
   if (!explicit_path.empty()) {
     const std::string why = why_not(explicit_path);
     if (!why.empty())
-      return make_error(Errc::kNotFound, "face-model folder " + explicit_path + " " + why);
+      return Error(Errc::kNotFound, "face-model folder " + explicit_path + " " + why);
     return canonical(explicit_path);
   }
   if (const char* env = std::getenv("MT_FACEKIT"); env != nullptr && *env != '\0') {
     const std::string why = why_not(env);
     if (!why.empty())
-      return make_error(Errc::kNotFound,
-                        "face-model folder MT_FACEKIT=" + std::string(env) + " " + why);
+      return Error(Errc::kNotFound, "face-model folder MT_FACEKIT=" + std::string(env) + " " + why);
     return canonical(env);
   }
   std::string tried =
@@ -66,7 +65,7 @@ Expected<std::string> find_facekit_dir(const std::string& explicit_path) {
     tried += " " + c + " (" + why + ");";
   }
   tried.back() = '.';
-  return make_error(Errc::kNotFound, tried);
+  return Error(Errc::kNotFound, tried);
 }
 
 }  // namespace mt::facekit

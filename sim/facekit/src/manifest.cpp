@@ -71,11 +71,11 @@ class Reader {
   }
 
   Error missing(const std::string& key) const {
-    return make_error(Errc::kCorrupt, path_ + ": key '" + key + "' is missing");
+    return Error(Errc::kCorrupt, path_ + ": key '" + key + "' is missing");
   }
   Error bad(const std::string& key, const json& value, const std::string& want,
             Errc code = Errc::kCorrupt) const {
-    return make_error(code, path_ + ": '" + key + "' is " + value.dump() + ", expected " + want);
+    return Error(code, path_ + ": '" + key + "' is " + value.dump() + ", expected " + want);
   }
 
  private:
@@ -87,8 +87,8 @@ class Reader {
 
 Expected<Manifest> parse_manifest(const std::string& text, const std::string& path) {
   const json root = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (root.is_discarded()) return make_error(Errc::kCorrupt, path + ": not valid JSON");
-  if (!root.is_object()) return make_error(Errc::kCorrupt, path + ": not a JSON object");
+  if (root.is_discarded()) return Error(Errc::kCorrupt, path + ": not valid JSON");
+  if (!root.is_object()) return Error(Errc::kCorrupt, path + ": not a JSON object");
   const Reader r(root, path);
   Manifest m;
   if (const json* s = find(root, "source"); s != nullptr && s->is_string())
@@ -129,9 +129,9 @@ Expected<Manifest> parse_manifest(const std::string& text, const std::string& pa
   const json* lm = find(root, "landmarks68.indices");
   if (lm == nullptr) return r.missing("landmarks68.indices");
   if (!lm->is_array() || lm->size() != kLandmarkCount)
-    return make_error(Errc::kCorrupt, path + ": 'landmarks68.indices' has " +
-                                          std::to_string(lm->is_array() ? lm->size() : 0) +
-                                          " entries, expected " + std::to_string(kLandmarkCount));
+    return Error(Errc::kCorrupt, path + ": 'landmarks68.indices' has " +
+                                     std::to_string(lm->is_array() ? lm->size() : 0) +
+                                     " entries, expected " + std::to_string(kLandmarkCount));
   for (std::size_t i = 0; i < kLandmarkCount; ++i) {
     const json& e = (*lm)[i];
     if (!e.is_number_unsigned() || e.get<uint64_t>() >= m.vertices) {

@@ -33,8 +33,8 @@ Expected<std::string> mesh_extension(const std::string& path) {
   std::transform(ext.begin(), ext.end(), ext.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (ext == ".obj" || ext == ".ply") return ext;
-  return make_error(Errc::kNotSupported,
-                    path + ": mesh format '" + ext + "' not supported (use .obj or .ply)");
+  return Error(Errc::kNotSupported,
+               path + ": mesh format '" + ext + "' not supported (use .obj or .ply)");
 }
 
 }  // namespace
@@ -44,19 +44,18 @@ Status write_mesh(const std::string& path, std::span<const float> positions,
   auto ext = mesh_extension(path);
   if (!ext) return ext.error();
   if (positions.size() % 3 != 0 || triangles.size() % 3 != 0) {
-    return make_error(Errc::kInvalidArgument, path + ": " + std::to_string(positions.size()) +
-                                                  " coordinates and " +
-                                                  std::to_string(triangles.size()) +
-                                                  " indices; both must be multiples of 3");
+    return Error(Errc::kInvalidArgument,
+                 path + ": " + std::to_string(positions.size()) + " coordinates and " +
+                     std::to_string(triangles.size()) + " indices; both must be multiples of 3");
   }
   const std::size_t v = positions.size() / 3;
   if (v > static_cast<std::size_t>(std::numeric_limits<int>::max()))
-    return make_error(Errc::kInvalidArgument, path + ": too many vertices for OpenMesh");
+    return Error(Errc::kInvalidArgument, path + ": too many vertices for OpenMesh");
   for (std::size_t i = 0; i < triangles.size(); ++i) {
     if (triangles[i] >= v) {
-      return make_error(Errc::kInvalidArgument,
-                        path + ": triangle " + std::to_string(i / 3) + " refers to vertex " +
-                            std::to_string(triangles[i]) + " of " + std::to_string(v));
+      return Error(Errc::kInvalidArgument, path + ": triangle " + std::to_string(i / 3) +
+                                               " refers to vertex " + std::to_string(triangles[i]) +
+                                               " of " + std::to_string(v));
     }
   }
   try {
@@ -72,11 +71,11 @@ Status write_mesh(const std::string& path, std::span<const float> positions,
       if (!mesh.add_face(h(0), h(1), h(2)).is_valid()) ++refused;
     }
     if (refused > 0) {
-      return make_error(Errc::kInvalidArgument,
-                        path + ": " + std::to_string(refused) + " of " +
-                            std::to_string(triangles.size() / 3) +
-                            " triangles are degenerate or non-manifold; OpenMesh cannot store "
-                            "them");
+      return Error(Errc::kInvalidArgument,
+                   path + ": " + std::to_string(refused) + " of " +
+                       std::to_string(triangles.size() / 3) +
+                       " triangles are degenerate or non-manifold; OpenMesh cannot store "
+                       "them");
     }
     OpenMesh::IO::Options opt = OpenMesh::IO::Options::Default;
     if (*ext == ".ply" && !options.ascii_ply) {
@@ -84,10 +83,10 @@ Status write_mesh(const std::string& path, std::span<const float> positions,
       opt += OpenMesh::IO::Options::LSB;
     }
     if (!OpenMesh::IO::write_mesh(mesh, path, opt, std::numeric_limits<float>::max_digits10)) {
-      return make_error(Errc::kIo, path + ": OpenMesh could not write the file");
+      return Error(Errc::kIo, path + ": OpenMesh could not write the file");
     }
   } catch (const std::exception& e) {
-    return make_error(Errc::kInternal, path + ": OpenMesh: " + e.what());
+    return Error(Errc::kInternal, path + ": OpenMesh: " + e.what());
   }
   return Status::Ok();
 }
@@ -116,14 +115,14 @@ Expected<Mesh> read_mesh(const std::string& path) {
     OmMesh mesh;
     OpenMesh::IO::Options opt = OpenMesh::IO::Options::Default;
     if (!OpenMesh::IO::read_mesh(mesh, path, opt)) {
-      return make_error(Errc::kCorrupt, path + ": OpenMesh could not read it as " + ext->substr(1));
+      return Error(Errc::kCorrupt, path + ": OpenMesh could not read it as " + ext->substr(1));
     }
     out.positions.reserve(mesh.n_vertices() * 3);
     for (const auto vh : mesh.vertices()) {
       const auto& p = mesh.point(vh);
       const std::string which = path + ": vertex " + std::to_string(vh.idx() + 1) + " (1-based)";
       if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-        return make_error(Errc::kCorrupt, which + " has a coordinate that is not finite");
+        return Error(Errc::kCorrupt, which + " has a coordinate that is not finite");
       const double r =
           std::sqrt(static_cast<double>(p[0]) * p[0] + static_cast<double>(p[1]) * p[1] +
                     static_cast<double>(p[2]) * p[2]);
@@ -131,7 +130,7 @@ Expected<Mesh> read_mesh(const std::string& path) {
         std::ostringstream o;
         o << which << " is " << r << " mm from the origin, beyond the " << kMaxMeshRadiusMm
           << " mm bound";
-        return make_error(Errc::kCorrupt, o.str());
+        return Error(Errc::kCorrupt, o.str());
       }
       out.positions.insert(out.positions.end(), {p[0], p[1], p[2]});
     }
@@ -141,7 +140,7 @@ Expected<Mesh> read_mesh(const std::string& path) {
         out.triangles.push_back(static_cast<uint32_t>(vh.idx()));
     }
   } catch (const std::exception& e) {
-    return make_error(Errc::kInternal, path + ": OpenMesh: " + e.what());
+    return Error(Errc::kInternal, path + ": OpenMesh: " + e.what());
   }
   return out;
 }

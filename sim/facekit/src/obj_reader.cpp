@@ -27,8 +27,8 @@ std::string_view next_token(std::string_view line, std::size_t* pos) {
 // "<path>:<line>:<column>: what", both 1-based.
 Error corrupt(const std::string& path, std::size_t line_no, std::size_t column,
               const std::string& what) {
-  return make_error(Errc::kCorrupt, path + ":" + std::to_string(line_no) + ":" +
-                                        std::to_string(column) + ": " + what);
+  return Error(Errc::kCorrupt,
+               path + ":" + std::to_string(line_no) + ":" + std::to_string(column) + ": " + what);
 }
 
 // 1-based column of `tok`, a view into `line`.

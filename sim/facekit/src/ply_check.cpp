@@ -56,7 +56,7 @@ struct Header {
 };
 
 Error corrupt(const std::string& path, int line, const std::string& why) {
-  return make_error(Errc::kCorrupt, path + ":" + std::to_string(line) + ": " + why);
+  return Error(Errc::kCorrupt, path + ":" + std::to_string(line) + ": " + why);
 }
 
 Expected<Header> parse_header(const std::string& path, const std::string& file) {
@@ -125,7 +125,7 @@ Expected<Header> parse_header(const std::string& path, const std::string& file) 
     }
     return bad("unknown line '" + line.substr(0, 40) + "'");
   }
-  return make_error(Errc::kCorrupt, path + ": PLY header without end_header");
+  return Error(Errc::kCorrupt, path + ": PLY header without end_header");
 }
 
 // A number of `type` in ASCII: an integer within the type's range, or any decimal number.
@@ -176,8 +176,8 @@ Status check_ascii_body(const std::string& path, const std::string& file, const 
     for (uintmax_t k = 0; k < el.count; ++k) {
       const std::string which = "PLY " + el.name + " " + std::to_string(k + 1) + " (1-based)";
       if (!next_line(tokens))
-        return make_error(Errc::kCorrupt, path + ": the body ends before " + which + " of " +
-                                              std::to_string(el.count));
+        return Error(Errc::kCorrupt,
+                     path + ": the body ends before " + which + " of " + std::to_string(el.count));
       const int line = number - 1;
       std::size_t t = 0;
       for (const Property& p : el.properties) {
@@ -236,8 +236,8 @@ Status check_binary_body(const std::string& path, const std::string& file, const
     for (uintmax_t k = 0; k < el.count; ++k) {
       const std::string which = "PLY " + el.name + " " + std::to_string(k + 1) + " (1-based)";
       auto truncated = [&] {
-        return make_error(Errc::kCorrupt, path + ": the body ends inside " + which + " of " +
-                                              std::to_string(el.count));
+        return Error(Errc::kCorrupt,
+                     path + ": the body ends inside " + which + " of " + std::to_string(el.count));
       };
       for (const Property& p : el.properties) {
         std::size_t n = 1;
@@ -245,9 +245,9 @@ Status check_binary_body(const std::string& path, const std::string& file, const
           long len = 0;
           if (!read_length(*p.count, &len)) return truncated();
           if (len < 0 || len > kMaxPlyListLength)
-            return make_error(Errc::kCorrupt, path + ": byte " + std::to_string(pos) + ": " +
-                                                  which + ": a list length outside [0, " +
-                                                  std::to_string(kMaxPlyListLength) + "]");
+            return Error(Errc::kCorrupt, path + ": byte " + std::to_string(pos) + ": " + which +
+                                             ": a list length outside [0, " +
+                                             std::to_string(kMaxPlyListLength) + "]");
           n = static_cast<std::size_t>(len);
         }
         const std::size_t bytes = n * static_cast<std::size_t>(p.value->bytes);
@@ -263,9 +263,9 @@ Status check_binary_body(const std::string& path, const std::string& file, const
 
 Status check_ply(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return make_error(Errc::kIo, path + ": cannot open for reading");
+  if (!in) return Error(Errc::kIo, path + ": cannot open for reading");
   const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) return make_error(Errc::kIo, path + ": read error");
+  if (in.bad()) return Error(Errc::kIo, path + ": read error");
   auto header = parse_header(path, file);
   if (!header) return header.error();
   return header->format == Format::kAscii ? check_ascii_body(path, file, *header)

@@ -132,8 +132,8 @@ Expected<RegionMasks> compute_region_masks(const FaceModel& model) {
     if (n == "mouthClose" || n == "mouthFunnel" || n == "mouthPucker") lips.push_back(j);
   }
   const auto missing = [&](const char* what) {
-    return make_error(Errc::kNotSupported,
-                      "region masks: the model in " + model.dir() + " has no " + what + " shape");
+    return Error(Errc::kNotSupported,
+                 "region masks: the model in " + model.dir() + " has no " + what + " shape");
   };
   if (mouth.empty()) return missing("jaw*/mouth*");
   if (eyelids.empty()) return missing("eyeBlink*");
@@ -199,9 +199,9 @@ Expected<RegionMasks> masks_from_json(std::string_view text, const std::string& 
   using nlohmann::json;
   const json root = json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (root.is_discarded() || !root.is_object())
-    return make_error(Errc::kCorrupt, origin + ": not a JSON object");
+    return Error(Errc::kCorrupt, origin + ": not a JSON object");
   const auto bad = [&](const std::string& key, const std::string& want) {
-    return make_error(Errc::kCorrupt, origin + ": '" + key + "' " + want);
+    return Error(Errc::kCorrupt, origin + ": '" + key + "' " + want);
   };
   const auto format = root.find("format");
   if (format == root.end() || !format->is_string() || format->get<std::string>() != kFormat)
@@ -209,9 +209,9 @@ Expected<RegionMasks> masks_from_json(std::string_view text, const std::string& 
   const auto version = root.find("version");
   if (version == root.end() || !version->is_number_integer()) return bad("version", "is missing");
   if (version->get<int64_t>() != kVersion) {
-    return make_error(Errc::kNotSupported, origin + ": version " + version->dump() +
-                                               " not supported (this build reads " +
-                                               std::to_string(kVersion) + ")");
+    return Error(Errc::kNotSupported, origin + ": version " + version->dump() +
+                                          " not supported (this build reads " +
+                                          std::to_string(kVersion) + ")");
   }
   const auto count = root.find("vertex_count");
   if (count == root.end() || !count->is_number_unsigned() || count->get<uint64_t>() == 0 ||

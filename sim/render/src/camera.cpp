@@ -8,9 +8,9 @@ namespace mt::render {
 
 Expected<Bounds> Bounds::of(std::span<const float> positions) {
   if (positions.empty() || positions.size() % 3 != 0)
-    return make_error(Errc::kInvalidArgument,
-                      "bounds of " + std::to_string(positions.size()) +
-                          " floats: need a non-empty multiple of 3 (x y z per vertex)");
+    return Error(Errc::kInvalidArgument,
+                 "bounds of " + std::to_string(positions.size()) +
+                     " floats: need a non-empty multiple of 3 (x y z per vertex)");
   Bounds b{{positions[0], positions[1], positions[2]}, {positions[0], positions[1], positions[2]}};
   for (std::size_t i = 3; i < positions.size(); i += 3) {
     b.min = {std::min(b.min.x, positions[i]), std::min(b.min.y, positions[i + 1]),
@@ -27,16 +27,15 @@ Expected<Camera> orbit_camera(std::span<const float> positions, float yaw_deg, f
   if (!bounds) return bounds.error();
   if (!(aspect > 0) || !(options.fill > 0 && options.fill <= 1) ||
       !(options.fov_y_deg > 1 && options.fov_y_deg < 170))
-    return make_error(
-        Errc::kInvalidArgument,
-        "camera framing: aspect must be > 0, fill in (0, 1], field of view in (1, 170) "
-        "degrees");
+    return Error(Errc::kInvalidArgument,
+                 "camera framing: aspect must be > 0, fill in (0, 1], field of view in (1, 170) "
+                 "degrees");
   const Vec3 up = normalized(options.axes.up);
   // The forward axis without its component along up, so that the camera stays level.
   const Vec3 forward = normalized(options.axes.forward - dot(options.axes.forward, up) * up);
   if (length(up) == 0 || length(forward) < 1e-3f)
-    return make_error(Errc::kInvalidArgument,
-                      "camera framing: the up and forward axes must be non-zero and not parallel");
+    return Error(Errc::kInvalidArgument,
+                 "camera framing: the up and forward axes must be non-zero and not parallel");
 
   // The viewer's right in the front view (the subject's left).
   const Vec3 right = cross(-1.0f * forward, up);

@@ -30,7 +30,7 @@ Expected<MeshData> read_mesh_file(const std::string& path) {
     return errno_error("access", path, errno).context("reading mesh " + path);
   PolyMesh mesh;
   if (!OpenMesh::IO::read_mesh(mesh, path))
-    return make_error(Errc::kBadFormat, "reading mesh " + path + ": OpenMesh could not read it");
+    return Error(Errc::kBadFormat, "reading mesh " + path + ": OpenMesh could not read it");
   MeshData out;
   out.positions.reserve(mesh.n_vertices() * 3);
   for (const auto vh : mesh.vertices()) {
@@ -53,7 +53,7 @@ Expected<MeshData> read_mesh_file(const std::string& path) {
     }
   }
   if (out.triangles.empty())
-    return make_error(Errc::kBadFormat, "reading mesh " + path + ": it has no faces");
+    return Error(Errc::kBadFormat, "reading mesh " + path + ": it has no faces");
   return out;
 }
 
@@ -62,23 +62,23 @@ Expected<std::unique_ptr<MeshDirectorySource>> MeshDirectorySource::open(const s
   std::vector<std::string> files;
   std::filesystem::directory_iterator it(dir, ec);
   if (ec)
-    return make_error(ec == std::errc::no_such_file_or_directory ? Errc::kNotFound : Errc::kIo,
-                      "mesh folder " + dir + ": " + ec.message());
+    return Error(ec == std::errc::no_such_file_or_directory ? Errc::kNotFound : Errc::kIo,
+                 "mesh folder " + dir + ": " + ec.message());
   for (const auto& entry : it) {
     if (entry.is_regular_file(ec) && is_mesh_file(entry.path()))
       files.push_back(entry.path().string());
   }
   if (files.empty())
-    return make_error(Errc::kNotFound, "mesh folder " + dir + ": no .ply or .obj files in it");
+    return Error(Errc::kNotFound, "mesh folder " + dir + ": no .ply or .obj files in it");
   std::sort(files.begin(), files.end());
   return std::unique_ptr<MeshDirectorySource>(new MeshDirectorySource(dir, std::move(files)));
 }
 
 Status MeshDirectorySource::read(std::size_t index, MeshData* frame) {
   if (index >= files_.size())
-    return make_error(Errc::kInvalidArgument, describe() + ": frame " + std::to_string(index) +
-                                                  " out of range (" +
-                                                  std::to_string(files_.size()) + " frames)");
+    return Error(Errc::kInvalidArgument, describe() + ": frame " + std::to_string(index) +
+                                             " out of range (" + std::to_string(files_.size()) +
+                                             " frames)");
   auto mesh = read_mesh_file(files_[index]);
   if (!mesh) return mesh.error();
   *frame = std::move(*mesh);

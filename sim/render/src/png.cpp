@@ -16,10 +16,10 @@ namespace mt::render {
 Status write_png(const std::string& path, const Image& image) {
   const std::string what = "writing PNG " + path;
   if (image.empty() || image.rgb.size() != static_cast<std::size_t>(image.width) * image.height * 3)
-    return make_error(Errc::kInvalidArgument, what + ": image " + std::to_string(image.width) +
-                                                  "x" + std::to_string(image.height) + " with " +
-                                                  std::to_string(image.rgb.size()) +
-                                                  " bytes is not a valid RGB image");
+    return Error(Errc::kInvalidArgument, what + ": image " + std::to_string(image.width) + "x" +
+                                             std::to_string(image.height) + " with " +
+                                             std::to_string(image.rgb.size()) +
+                                             " bytes is not a valid RGB image");
   // libpng's simplified API: no setjmp/longjmp in our code.
   png_image png{};
   png.version = PNG_IMAGE_VERSION;

@@ -47,9 +47,7 @@ const std::array<uint8_t, kSrgbTableSize + 1>& srgb_table() {
   return table;
 }
 
-Status invalid(const std::string& what) {
-  return make_error(Errc::kInvalidArgument, "render: " + what);
-}
+Status invalid(const std::string& what) { return Error(Errc::kInvalidArgument, "render: " + what); }
 
 Vec3 load3(const float* p) { return {p[0], p[1], p[2]}; }
 

@@ -59,8 +59,8 @@ Expected<pid_t> spawn(const std::vector<std::string>& argv, int in_fd, int out_f
   posix_spawn_file_actions_destroy(&actions);
   posix_spawnattr_destroy(&attr);
   if (rc == ENOENT || rc == EACCES || rc == ENOEXEC)
-    return make_error(Errc::kNotFound, "cannot run " + argv[0] + ": " + std::strerror(rc) +
-                                           " (is ffmpeg installed? Debian: apt install ffmpeg)");
+    return Error(Errc::kNotFound, "cannot run " + argv[0] + ": " + std::strerror(rc) +
+                                      " (is ffmpeg installed? Debian: apt install ffmpeg)");
   if (rc != 0) return errno_error("posix_spawnp", argv[0], rc);
   return pid;
 }
@@ -112,8 +112,8 @@ Expected<std::string> resolve_video_encoder(const std::string& ffmpeg, const std
   if (!pid) return pid.error();
   const int status = wait_for(*pid);
   if (!exited_ok(status))
-    return make_error(Errc::kNotFound,
-                      ffmpeg + " -encoders " + describe_exit(status) + ": is this ffmpeg?");
+    return Error(Errc::kNotFound,
+                 ffmpeg + " -encoders " + describe_exit(status) + ": is this ffmpeg?");
   // Lines look like " V....D libx264   libx264 H.264 / AVC ...": flags, then the name.
   std::istringstream lines(read_fd(out.get(), 1 << 20));
   std::vector<std::string> video;
@@ -128,10 +128,9 @@ Expected<std::string> resolve_video_encoder(const std::string& ffmpeg, const std
   if (codec == "auto") {
     if (has("libx264")) return std::string("libx264");
     if (has("mpeg4")) return std::string("mpeg4");
-    return make_error(Errc::kNotSupported, ffmpeg + " has neither libx264 nor mpeg4");
+    return Error(Errc::kNotSupported, ffmpeg + " has neither libx264 nor mpeg4");
   }
-  if (!has(codec))
-    return make_error(Errc::kNotSupported, ffmpeg + " has no video encoder " + codec);
+  if (!has(codec)) return Error(Errc::kNotSupported, ffmpeg + " has no video encoder " + codec);
   return codec;
 }
 
@@ -140,15 +139,15 @@ Expected<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path
   const std::string what = "video " + path;
   if (width <= 0 || height <= 0 || width % 2 != 0 || height % 2 != 0 || width > kMaxSize ||
       height > kMaxSize)
-    return make_error(Errc::kInvalidArgument,
-                      what + ": size " + std::to_string(width) + "x" + std::to_string(height) +
-                          " must be even (yuv420p) and within 2.." + std::to_string(kMaxSize));
+    return Error(Errc::kInvalidArgument,
+                 what + ": size " + std::to_string(width) + "x" + std::to_string(height) +
+                     " must be even (yuv420p) and within 2.." + std::to_string(kMaxSize));
   if (options.fps < 1 || options.fps > 240)
-    return make_error(Errc::kInvalidArgument, what + ": frame rate " + std::to_string(options.fps) +
-                                                  " out of range 1..240");
+    return Error(Errc::kInvalidArgument,
+                 what + ": frame rate " + std::to_string(options.fps) + " out of range 1..240");
   const std::filesystem::path target(path);
   if (target.filename().empty() || target.stem().empty())
-    return make_error(Errc::kInvalidArgument, what + ": the path names no file");
+    return Error(Errc::kInvalidArgument, what + ": the path names no file");
   if (!options.audio_path.empty() && ::access(options.audio_path.c_str(), R_OK) != 0)
     return errno_error("access", options.audio_path, errno).context(what + ": audio file");
   auto encoder = resolve_video_encoder(options.ffmpeg, options.codec);
@@ -215,13 +214,13 @@ Expected<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path
 }
 
 Status VideoWriter::write_frame(const Image& frame) {
-  if (done_) return make_error(Errc::kClosed, "video " + path_ + ": already finished or failed");
+  if (done_) return Error(Errc::kClosed, "video " + path_ + ": already finished or failed");
   if (frame.width != width_ || frame.height != height_ ||
       frame.rgb.size() != static_cast<std::size_t>(width_) * height_ * 3)
-    return make_error(Errc::kInvalidArgument,
-                      "video " + path_ + ": frame " + std::to_string(frame.width) + "x" +
-                          std::to_string(frame.height) + " does not match the video's " +
-                          std::to_string(width_) + "x" + std::to_string(height_));
+    return Error(Errc::kInvalidArgument,
+                 "video " + path_ + ": frame " + std::to_string(frame.width) + "x" +
+                     std::to_string(frame.height) + " does not match the video's " +
+                     std::to_string(width_) + "x" + std::to_string(height_));
   std::size_t done = 0;
   while (done < frame.rgb.size()) {
     const ssize_t n =
@@ -239,10 +238,10 @@ Status VideoWriter::write_frame(const Image& frame) {
 }
 
 Status VideoWriter::finish() {
-  if (done_) return make_error(Errc::kClosed, "video " + path_ + ": already finished or failed");
+  if (done_) return Error(Errc::kClosed, "video " + path_ + ": already finished or failed");
   if (frames_ == 0) {
     abandon();
-    return make_error(Errc::kInvalidArgument, "video " + path_ + ": no frames were written");
+    return Error(Errc::kInvalidArgument, "video " + path_ + ": no frames were written");
   }
   input_.reset();  // end of input: ffmpeg flushes and writes the index
   const int status = wait_for(pid_);
@@ -269,7 +268,7 @@ Error VideoWriter::ffmpeg_failed(const std::string& what) {
   std::string tail = stderr_.valid() ? read_fd(stderr_.get(), 2000) : std::string();
   std::string message = "video " + path_ + ": " + what + how;
   if (!tail.empty()) message += "; its stderr ends:\n" + tail;
-  return make_error(Errc::kIo, message);
+  return Error(Errc::kIo, message);
 }
 
 void VideoWriter::abandon() {

@@ -210,7 +210,7 @@ Status validate_phonemes(std::span<const Phoneme> phonemes) {
       std::ostringstream msg;
       msg << "animation: phoneme #" << i << " \"" << p.symbol << "\" [" << p.start_s << ", "
           << p.end_s << "] is out of order or not finite";
-      return make_error(Errc::kInvalidArgument, msg.str());
+      return Error(Errc::kInvalidArgument, msg.str());
     }
     prev_start = p.start_s;
   }
@@ -309,9 +309,9 @@ Expected<Animator> Animator::create(const facekit::FaceModel& model) {
   for (uint32_t s = 0; s < anim::kShapeCount; ++s) {
     auto idx = model.expression_index(names[s]);
     if (!idx.ok()) {
-      return make_error(Errc::kNotSupported,
-                        std::string("animation: the face model has no blendshape \"") + names[s] +
-                            "\" (" + model.dir() + ")");
+      return Error(Errc::kNotSupported,
+                   std::string("animation: the face model has no blendshape \"") + names[s] +
+                       "\" (" + model.dir() + ")");
     }
     sut.index_[s] = *idx;
   }
@@ -338,10 +338,10 @@ Expected<Animator> Animator::create(const facekit::FaceModel& model) {
   const float* close = &sut.expression_gap_[sut.index_[anim::kMouthClose] * 3];
   for (std::size_t i = 0; i < 3; ++i) {
     if (!(close[i] < -1.0f)) {
-      return make_error(Errc::kNotSupported,
-                        "animation: the model's mouthClose does not close the lips (inner-lip "
-                        "gap change " +
-                            std::to_string(close[i]) + " mm at weight 1)");
+      return Error(Errc::kNotSupported,
+                   "animation: the model's mouthClose does not close the lips (inner-lip "
+                   "gap change " +
+                       std::to_string(close[i]) + " mm at weight 1)");
     }
   }
   return sut;
@@ -369,10 +369,10 @@ Expected<Animation> Animator::animate(const Utterance& utterance, std::span<cons
                                       const SpeakerStyle& style, uint64_t seed) const {
   if (utterance.audio.frames() > 0 &&
       (utterance.audio.sample_rate != kSpeechSampleRate || utterance.audio.channels != 1)) {
-    return make_error(Errc::kInvalidArgument,
-                      "animation: audio must be 16 kHz mono, got " +
-                          std::to_string(utterance.audio.sample_rate) + " Hz, " +
-                          std::to_string(utterance.audio.channels) + " channels");
+    return Error(Errc::kInvalidArgument, "animation: audio must be 16 kHz mono, got " +
+                                             std::to_string(utterance.audio.sample_rate) + " Hz, " +
+                                             std::to_string(utterance.audio.channels) +
+                                             " channels");
   }
   return animate(utterance.phonemes, utterance.audio.samples, identity, style, seed);
 }
@@ -382,13 +382,13 @@ Expected<Animation> Animator::animate(std::span<const Phoneme> phonemes,
                                       const SpeakerStyle& style, uint64_t seed) const {
   using namespace anim;
   if (!identity.empty() && identity.size() != identity_count_) {
-    return make_error(Errc::kInvalidArgument,
-                      "animation: identity has " + std::to_string(identity.size()) +
-                          " coefficients, the model " + std::to_string(identity_count_));
+    return Error(Errc::kInvalidArgument,
+                 "animation: identity has " + std::to_string(identity.size()) +
+                     " coefficients, the model " + std::to_string(identity_count_));
   }
   for (float c : identity) {
     if (!std::isfinite(c)) {
-      return make_error(Errc::kInvalidArgument, "animation: identity coefficient not finite");
+      return Error(Errc::kInvalidArgument, "animation: identity coefficient not finite");
     }
   }
   MT_RETURN_IF_ERROR(style.validate());

@@ -51,7 +51,7 @@ Status SpeakerStyle::validate() const {
       std::ostringstream msg;
       msg << "speaker style: " << f.name << " = " << v << " is outside [" << f.lo << ", " << f.hi
           << "]";
-      return make_error(Errc::kInvalidArgument, msg.str());
+      return Error(Errc::kInvalidArgument, msg.str());
     }
   }
   return Status::Ok();

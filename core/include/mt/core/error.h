@@ -104,8 +104,6 @@ class [[nodiscard]] Status {
   std::optional<Error> error_;
 };
 
-inline Error make_error(Errc code, std::string message) { return Error(code, std::move(message)); }
-
 }  // namespace mt
 
 // Returns early from the enclosing function if `expr` (a Status) failed.
