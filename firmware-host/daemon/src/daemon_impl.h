@@ -93,7 +93,7 @@ struct Daemon::Impl {
   bool real_clock = true;
   DaemonOptions options;
   hal::AudioConfig audio_config;
-  int model_fps = 30;  // the model's (a reload may not change it, nor the rate)
+  int model_fps = 30;                     // the model's (a reload may not change it, nor the rate)
   MuteMode mute_mode = MuteMode::kClose;  // not reloadable: read without a lock
   std::unique_ptr<shm::Writer> writer;    // the inference thread publishes; created in create()
   std::string segment_name;
