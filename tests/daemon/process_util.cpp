@@ -1,6 +1,5 @@
 #include "process_util.h"
 
-#include <dirent.h>
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
@@ -12,40 +11,12 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "mt/shm/writer.h"
+#include "../support/subprocess.h"
+#include "../support/test_segments.h"
 
 extern "C" char** environ;
 
 namespace mt::daemon::testing {
-namespace {
-
-// Daemons killed by a test leave their segment and their lock file (mt/shm/writer.h, in the
-// lock directory): remove this process's at the end.
-class RemoveTestSegments : public ::testing::Environment {
- public:
-  void TearDown() override {
-    remove_mine("/dev/shm", [](const std::string& n) { ::shm_unlink(("/" + n).c_str()); });
-    const std::string locks = shm::default_lock_directory();
-    remove_mine(locks, [&](const std::string& n) { ::unlink((locks + "/" + n).c_str()); });
-  }
-
- private:
-  template <typename F>
-  static void remove_mine(const std::string& dir_path, F remove) {
-    const std::string mine = "-" + std::to_string(::getpid()) + "-";
-    DIR* dir = ::opendir(dir_path.c_str());
-    if (dir == nullptr) return;
-    while (dirent* e = ::readdir(dir)) {
-      const std::string n = e->d_name;
-      if (n.rfind("mt-test-daemon-", 0) == 0 && n.find(mine) != std::string::npos) remove(n);
-    }
-    ::closedir(dir);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kRemoveTestSegments =
-    ::testing::AddGlobalTestEnvironment(new RemoveTestSegments);
-
-}  // namespace
 
 std::string unique_segment(const std::string& tag) {
   static std::atomic<int> counter{0};
@@ -121,20 +92,11 @@ void Child::collect() {
   pollfd fds[2] = {{out_fd_, POLLIN, 0}, {err_fd_, POLLIN, 0}};
   int open_fds = 2;
   while (open_fds > 0) {
-    if (::poll(fds, 2, 100) <= 0) continue;
-    for (int i = 0; i < 2; ++i) {
-      if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP | POLLERR)) == 0) continue;
-      char buf[4096];
-      const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
-      if (n <= 0) {
-        ::close(fds[i].fd);
-        fds[i].fd = -1;
-        --open_fds;
-      } else {
-        std::lock_guard lock(mu_);
-        (i == 0 ? out_ : err_).append(buf, static_cast<std::size_t>(n));
-      }
-    }
+    mt::testing::read_pipes_once(fds, &open_fds, 100,
+                                 [&](int which, const char* data, std::size_t n) {
+                                   std::lock_guard lock(mu_);
+                                   (which == 0 ? out_ : err_).append(data, n);
+                                 });
   }
   done_ = true;
 }

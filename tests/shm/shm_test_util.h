@@ -2,7 +2,6 @@
 // every coordinate is derived from the frame number (so a reader can prove a copy is whole).
 #pragma once
 
-#include <dirent.h>
 #include <fcntl.h>
 #include <grp.h>
 #include <gtest/gtest.h>
@@ -21,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "../support/test_segments.h"
 #include "meshtalk/client.h"
 #include "mt/shm/writer.h"
 
@@ -51,33 +51,6 @@ inline WriterOptions grid_options(const std::string& name, uint32_t w = 8, uint3
   o.triangles = grid_triangles(w, h);
   return o;
 }
-
-// Writers remove their lock files on clean exit, not when killed (tests kill writers on
-// purpose); the suite removes this process's test segments and lock files at the end.
-class RemoveTestSegments : public ::testing::Environment {
- public:
-  void TearDown() override {
-    remove_mine("/dev/shm", [](const std::string& n) { ::shm_unlink(("/" + n).c_str()); });
-    const std::string locks = default_lock_directory();
-    remove_mine(locks, [&](const std::string& n) { ::unlink((locks + "/" + n).c_str()); });
-  }
-
- private:
-  template <typename F>
-  static void remove_mine(const std::string& dir_path, F remove) {
-    const std::string mine = "-" + std::to_string(::getpid()) + "-";
-    DIR* dir = ::opendir(dir_path.c_str());
-    if (dir == nullptr) return;
-    while (dirent* e = ::readdir(dir)) {
-      const std::string n = e->d_name;
-      if (n.rfind("mt-test-", 0) == 0 && n.find(mine) != std::string::npos) remove(n);
-    }
-    ::closedir(dir);
-  }
-};
-// One per test binary: each includes this header from one source file.
-[[maybe_unused]] static ::testing::Environment* const kRemoveTestSegments =
-    ::testing::AddGlobalTestEnvironment(new RemoveTestSegments);
 
 // Coordinate i of frame f: an integer below 2^24, so exact in float.
 inline float expected_coordinate(uint64_t frame, std::size_t i) {

@@ -1,4 +1,5 @@
 // mt::shm::Writer: creation, access, exclusivity, stale replacement, publishing.
+#include <dirent.h>
 #include <fcntl.h>
 #include <gmock/gmock.h>
 #include <grp.h>

@@ -17,6 +17,26 @@
 
 namespace mt::testing {
 
+// One poll (up to `poll_ms`) of a child's stdout and stderr pipes, fds[0] and fds[1]: what
+// arrived goes to `append(which, data, size)` (0 stdout, 1 stderr); a pipe at its end is
+// closed, its fd set to -1 (poll skips it) and *open_fds decremented.
+template <typename Append>
+void read_pipes_once(pollfd (&fds)[2], int* open_fds, int poll_ms, Append append) {
+  if (::poll(fds, 2, poll_ms) <= 0) return;
+  for (int i = 0; i < 2; ++i) {
+    if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP | POLLERR)) == 0) continue;
+    char buf[4096];
+    const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
+    if (n <= 0) {
+      ::close(fds[i].fd);
+      fds[i].fd = -1;
+      --*open_fds;
+    } else {
+      append(i, buf, static_cast<std::size_t>(n));
+    }
+  }
+}
+
 struct Outcome {
   int exit_code = -1;  // 128 + signal when killed
   std::string out, err;
@@ -57,19 +77,9 @@ inline Outcome run_program(const std::string& binary, const std::vector<std::str
       ::kill(pid, SIGINT);
       interrupt_at = INT64_MAX;
     }
-    if (::poll(fds, 2, 10) <= 0) continue;
-    for (int i = 0; i < 2; ++i) {
-      if (fds[i].fd < 0 || (fds[i].revents & (POLLIN | POLLHUP)) == 0) continue;
-      char buf[4096];
-      const ssize_t n = ::read(fds[i].fd, buf, sizeof buf);
-      if (n <= 0) {
-        ::close(fds[i].fd);
-        fds[i].fd = -1;
-        --open_fds;
-      } else {
-        (i == 0 ? r.out : r.err).append(buf, static_cast<std::size_t>(n));
-      }
-    }
+    read_pipes_once(fds, &open_fds, 10, [&](int which, const char* data, std::size_t n) {
+      (which == 0 ? r.out : r.err).append(data, n);
+    });
   }
   if (open_fds > 0) ::kill(pid, SIGKILL);
   for (auto& f : fds)
