@@ -3,6 +3,7 @@
 #   meshtalk-client       libmeshtalk-client, the public C reader API (shared library, installed)
 #   meshtalk              the command-line tool (cli/): watch, record, bench, ...
 #   mt::hostcommon        what the tool and the daemon share (common/): audio source specs
+#   mt::talker_source     the synthetic talker as a source spec (common/), the tool's only
 #   meshtalkd, mt::daemon the on-device daemon (daemon/) and its systemd unit (systemd/)
 # Install rules: cmake/MtInstall.cmake.
 
@@ -50,7 +51,7 @@ add_executable(meshtalk
 target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
                       mt::sim mt::hal_alsa mt::facekit mt::render mt::talker
                       mt::runtime mt::metrics mt::mel nlohmann_json::nlohmann_json
-                      mt::hostcommon mt::align mt::build_flags)
+                      mt::hostcommon mt::talker_source mt::align mt::build_flags)
 set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 # GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
 # vectors (std::construct_at of VectorT); it is not in our code.

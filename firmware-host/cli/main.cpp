@@ -7,6 +7,7 @@
 
 #include "args.h"
 #include "commands.h"
+#include "mt/hostcommon/talker_source.h"
 
 namespace {
 
@@ -42,6 +43,7 @@ void print_help(std::ostream& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  mt::hostcommon::register_talker_source();  // sim:talker:SEED, for feed (the lab's source)
   const std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty()) {
     print_help(std::cerr);

@@ -1,10 +1,17 @@
-# mt::hostcommon: what the host programs share (the `meshtalk` tool and `meshtalkd`): turning an
-# audio source description (alsa:NAME, sim:FILE.wav, sim:talker:SEED, sim:tone:HZ, ...) into an
-# AudioSource, and the synthetic talker as a microphone signal.
-add_library(mt_hostcommon STATIC
-  src/audio_spec.cpp
-  src/talker_audio.cpp)
+# firmware-host/common/: what the host programs share.
+#   mt::hostcommon    device side, linked by meshtalkd and the tool: turning an audio source
+#                     description (alsa:NAME, sim:FILE.wav, sim:tone:HZ, ...) into an
+#                     AudioSource, with the sources a program registers besides
+#   mt::talker_source lab side: the synthetic talker as a microphone signal and its spec,
+#                     sim:talker:SEED, which the tool and the tests register (not meshtalkd:
+#                     it brings the speech engines, mt::talker)
+add_library(mt_hostcommon STATIC src/audio_spec.cpp)
 add_library(mt::hostcommon ALIAS mt_hostcommon)
 target_include_directories(mt_hostcommon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_hostcommon PUBLIC mt::hal mt::sim mt::talker mt::core
+target_link_libraries(mt_hostcommon PUBLIC mt::hal mt::sim mt::core
                       PRIVATE mt::hal_alsa mt::build_flags)
+
+add_library(mt_talker_source STATIC src/talker_source.cpp src/talker_audio.cpp)
+add_library(mt::talker_source ALIAS mt_talker_source)
+target_link_libraries(mt_talker_source PUBLIC mt::hostcommon mt::talker mt::sim
+                      PRIVATE mt::build_flags)

@@ -29,7 +29,7 @@ target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}
 
 mt_add_gtest(daemon_integration_test
   SOURCES daemon_integration_test.cpp daemon_test_util.cpp process_util.cpp
-  LIBS mt::daemon mt::sim mt::hostcommon mt::talker mt::facekit mt::metrics mt::runtime
+  LIBS mt::daemon mt::sim mt::talker_source mt::talker mt::facekit mt::metrics mt::runtime
        Meshtalk::client
   LABELS integration
   FIXTURES test_models

@@ -356,10 +356,12 @@ TEST(Meshtalkd, WithASimulatedChipSigusr1FlipsMuteAndSigusr2TheWearSensor) {
   EXPECT_THAT(sut->out(), HasSubstr("\"led\":false"));
 }
 
-TEST(Meshtalkd, AFiniteTalkerSourceEndsTheDaemonWithExitZero) {
-  const std::string shm = testing::unique_segment("talker");
-  auto sut = Child::spawn(kDaemon, {"--audio", "sim:talker:3:1", "--model", testing::kFloatModel,
-                                    "--shm", shm, "--json-status"});
+TEST(Meshtalkd, AFiniteFileSourceEndsTheDaemonWithExitZero) {
+  const std::string shm = testing::unique_segment("file");
+  // 1.4 s of a real voice (alsa-utils, which scripts/setup.sh installs).
+  auto sut =
+      Child::spawn(kDaemon, {"--audio", "sim:/usr/share/sounds/alsa/Front_Center.wav", "--model",
+                             testing::kFloatModel, "--shm", shm, "--json-status"});
   ASSERT_TRUE(sut);
 
   EXPECT_EQ(sut->wait(60s), 0) << sut->err();

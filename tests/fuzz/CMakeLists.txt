@@ -26,13 +26,14 @@ mt_add_fuzzer(obj SOURCES fuzz_obj.cpp fuzz_util.cpp LIBS mt::facekit)
 target_include_directories(fuzz_obj PRIVATE ${PROJECT_SOURCE_DIR}/sim/facekit/src)
 mt_add_fuzzer(template SOURCES fuzz_template.cpp fuzz_util.cpp LIBS mt::facekit)
 mt_add_fuzzer(client SOURCES fuzz_client.cpp LIBS Meshtalk::client)
-# audio_spec.cpp without mt::hostcommon: that library brings the speech engines (mt::talker) for
-# sim:talker:SEED, whose synthesis is no parser. fuzz_talker_stub.cpp stands in for
+# audio_spec.cpp with the talker's spec (talker_source.cpp) registered, but without the speech
+# engines (mt::talker), whose synthesis is no parser: fuzz_talker_stub.cpp stands in for
 # make_talker_audio() (refusing), so the spec's own parsing, the talker's arguments included,
 # is what runs.
 mt_add_fuzzer(audio_spec
   SOURCES fuzz_audio_spec.cpp fuzz_talker_stub.cpp
           ${PROJECT_SOURCE_DIR}/firmware-host/common/src/audio_spec.cpp
+          ${PROJECT_SOURCE_DIR}/firmware-host/common/src/talker_source.cpp
   LIBS mt::sim mt::hal_alsa mt::hal mt::core)
 target_include_directories(fuzz_audio_spec PRIVATE ${PROJECT_SOURCE_DIR}/firmware-host/common/include
                            ${PROJECT_SOURCE_DIR}/sim/talker/include)

@@ -1,4 +1,5 @@
-// The --audio spec (firmware-host/common/src/audio_spec.cpp): input is "SPEC\nFAULTS" (the
+// The --audio spec (firmware-host/common/src/audio_spec.cpp, with the talker's spec of
+// talker_source.cpp registered as the tool does): input is "SPEC\nFAULTS" (the
 // source description and the fault script of AudioSpecOptions). make_audio_source() builds
 // the source or refuses with a message; nothing is opened (alsa:NAME is only constructed).
 // Specs that name a file (sim:PATH) are left out: the fuzzer would read whatever files its
@@ -8,8 +9,11 @@
 #include <string>
 
 #include "mt/hostcommon/audio_spec.h"
+#include "mt/hostcommon/talker_source.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
+  static const bool registered = (mt::hostcommon::register_talker_source(), true);
+  (void)registered;
   const std::string input(reinterpret_cast<const char*>(data), size);
   const auto nl = input.find('\n');
   const std::string spec = input.substr(0, nl);

@@ -1,5 +1,6 @@
 // Stands in for mt::hostcommon::make_talker_audio() (talker_audio.cpp) in fuzz_audio_spec: the
-// spec's parsing runs up to the synthesis, which refuses as a talker without voices would.
+// talker spec's parsing (talker_source.cpp) runs up to the synthesis, which refuses as a talker
+// without voices would.
 #include "mt/hostcommon/talker_audio.h"
 
 namespace mt::hostcommon {

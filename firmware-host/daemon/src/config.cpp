@@ -29,8 +29,8 @@ std::vector<ConfigKey> build_keys() {
   std::vector<ConfigKey> k;
   // [audio]
   k.push_back(key("audio", "source", "--audio", "SPEC",
-                  "microphone: alsa:PCM_NAME, sim:FILE.wav, sim:talker:SEED[:N], sim:tone:HZ, "
-                  "sim:babble:SEED, sim:noise:SEED, sim:silence (required)",
+                  "microphone: alsa:PCM_NAME, sim:FILE.wav, sim:tone:HZ, sim:babble:SEED, "
+                  "sim:noise:SEED, sim:silence (required)",
                   &Config::audio_source));
   // At least 5 ms: the Animator interpolates capture times from its last 64 blocks, which must
   // span its look-ahead (125 ms).

@@ -4,9 +4,9 @@
 //                          wait_for_device (a headset's microphone may come and go)
 //   sim:FILE.wav           the simulated microphone replaying a file at real-time pace
 //   sim:tone:440 | sim:babble:SEED | sim:noise:SEED | sim:silence   synthetic signals
-//   sim:talker:SEED[:N]    the synthetic talker saying N (default 4) held-out sentences with a
-//                          held-out voice (talker_audio.h), replayed like a file
-// with an optional fault script wrapped around it (sim/fault_injecting_source.h).
+// with an optional fault script wrapped around it (sim/fault_injecting_source.h), and the
+// sources a program registers besides (register_audio_source): the lab's programs add the
+// synthetic talker, sim:talker:SEED[:N] (talker_source.h); meshtalkd does not link it.
 //
 // Threads: any thread; the source returned is closed and belongs to the caller.
 #pragma once
@@ -27,10 +27,21 @@ struct AudioSpecOptions {
   Clock* clock = nullptr;   // sim: the clock that paces it (nullptr: real time)
 };
 
-// kInvalidArgument naming the spec when it has no known prefix, a bad talker seed or a bad
-// fault script; the sim file's own errors (kNotFound, kBadFormat) name the file; the talker's
-// (kNotFound: no espeak-ng data or word list) name what is missing.
+// kInvalidArgument naming the spec when it has no known prefix or a bad fault script (a
+// sim:talker: spec in a program without the talker says so); the sim file's own errors
+// (kNotFound, kBadFormat) name the file; a registered source's errors are its own.
 Expected<std::unique_ptr<hal::AudioSource>> make_audio_source(const std::string& spec,
                                                               const AudioSpecOptions& options);
+
+// Makes the source of a spec that begins with a registered prefix (the whole spec is passed).
+using AudioSourceMaker = Expected<std::unique_ptr<hal::AudioSource>> (*)(
+    const std::string& spec, const AudioSpecOptions& options);
+
+// Adds a source for the specs that begin with `prefix` ("sim:talker:"), tried before the
+// built-in ones; `usage` ("sim:talker:SEED[:SENTENCES]") joins the list an unknown spec's error
+// gives. Registering a prefix again replaces it. Call from main() or a test's set-up, before
+// any thread calls make_audio_source().
+void register_audio_source(const std::string& prefix, const std::string& usage,
+                           AudioSourceMaker make);
 
 }  // namespace mt::hostcommon

@@ -32,8 +32,7 @@ const char* mute_mode_name(MuteMode mode);
 
 struct Config {
   // [audio]
-  std::string
-      audio_source;  // required: alsa:PCM | sim:FILE.wav | sim:talker:SEED | sim:tone:HZ ...
+  std::string audio_source;  // required: alsa:PCM | sim:FILE.wav | sim:tone:HZ ...
   int period_ms = 10;
   int periods = 4;
   std::string alsa_config;
