@@ -31,10 +31,10 @@ inline const facekit::FaceModel* face_model() {
   return model.get();
 }
 
-inline const Animator* animator() {
-  static const std::optional<Animator> sut = []() -> std::optional<Animator> {
+inline const Puppeteer* animator() {
+  static const std::optional<Puppeteer> sut = []() -> std::optional<Puppeteer> {
     if (face_model() == nullptr) return std::nullopt;
-    auto a = Animator::create(*face_model());
+    auto a = Puppeteer::create(*face_model());
     if (!a.ok()) return std::nullopt;
     return std::move(a).value();
   }();

@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", face.error().to_string().c_str());
     return 1;
   }
-  auto animator = Animator::create(*face);
+  auto animator = Puppeteer::create(*face);
   if (!animator.ok()) {
     std::fprintf(stderr, "%s\n", animator.error().to_string().c_str());
     return 1;

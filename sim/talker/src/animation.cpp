@@ -298,10 +298,10 @@ std::vector<float> loudness_envelope(std::span<const float> audio, uint32_t fram
 }
 
 // ------------------------------------------------------------------------------------------
-// Animator.
+// Puppeteer.
 
-Expected<Animator> Animator::create(const facekit::FaceModel& model) {
-  Animator sut;
+Expected<Puppeteer> Puppeteer::create(const facekit::FaceModel& model) {
+  Puppeteer sut;
   sut.names_ = model.expression_names();
   sut.identity_count_ = model.identity_count();
   const auto& names = anim::shape_names();
@@ -347,7 +347,7 @@ Expected<Animator> Animator::create(const facekit::FaceModel& model) {
   return sut;
 }
 
-std::array<float, 3> Animator::identity_gaps(std::span<const float> identity) const {
+std::array<float, 3> Puppeteer::identity_gaps(std::span<const float> identity) const {
   std::array<double, 3> g = {neutral_gap_[0], neutral_gap_[1], neutral_gap_[2]};
   for (std::size_t k = 0; k < identity.size() && k < identity_count_; ++k) {
     for (std::size_t i = 0; i < 3; ++i) g[i] += double{identity[k]} * identity_gap_[k * 3 + i];
@@ -355,8 +355,8 @@ std::array<float, 3> Animator::identity_gaps(std::span<const float> identity) co
   return {static_cast<float>(g[0]), static_cast<float>(g[1]), static_cast<float>(g[2])};
 }
 
-std::array<float, 3> Animator::lip_gaps(std::span<const float> identity,
-                                        std::span<const float> weights) const {
+std::array<float, 3> Puppeteer::lip_gaps(std::span<const float> identity,
+                                         std::span<const float> weights) const {
   std::array<float, 3> g = identity_gaps(identity);
   for (std::size_t j = 0; j < weights.size() && j < names_.size(); ++j) {
     if (weights[j] == 0.0f) continue;
@@ -365,8 +365,8 @@ std::array<float, 3> Animator::lip_gaps(std::span<const float> identity,
   return g;
 }
 
-Expected<Animation> Animator::animate(const Utterance& utterance, std::span<const float> identity,
-                                      const SpeakerStyle& style, uint64_t seed) const {
+Expected<Animation> Puppeteer::animate(const Utterance& utterance, std::span<const float> identity,
+                                       const SpeakerStyle& style, uint64_t seed) const {
   if (utterance.audio.frames() > 0 &&
       (utterance.audio.sample_rate != kSpeechSampleRate || utterance.audio.channels != 1)) {
     return Error(Errc::kInvalidArgument, "animation: audio must be 16 kHz mono, got " +
@@ -377,9 +377,10 @@ Expected<Animation> Animator::animate(const Utterance& utterance, std::span<cons
   return animate(utterance.phonemes, utterance.audio.samples, identity, style, seed);
 }
 
-Expected<Animation> Animator::animate(std::span<const Phoneme> phonemes,
-                                      std::span<const float> audio, std::span<const float> identity,
-                                      const SpeakerStyle& style, uint64_t seed) const {
+Expected<Animation> Puppeteer::animate(std::span<const Phoneme> phonemes,
+                                       std::span<const float> audio,
+                                       std::span<const float> identity, const SpeakerStyle& style,
+                                       uint64_t seed) const {
   using namespace anim;
   if (!identity.empty() && identity.size() != identity_count_) {
     return Error(Errc::kInvalidArgument,

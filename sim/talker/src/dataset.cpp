@@ -156,7 +156,7 @@ Expected<DatasetSummary> generate_dataset(const DatasetOptions& o,
   if (!model.ok()) return model.error();
   auto masks = facekit::compute_region_masks(*model);
   if (!masks.ok()) return masks.error();
-  auto animator = Animator::create(*model);
+  auto animator = Puppeteer::create(*model);
   if (!animator.ok()) return animator.error();
   auto words = WordList::load();
   if (!words.ok()) return words.error();

@@ -34,7 +34,7 @@
 //      with the other weights fixed the mouthClose weight that brings the widest of the
 //      three gaps to kClosedLipGapMm is a closed-form solution; the closure parameter
 //      (sharpened) blends from no mouthClose to that solution. The model's landmark rows
-//      are all it needs (Animator::create() keeps them: 100 + 53 gap vectors, 3 floats
+//      are all it needs (Puppeteer::create() keeps them: 100 + 53 gap vectors, 3 floats
 //      each), so per identity "calibration" costs 300 multiply-adds.
 //   4. A guard keeps every gap ≥ kMinLipGapMm (lips never pass through each other by more
 //      than that): it takes back mouthClose, then the shapes that close the gap, and opens
@@ -153,14 +153,15 @@ struct Animation {
   }
 };
 
-// Turns utterances into blendshape weights for one face model. Immutable after create();
-// animate() may run on any number of threads at once. Keeps only small copies of the model's
-// data (names, landmark rows), not a reference: the model may be destroyed afterwards.
-class Animator {
+// Turns utterances into blendshape weights for one face model: the synthetic world's ground
+// truth (the runtime's inference::Animator is the model's streaming output). Immutable after
+// create(); animate() may run on any number of threads at once. Keeps only small copies of the
+// model's data (names, landmark rows), not a reference: the model may be destroyed afterwards.
+class Puppeteer {
  public:
   // kNotSupported naming the blendshape when the model lacks one the animation drives
   // (jawOpen, mouthClose, eyeBlink_L, ... : the ARKit names of expressions.txt).
-  static Expected<Animator> create(const facekit::FaceModel& model);
+  static Expected<Puppeteer> create(const facekit::FaceModel& model);
 
   // Weights for `utterance` (16 kHz mono audio and its phonemes), for the person with
   // `identity` (identity_count() coefficients, or empty for the mean face) and `style`,
@@ -186,7 +187,7 @@ class Animator {
   const std::vector<std::string>& channel_names() const { return names_; }
 
  private:
-  Animator() = default;
+  Puppeteer() = default;
   // Identity part of the three gaps: neutral + Σ c_k · identity gap_k.
   std::array<float, 3> identity_gaps(std::span<const float> identity) const;
 
