@@ -90,6 +90,16 @@ log::Level level_of(const std::string& name) {
   return l;
 }
 
+// What the daemon opens its source with: the model's rate, mono, the configured periods.
+hal::AudioConfig audio_config_for(const Config& c, const inference::ModelMeta& meta) {
+  hal::AudioConfig ac;
+  ac.sample_rate = meta.sample_rate;
+  ac.channels = 1;
+  ac.period_ns = static_cast<int64_t>(c.period_ms) * kNsPerMs;
+  ac.periods = c.periods;
+  return ac;
+}
+
 }  // namespace
 
 const char* daemon_state_name(DaemonState s) {
@@ -163,12 +173,7 @@ Expected<std::string> check_everything(const Config& c) {
   // format can refuse (a tone above the Nyquist frequency) is found now; an ALSA PCM is not
   // opened, as a running daemon may hold it.
   if (c.audio_source.rfind("alsa:", 0) != 0) {
-    hal::AudioConfig ac;
-    ac.sample_rate = assets->model->meta().sample_rate;
-    ac.channels = 1;
-    ac.period_ns = static_cast<int64_t>(c.period_ms) * kNsPerMs;
-    ac.periods = c.periods;
-    if (Status s = devices->audio->open(ac); !s.ok()) {
+    if (Status s = devices->audio->open(audio_config_for(c, assets->model->meta())); !s.ok()) {
       Error e = s.error();
       return e.context("audio.source");
     }
@@ -288,11 +293,8 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   log::set_level(level_of(c.log_level));
 
   d.mute_mode = c.mute_mode;
-  d.audio_config.sample_rate = meta.sample_rate;
+  d.audio_config = audio_config_for(c, meta);
   d.model_fps = meta.fps;
-  d.audio_config.channels = 1;
-  d.audio_config.period_ns = static_cast<int64_t>(c.period_ms) * kNsPerMs;
-  d.audio_config.periods = c.periods;
   MT_RETURN_IF_ERROR(hal::validate(d.audio_config));
 
   // The segment first: a second daemon on the same name stops here, before touching anything.
