@@ -2,7 +2,8 @@
 #   mt::shm               the writer (C++), used by meshtalkd and the tools
 #   meshtalk-client       libmeshtalk-client, the public C reader API (shared library, installed)
 #   meshtalk              the command-line tool (cli/): watch, record, bench, ...
-#   mt::hostcommon        what the tool and the daemon share (common/): audio source specs
+#   mt::hostcommon        what the tool and the daemon share (common/): audio source and GPIO
+#                         chip specs
 #   mt::talker_source     the synthetic talker as a source spec (common/), the tool's only
 #   meshtalkd, mt::daemon the on-device daemon (daemon/) and its systemd unit (systemd/)
 # Install rules: cmake/MtInstall.cmake.

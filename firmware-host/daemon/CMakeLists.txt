@@ -22,11 +22,11 @@ add_library(mt::daemon ALIAS mt_daemon)
 target_include_directories(mt_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_daemon
   PUBLIC mt::daemon_config mt::runtime mt::shm mt::hal mt::core
-  PRIVATE mt::hostcommon mt::sim mt::hal_gpiod mt::facekit PkgConfig::SYSTEMD Threads::Threads
+  PRIVATE mt::hostcommon mt::facekit PkgConfig::SYSTEMD Threads::Threads
           mt::build_flags)
 
 add_executable(meshtalkd main.cpp)
-target_link_libraries(meshtalkd PRIVATE mt::daemon mt::sim mt::core mt::build_flags)
+target_link_libraries(meshtalkd PRIVATE mt::daemon mt::hostcommon mt::sim mt::core mt::build_flags)
 set_target_properties(meshtalkd PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 # Installed with `cmake --install` (component meshtalkd): the daemon, its systemd unit, the

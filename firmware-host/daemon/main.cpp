@@ -13,6 +13,7 @@
 #include "mt/core/log.h"
 #include "mt/daemon/config.h"
 #include "mt/daemon/daemon.h"
+#include "mt/hostcommon/gpio_spec.h"
 #include "mt/sim/sim_gpio.h"
 #include "mt/sim/sim_gpio_backdoor.h"
 
@@ -28,6 +29,7 @@ int fail(const std::string& message, int code = 1) {
 int main(int argc, char** argv) {
   using namespace mt;
   using namespace mt::daemon;
+  hostcommon::register_sim_gpio();  // --gpio sim: the simulated chip, driven by SIGUSR1/2 below
   const std::vector<std::string> args(argv + 1, argv + argc);
   auto cl = parse_command_line(args);
   if (!cl.ok()) return fail(cl.error().message(), 2);

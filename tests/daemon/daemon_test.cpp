@@ -7,6 +7,7 @@
 
 #include "daemon_test_util.h"
 #include "mt/facekit/mesh_io.h"
+#include "mt/hostcommon/gpio_spec.h"
 #include "mt/inference/animator.h"
 
 namespace mt::daemon {
@@ -195,6 +196,7 @@ TEST(DaemonAssets, CheckEverythingSummarisesAGoodConfiguration) {
   Config c = testing::base_config("check");
   c.audio_source = "sim:tone:300";
   c.gpio = "sim";
+  hostcommon::register_sim_gpio();  // as meshtalkd's main() does
 
   auto sut = check_everything(c);
 

@@ -21,9 +21,8 @@
 #include "mt/core/json.h"
 #include "mt/core/log.h"
 #include "mt/daemon/notify.h"
-#include "mt/hal/gpiod_gpio.h"
 #include "mt/hostcommon/audio_spec.h"
-#include "mt/sim/sim_gpio.h"
+#include "mt/hostcommon/gpio_spec.h"
 
 namespace mt::daemon {
 namespace {
@@ -146,20 +145,11 @@ Expected<Devices> make_devices(const Config& c, Clock* clock) {
       {.loop = c.loop, .faults = c.faults, .alsa_config = c.alsa_config, .clock = clock});
   if (!audio.ok()) return audio.error().context("audio.source");
   d.audio = std::move(*audio);
-  if (c.gpio == "sim") {
-    sim::SimGpioChip::Options o;
-    o.name = "meshtalkd-sim";
-    o.num_lines =
-        static_cast<unsigned>(std::max({8, c.mute_line + 1, c.wear_line + 1, c.led_line + 1}));
-    o.idle_wait = sim::SimGpioChip::IdleWait::kBlock;
-    auto chip = sim::SimGpioChip::create(o);
-    if (!chip.ok()) return chip.error().context("gpio.chip");
-    d.gpio = std::move(*chip);
-  } else if (c.gpio.rfind("gpiod:", 0) == 0) {
-    auto chip = hal::GpiodChip::open(c.gpio.substr(6));
-    if (!chip.ok()) return chip.error().context("gpio.chip");
-    d.gpio = std::move(*chip);
-  }
+  auto gpio = hostcommon::make_gpio_chip(
+      c.gpio, {.min_lines = static_cast<unsigned>(
+                   std::max({8, c.mute_line + 1, c.wear_line + 1, c.led_line + 1}))});
+  if (!gpio.ok()) return gpio.error().context("gpio.chip");
+  d.gpio = std::move(*gpio);
   return d;
 }
 

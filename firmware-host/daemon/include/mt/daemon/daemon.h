@@ -87,9 +87,9 @@ struct Devices {
 };
 
 // The devices a Config names: hostcommon::make_audio_source(audio.source with loop, faults and
-// alsa_config, on `clock`), and for gpio.chip "gpiod:CHIP" hal::GpiodChip::open(CHIP), "sim" a
-// sim::SimGpioChip (MonotonicClock, IdleWait::kBlock, enough lines for the configured
-// offsets), "none" no chip. Errors name the source or the chip.
+// alsa_config, on `clock`) and hostcommon::make_gpio_chip(gpio.chip, with enough lines for the
+// configured offsets): "gpiod:CHIP", "none", or what the program registered ("sim": meshtalkd
+// registers hostcommon::register_sim_gpio()). Errors name the source or the chip.
 Expected<Devices> make_devices(const Config& config, Clock* clock = nullptr);
 
 // --check-config: everything short of running: validate(), load_assets() (model loads,
