@@ -65,6 +65,16 @@ Row config_row(std::string name, const std::string& extra, std::string message) 
           std::move(message)};
 }
 
+// meshtalkd --check-config --config {dir}/c.toml, with `files` as they are (no model path).
+Row config_file_row(std::string name, std::vector<File> files, std::string message) {
+  return {std::move(name),
+          Tool::kMeshtalkd,
+          {"--config", "{dir}/c.toml", "--check-config"},
+          std::move(files),
+          1,
+          std::move(message)};
+}
+
 // meshtalkd --check-config on a silent source with the test model, plus `args`.
 Row check_row(std::string name, std::vector<std::string> args, std::vector<File> files,
               std::string message, int exit_code = 1) {
@@ -123,30 +133,12 @@ const std::vector<Row>& rows() {
       config_row("ConfigSegmentNameTooLong", "[shm]\nname = \"/" + std::string(300, 'a') + "\"\n",
                  "shm.name"),
       config_row("ConfigSectionIsAKey", "audio = 3\n", "model.audio: unknown key"),
-      {"ConfigBinaryGarbage",
-       Tool::kMeshtalkd,
-       {"--config", "{dir}/c.toml", "--check-config"},
-       {{"c.toml", "<garbage>"}},
-       1,
-       "c.toml:"},
-      {"ConfigIsADirectory",
-       Tool::kMeshtalkd,
-       {"--config", "{dir}/c.toml", "--check-config"},
-       {{"c.toml", "<dir>"}},
-       1,
-       "c.toml is a directory"},
-      {"ConfigIsAFifo",
-       Tool::kMeshtalkd,
-       {"--config", "{dir}/c.toml", "--check-config"},
-       {{"c.toml", "<fifo>"}},
-       1,
-       "c.toml is not a regular file"},
-      {"ConfigMissing",
-       Tool::kMeshtalkd,
-       {"--config", "{dir}/none.toml", "--check-config"},
-       {},
-       1,
-       "none.toml does not exist"},
+      config_file_row("ConfigBinaryGarbage", {{"c.toml", "<garbage>"}}, "c.toml:1:"),
+      config_file_row("ConfigIsADirectory", {{"c.toml", "<dir>"}},
+                      "configuration file {dir}/c.toml is a directory"),
+      config_file_row("ConfigIsAFifo", {{"c.toml", "<fifo>"}},
+                      "configuration file {dir}/c.toml is not a regular file"),
+      config_file_row("ConfigMissing", {}, "configuration file {dir}/c.toml does not exist"),
 
       // ---- flags ----
       {"FlagUnknown", Tool::kMeshtalkd, {"--frobnicate"}, {}, 2, "--frobnicate"},
