@@ -43,16 +43,20 @@ target_include_directories(mt_model_meta PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(mt_model_meta PUBLIC mt::mel mt::core
                       PRIVATE nlohmann_json::nlohmann_json mt::build_flags)
 
-# mt::runtime: the one target that includes libtorch (src/torch_model.cpp and
-# src/animator.cpp; each compiles slowly, keep them few). Model loading with the quantized
-# engine choice, meta.json validation, the whole-sequence path and the streaming Animator.
+# mt::runtime: the one target that includes libtorch (src/torch_*.cpp, one job each, see
+# src/torch_module.h; each compiles slowly, keep them few). Model loading with the quantized
+# engine choice, the per-frame steps (src/steps.h: TorchScript or native, chosen at load), the
+# whole-sequence path, and the streaming Animator (src/animator.cpp, without libtorch).
 find_package(Torch REQUIRED)
 # libtorch's headers are not warning-clean under -Wall -Wextra -Werror: mark them system.
 get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
 set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
 add_library(mt_runtime STATIC
   src/gumbel.cpp
-  src/torch_model.cpp
+  src/torch_load.cpp
+  src/torch_weights.cpp
+  src/torch_steps.cpp
+  src/torch_sequence.cpp
   src/animator.cpp)
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,42 +1,34 @@
-// The streaming Animator (libtorch). Contract: include/mt/inference/animator.h.
+// The streaming Animator: the streaming mel and the three per-frame steps (steps.h), no
+// libtorch. Contract: include/mt/inference/animator.h.
 #include "mt/inference/animator.h"
 
+#include <algorithm>
 #include <cmath>
-#include <cstring>
+#include <memory>
+#include <vector>
 
 #include "mt/core/clock.h"
 #include "mt/inference/gumbel.h"
-#include "torch_model.h"
+#include "steps.h"
 
 namespace mt::inference {
 
 struct Animator::State {
   explicit State(StreamingMel m) : mel(std::move(m)) {}
   StreamingMel mel;
-  torch::Tensor audio, context, decoder, template_code;
-  torch::Tensor audio_initial, context_initial, decoder_initial;
-  std::vector<float> gumbel;     // H×C
-  std::vector<float> silence;    // n_mels × ln(log_offset)
-  std::vector<float> positions;  // V×3 of the last frame
-  std::vector<int64_t> codes;    // H of the last frame
-  // The native context step (Model::native_context()) and its buffers.
-  std::unique_ptr<ContextHeads> heads;
-  std::unique_ptr<NativeContextScratch> scratch;
-  // The native decoder step (Model::native_decoder()).
-  std::unique_ptr<NativeDecoder> decoder_native;
-  // The native audio step (Model::native_audio()): its state and this frame's code.
-  std::unique_ptr<NativeAudio> audio_native;
-  std::vector<float> audio_state, audio_state_initial, audio_code;
+  std::unique_ptr<AudioStep> audio;
+  std::unique_ptr<ContextStep> context;  // null for the regression baseline
+  std::unique_ptr<DecoderStep> decoder;
+  std::vector<float> silence;     // n_mels × ln(log_offset)
+  std::vector<float> audio_code;  // A of the frame due
+  std::vector<float> gumbel;      // H×C
+  std::vector<int64_t> codes;     // H of the last frame (empty for the baseline)
+  std::vector<float> positions;   // V×3 of the last frame
 };
 
 namespace {
 
 constexpr int kWarmupFrames = 4;  // TorchScript's profiling executor optimises after a few runs
-
-Expected<torch::Tensor> tensor_of(Expected<c10::IValue> v) {
-  if (!v) return v.error();
-  return v->toTensor();
-}
 
 }  // namespace
 
@@ -54,47 +46,24 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   a->options_ = options;
   a->state_ = std::make_unique<State>(std::move(*mel));
   State& s = *a->state_;
-  const Model::Impl& impl = a->model_->impl();
+  const Model& m = *a->model_;
   s.silence.assign(static_cast<size_t>(meta.mel.n_mels),
                    static_cast<float>(std::log(meta.mel.log_offset)));
-
-  auto audio0 = tensor_of(impl.call(impl.audio_initial_state, "audio_initial_state", {}));
-  if (!audio0) return audio0.error();
-  auto dec0 = tensor_of(impl.call(impl.decoder_initial_state, "decoder_initial_state", {}));
-  if (!dec0) return dec0.error();
-  s.audio_initial = *audio0;
-  s.decoder_initial = *dec0;
-  if (impl.native_audio) {
-    const AudioWeights& w = *impl.native_audio;
-    if (audio0->numel() != w.state_size())
-      return Error(Errc::kCorrupt, a->model_->path() + ": audio state of " +
-                                            std::to_string(audio0->numel()) +
-                                            " values, the encoder's layers need " +
-                                            std::to_string(w.state_size()));
-    s.audio_native = std::make_unique<NativeAudio>(impl.native_audio);
-    s.audio_state_initial = s.audio_native->initial_state(s.silence, w.window);
-    s.audio_code.resize(static_cast<size_t>(w.code_size()));
-  }
+  s.audio_code.assign(static_cast<size_t>(meta.code_size), 0.0f);
+  s.positions.assign(static_cast<size_t>(meta.vertex_count) * 3, 0.0f);
+  auto audio = m.new_audio_step();
+  if (!audio) return audio.error();
+  s.audio = std::move(*audio);
   if (meta.kind == ModelKind::kMeshTalk) {
-    auto ctx0 = tensor_of(impl.call(impl.context_initial_state, "context_initial_state", {}));
-    if (!ctx0) return ctx0.error();
-    s.context_initial = ctx0->to(torch::kFloat32).contiguous();
-    if (impl.native_context) {
-      const ContextWeights& w = *impl.native_context;
-      const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
-      if (s.context_initial.numel() % per_frame != 0 || s.context_initial.numel() == 0 ||
-          (w.native_bases() && s.context_initial.numel() != per_frame * w.history))
-        return Error(Errc::kCorrupt, a->model_->path() + ": context state of " +
-                                              std::to_string(s.context_initial.numel()) +
-                                              " values is not a history of " +
-                                              std::to_string(per_frame));
-      s.heads = std::make_unique<ContextHeads>(impl.native_context);
-      s.scratch = std::make_unique<NativeContextScratch>(w);
-      s.codes.resize(static_cast<size_t>(w.heads));
-    }
+    auto context = m.new_context_step();
+    if (!context) return context.error();
+    s.context = std::move(*context);
     s.gumbel.assign(static_cast<size_t>(meta.heads) * static_cast<size_t>(meta.classes), 0.0f);
-    if (impl.native_decoder) s.decoder_native = std::make_unique<NativeDecoder>(impl.native_decoder);
+    s.codes.assign(static_cast<size_t>(meta.heads), 0);
   }
+  auto decoder = m.new_decoder_step();
+  if (!decoder) return decoder.error();
+  s.decoder = std::move(*decoder);
   MT_RETURN_IF_ERROR(a->set_template(template_positions));
   a->reset();
   // Warm-up on silence, so that the first real frames do not pay for graph optimisation.
@@ -117,29 +86,16 @@ Status Animator::set_template(std::span<const float> positions) {
     if (!std::isfinite(positions[i]))
       return Error(Errc::kInvalidArgument,
                         "template vertex " + std::to_string(i / 3) + " is not finite");
-  const Model::Impl& impl = model_->impl();
-  // clone(): the template code must not alias the caller's buffer.
-  auto code = tensor_of(impl.call(impl.encode_template, "encode_template",
-                                  {float_view(positions, {meta.vertex_count, 3}).clone()}));
-  if (!code) return code.error();
-  if (state_->decoder_native && !state_->decoder_native->set_template(to_vector<float>(*code)))
-    return Error(Errc::kCorrupt, model_->path() + ": encode_template gave a code of another "
-                                                       "size than the decoder's layout");
-  state_->template_code = *code;
-  state_->positions.assign(positions.begin(), positions.end());
+  MT_RETURN_IF_ERROR(state_->decoder->set_template(positions));
   return Status::Ok();
 }
 
 void Animator::reset() {
   State& s = *state_;
   s.mel.reset();
-  s.audio = s.audio_initial;
-  s.audio_state = s.audio_state_initial;
-  // The native step writes the history in place: its own copy.
-  s.context = s.heads ? s.context_initial.clone() : s.context_initial;
-  if (s.heads) s.heads->reset();
-  s.decoder = s.decoder_initial;
-  if (s.decoder_native) s.decoder_native->reset();
+  s.audio->reset();
+  if (s.context) s.context->reset();
+  s.decoder->reset();
   next_frame_ = 0;
   next_mel_ = 0;
   block_count_ = 0;
@@ -207,79 +163,29 @@ Status Animator::finish(const FrameCallback& on_frame) {
 Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_frame) {
   State& s = *state_;
   const ModelMeta& meta = model_->meta();
-  const Model::Impl& impl = model_->impl();
   const int64_t j = next_mel_++;
   const bool frame_due = j == meta.mel_of_frame(next_frame_) + meta.lookahead_frames;
-  int64_t t0 = monotonic_now_ns();
-  torch::Tensor audio_code;
-  if (s.audio_native) {
-    s.audio_native->step(mel, s.audio_state,
-                         frame_due ? std::span<float>(s.audio_code) : std::span<float>());
-    // A tensor over the code only when a frame reads it (1 mel frame in 3).
-    if (frame_due)
-      audio_code = float_view(s.audio_code, {static_cast<int64_t>(s.audio_code.size())});
-  } else {
-    auto pushed =
-        impl.call(impl.audio_push, "audio_push", {float_view(mel, {meta.mel.n_mels}), s.audio});
-    if (!pushed) return pushed.error();
-    const auto& out = pushed->toTupleRef().elements();
-    s.audio = out[1].toTensor();
-    audio_code = out[0].toTensor();
-  }
-  int64_t t1 = monotonic_now_ns();
+  const int64_t t0 = monotonic_now_ns();
+  // The code only when a frame reads it (1 mel frame in 3).
+  MT_RETURN_IF_ERROR(
+      s.audio->step(mel, frame_due ? std::span<float>(s.audio_code) : std::span<float>()));
+  const int64_t t1 = monotonic_now_ns();
   timings_.audio_ns += t1 - t0;
   ++timings_.mel_frames;
   if (!frame_due) return Status::Ok();
 
   const int64_t t = next_frame_;
-  torch::Tensor mesh;
-  if (meta.kind == ModelKind::kMeshTalk) {
+  if (s.context) {
     if (options_.argmax)
       std::fill(s.gumbel.begin(), s.gumbel.end(), 0.0f);
     else
       gumbel_frame(options_.seed, t, meta.heads, meta.classes, s.gumbel);
-    torch::Tensor codes;
-    if (s.heads) {
-      MT_RETURN_IF_ERROR(native_context_step(impl, *s.heads, *s.scratch, audio_code, s.context,
-                                             s.gumbel, s.codes));
-      codes = long_view(s.codes, {meta.heads});
-    } else {
-      auto step =
-          impl.call(impl.context_step, "context_step",
-                    {audio_code, float_view(s.gumbel, {meta.heads, meta.classes}), s.context});
-      if (!step) return step.error();
-      const auto& st = step->toTupleRef().elements();
-      codes = st[0].toTensor();
-      s.context = st[2].toTensor();
-    }
-    t0 = monotonic_now_ns();
-    timings_.context_ns += t0 - t1;
-    if (!s.heads) s.codes = to_vector<int64_t>(codes);
-    if (s.decoder_native) {
-      s.positions.resize(static_cast<size_t>(meta.vertex_count) * 3);
-      s.decoder_native->step(s.codes, s.positions);
-    } else {
-      auto dec = impl.call(impl.decode_step, "decode_step", {codes, s.template_code, s.decoder});
-      if (!dec) return dec.error();
-      const auto& d = dec->toTupleRef().elements();
-      mesh = d[0].toTensor();
-      s.decoder = d[1].toTensor();
-    }
-  } else {
-    t0 = t1;
-    auto dec = impl.call(impl.decode_step, "decode_step", {audio_code, s.template_code, s.decoder});
-    if (!dec) return dec.error();
-    const auto& d = dec->toTupleRef().elements();
-    mesh = d[0].toTensor();
-    s.decoder = d[1].toTensor();
-    s.codes.clear();
+    MT_RETURN_IF_ERROR(s.context->step(s.audio_code, s.gumbel, s.codes));
   }
-  if (mesh.defined()) {
-    torch::Tensor m = mesh.contiguous();
-    const float* p = m.data_ptr<float>();
-    s.positions.assign(p, p + m.numel());
-  }
-  timings_.decode_ns += monotonic_now_ns() - t0;
+  const int64_t t2 = monotonic_now_ns();
+  timings_.context_ns += t2 - t1;
+  MT_RETURN_IF_ERROR(s.decoder->step(s.codes, s.audio_code, s.positions));
+  timings_.decode_ns += monotonic_now_ns() - t2;
   ++timings_.frames;
   ++next_frame_;
   AnimatedFrame f;

@@ -14,7 +14,7 @@
 
 namespace mt::inference {
 
-// Everything the native step reads, built once at load (Model::Impl) and shared by the
+// Everything the native step reads, built once at load (TorchModule) and shared by the
 // Animators of a model.
 struct ContextWeights {
   int layers = 0, heads = 0, hidden = 0, classes = 0, audio = 0;

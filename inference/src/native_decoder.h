@@ -15,7 +15,7 @@
 
 namespace mt::inference {
 
-// Everything the native step reads, built once at load (Model::Impl) and shared by the
+// Everything the native step reads, built once at load (TorchModule) and shared by the
 // Animators of a model. Sizes as in Decoder (model.py): the template code is
 // [V*3 + sum(hidden)] = the normalised template, then each encoder activation.
 struct DecoderWeights {

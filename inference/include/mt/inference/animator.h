@@ -1,23 +1,24 @@
 // Streaming MeshTalk: 16 kHz mono audio in, one face mesh per 1/30 s out (DESIGN.md "Data
 // flow", MESHTALK.md "Streaming").
 //
-// Per new 10 ms of audio: one log-mel frame (StreamingMel) → audio_push (cached convolution
-// state). When mel frame j(t) + lookahead has been pushed, visual frame t is complete:
-// context_step samples its H categorical heads, head by head, from the cached state of
-// the previous frames (Gumbel-max with the counter-based noise of gumbel.h, or argmax), and
-// decode_step turns the codes into a mesh with the cached template encoding and the
-// decoder's LSTM state. Nothing is ever recomputed; all state has a fixed size, so memory
-// does not grow with the length of the audio.
+// Per new 10 ms of audio: one log-mel frame (StreamingMel) → the audio step (cached convolution
+// state). When mel frame j(t) + lookahead has been pushed, visual frame t is complete: the
+// context step samples its H categorical heads, head by head, from the cached state of the
+// previous frames (Gumbel-max with the counter-based noise of gumbel.h, or argmax), and the
+// decoder step turns the codes into a mesh with the cached template encoding and the
+// decoder's LSTM state. The steps are the Model's (Model::new_*_step: TorchScript or native,
+// chosen at load); the Animator holds no libtorch type. Nothing is ever recomputed; all state has a
+// fixed size, so memory does not grow with the length of the audio.
 //
 // Timing: frame t shows the audio around sample t·16000/30 and is emitted once the samples
 // up to 160·(j(t) + lookahead) + 400 have been pushed: 125 ms later with the default 100 ms
 // look-ahead. Its capture_ns is the capture time of sample ⌊t·16000/30⌋, interpolated
 // from the capture_ns given with the block that held it.
 //
-// Streaming equals the whole-sequence path (Model::audio_codes → sample → decode) for the
-// same seed: push(all samples) + finish() emits exactly meta.frames_for_samples(N) frames.
-// (Float models agree to float rounding; int8 ones within the quantization error, since
-// dynamic quantization scales activations per call.)
+// Streaming equals the whole-sequence path (Model::audio_codes → sample → decode, the latter
+// two loops over the same steps) for the same seed: push(all samples) + finish() emits exactly
+// meta.frames_for_samples(N) frames. (Float models agree to float rounding; int8 ones within the
+// quantization error, since dynamic quantization scales activations per call.)
 //
 // Threads: not thread-safe; one inference thread owns an Animator. The Model may be shared.
 #pragma once
@@ -97,7 +98,7 @@ class Animator {
   // Samples between a frame's centre and the last sample it needs.
   int64_t latency_samples() const;
 
-  struct State;  // libtorch side
+  struct State;  // the mel and the steps (inference/src/steps.h)
 
  private:
   Animator() = default;

@@ -1,8 +1,8 @@
 // mt::runtime: a MeshTalk TorchScript model file (training/export.py writes it; DESIGN.md
 // "Model file", training/README.md "Exported model file") loaded with libtorch.
 //
-// This header does not include libtorch: only inference/src/*.cpp do, so that the daemon and
-// the CLI compile quickly. Every libtorch exception (c10::Error, std::exception from a
+// This header does not include libtorch: only inference/src/torch_*.cpp do, so that the daemon
+// and the CLI compile quickly. Every libtorch exception (c10::Error, std::exception from a
 // TorchScript method) is caught inside mt::runtime and returned as an Error naming the file
 // and the method.
 //
@@ -21,6 +21,11 @@
 #include "mt/inference/mel.h"
 
 namespace mt::inference {
+
+class AudioStep;
+class ContextStep;
+class DecoderStep;
+struct TorchModule;
 
 inline constexpr int kModelFormatVersion = 1;
 
@@ -88,15 +93,15 @@ struct LoadOptions {
   std::string float_fallback;
   // Run the context model's step natively in C++ (docs/runtime.md, "The native context
   // step") when the file has the pack_step() weights: float files the head loop (TorchScript
-  // the codes-independent part), int8 files all of it on int8 weights. Used by the Animator
-  // and by sample(). Off: TorchScript's context_step and sample (the reference).
+  // the codes-independent part), int8 files all of it on int8 weights. Used by every
+  // stream (new_context_step()). Off: TorchScript's context_step (the reference).
   bool native_context = true;
   // Run the decoder's step natively on the int8 file's own weights (docs/runtime.md, "Native
-  // steps"): int8 MeshTalk files; used by the Animator and by decode(). Off: TorchScript's
-  // decode_step and decode (the reference).
+  // steps"): int8 MeshTalk files (new_decoder_step()). Off: TorchScript's decode_step (the
+  // reference).
   bool native_decoder = true;
   // Run the audio encoder's streaming step natively on the file's own weights, files whose
-  // audio encoder is int8; used by the Animator. Off: TorchScript's audio_push.
+  // audio encoder is int8 (new_audio_step()). Off: TorchScript's audio_push.
   bool native_audio = true;
 };
 
@@ -118,7 +123,7 @@ class Model {
   const std::string& engine() const { return engine_; }
   // True when `float_fallback` was loaded in place of the quantized file.
   bool fell_back() const { return fell_back_; }
-  // True when the Animator runs the context model's head loop natively (LoadOptions).
+  // Which steps run natively (LoadOptions::native_*, and what the file allows).
   bool native_context() const;
   bool native_decoder() const;
   bool native_audio() const;
@@ -131,7 +136,7 @@ class Model {
   // ---- whole-sequence path (offline commands, evaluation, parity checks) ----------------
   // mel: M×n_mels log-mel of the utterance; frames visual frames → frames×A audio codes.
   Expected<std::vector<float>> audio_codes(const MelFrames& mel, int64_t frames) const;
-  // Autoregressive sampling of T frames (frame by frame with the context model);
+  // Autoregressive sampling of T frames, frame by frame with new_context_step();
   // gumbel: T×H×C noise (zeros: argmax) → T×H codes.
   Expected<std::vector<int64_t>> sample(std::span<const float> audio_codes,
                                         std::span<const float> gumbel) const;
@@ -143,7 +148,7 @@ class Model {
   Expected<std::vector<int64_t>> encode(std::span<const float> meshes,
                                         std::span<const float> audio_codes,
                                         std::span<const float> template_positions) const;
-  // T×H codes + template → T×V×3 meshes (mm).
+  // T×H codes + template → T×V×3 meshes (mm), frame by frame with new_decoder_step().
   Expected<std::vector<float>> decode(std::span<const int64_t> codes,
                                       std::span<const float> template_positions) const;
   // One frame's audio code from its whole mel window (window_frames × n_mels), from scratch:
@@ -155,8 +160,14 @@ class Model {
                                                 std::span<const float> template_positions,
                                                 int64_t frames) const;
 
-  struct Impl;  // libtorch side, inference/src/torch_model.h
-  const Impl& impl() const { return *impl_; }
+  // ---- per-frame steps (inference/src/steps.h) -------------------------------------------
+  // One stream's steps, each TorchScript's method or the native code as load() chose
+  // (LoadOptions::native_*): what the Animator, sample() and decode() run. Errors: kInternal
+  // or kCorrupt naming the file and the method; new_context_step: kNotSupported for the
+  // regression baseline.
+  Expected<std::unique_ptr<AudioStep>> new_audio_step() const;
+  Expected<std::unique_ptr<ContextStep>> new_context_step() const;
+  Expected<std::unique_ptr<DecoderStep>> new_decoder_step() const;
 
  private:
   Model() = default;
@@ -164,7 +175,7 @@ class Model {
   ModelMeta meta_;
   std::string engine_;
   bool fell_back_ = false;
-  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<TorchModule> impl_;  // libtorch side, inference/src/torch_module.h
 };
 
 }  // namespace mt::inference
