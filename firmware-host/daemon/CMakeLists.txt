@@ -17,7 +17,8 @@ add_library(mt_daemon STATIC
   src/notify.cpp
   src/daemon.cpp
   src/capture.cpp
-  src/inference.cpp)
+  src/inference.cpp
+  src/progress.cpp)
 add_library(mt::daemon ALIAS mt_daemon)
 target_include_directories(mt_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_daemon

@@ -29,6 +29,7 @@ struct Animator::State {
 namespace {
 
 constexpr int kWarmupFrames = 4;  // TorchScript's profiling executor optimises after a few runs
+constexpr size_t kSummaryPiece = 1024;  // samples summarised before the mel takes them
 
 }  // namespace
 
@@ -64,6 +65,11 @@ Expected<std::unique_ptr<Animator>> Animator::create(std::shared_ptr<const Model
   auto decoder = m.new_decoder_step();
   if (!decoder) return decoder.error();
   s.decoder = std::move(*decoder);
+  // Frames in flight: those whose samples are in but which wait for their look-ahead, plus
+  // those one piece of a block reaches.
+  a->summaries_.resize(static_cast<size_t>(
+      (a->latency_samples() + static_cast<int64_t>(kSummaryPiece)) * meta.fps / meta.sample_rate +
+      4));
   MT_RETURN_IF_ERROR(a->set_template(template_positions));
   a->reset();
   // Warm-up on silence, so that the first real frames do not pay for graph optimisation.
@@ -99,6 +105,8 @@ void Animator::reset() {
   next_frame_ = 0;
   next_mel_ = 0;
   block_count_ = 0;
+  std::fill(summaries_.begin(), summaries_.end(), Summary{});
+  gaps_.clear();
 }
 
 int64_t Animator::samples_pushed() const { return state_->mel.samples_pushed(); }
@@ -122,29 +130,65 @@ int64_t Animator::capture_ns_of(int64_t sample) const {
   return found->ns + (sample - found->sample) * 1'000'000'000 / rate;
 }
 
-Status Animator::push(std::span<const float> samples, int64_t capture_ns,
+Status Animator::push(std::span<const float> samples, int64_t capture_ns, SampleTag tag,
                       const FrameCallback& on_frame) {
   for (size_t i = 0; i < samples.size(); ++i)
     if (!std::isfinite(samples[i]))
       return Error(Errc::kInvalidArgument,
                         "audio sample " + std::to_string(i) + " of the block is not finite");
   if (samples.empty()) return Status::Ok();
-  blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {state_->mel.samples_pushed(), capture_ns};
+  const int64_t first = state_->mel.samples_pushed();
+  blocks_[static_cast<size_t>(block_count_ % kBlocks)] = {first, capture_ns};
   ++block_count_;
+  // Before any frame of the block comes out: the frames before it look ahead into it.
+  if (tag == SampleTag::kGap) {
+    const int64_t end = first + static_cast<int64_t>(samples.size());
+    if (!gaps_.empty() && gaps_.back()[1] == first)
+      gaps_.back()[1] = end;
+    else
+      gaps_.push_back({first, end});
+  }
   Status failed;
   int64_t inner_ns = 0;  // spent in on_mel, so not mel
   const int64_t start = monotonic_now_ns();
-  state_->mel.push(samples, [&](int64_t, std::span<const float> mel) {
-    const int64_t t0 = monotonic_now_ns();
-    if (failed.ok()) failed = on_mel(mel, on_frame);
-    inner_ns += monotonic_now_ns() - t0;
-  });
+  // In pieces, so that the summaries hold every frame in flight (create() sized them).
+  for (size_t off = 0; off < samples.size(); off += kSummaryPiece) {
+    const auto piece = samples.subspan(off, std::min(kSummaryPiece, samples.size() - off));
+    summarise(piece, first + static_cast<int64_t>(off), tag);
+    state_->mel.push(piece, [&](int64_t, std::span<const float> mel) {
+      const int64_t t0 = monotonic_now_ns();
+      if (failed.ok()) failed = on_mel(mel, on_frame);
+      inner_ns += monotonic_now_ns() - t0;
+    });
+  }
   timings_.mel_ns += monotonic_now_ns() - start - inner_ns;
   if (!failed.ok()) {
     reset();
     return failed;
   }
   return Status::Ok();
+}
+
+void Animator::summarise(std::span<const float> samples, int64_t first, SampleTag tag) {
+  const ModelMeta& m = model_->meta();
+  const int64_t rate = m.sample_rate, fps = m.fps;
+  const int64_t end = first + static_cast<int64_t>(samples.size());
+  for (int64_t s = first; s < end;) {
+    const int64_t k = s * fps / rate;
+    // The first sample of frame k + 1: ⌈(k + 1)·rate / fps⌉.
+    const int64_t stop = std::min(end, ((k + 1) * rate + fps - 1) / fps);
+    Summary& b = summaries_[static_cast<size_t>(k) % summaries_.size()];
+    if (b.frame != k) b = Summary{k};
+    for (int64_t i = s; i < stop; ++i) {
+      const double x = samples[static_cast<size_t>(i - first)];
+      b.sum_sq += x * x;
+    }
+    const auto n = static_cast<uint32_t>(stop - s);
+    b.n += n;
+    if (tag == SampleTag::kMuted) b.muted += n;
+    if (tag == SampleTag::kGap) b.gap += n;
+    s = stop;
+  }
 }
 
 Status Animator::finish(const FrameCallback& on_frame) {
@@ -190,7 +234,19 @@ Status Animator::on_mel(std::span<const float> mel, const FrameCallback& on_fram
   ++next_frame_;
   AnimatedFrame f;
   f.index = t;
-  f.capture_ns = capture_ns_of(t * meta.sample_rate / meta.fps);
+  const int64_t centre = t * meta.sample_rate / meta.fps;
+  f.capture_ns = capture_ns_of(centre);
+  if (const Summary& b = summaries_[static_cast<size_t>(t) % summaries_.size()];
+      b.frame == t && b.n > 0) {
+    f.samples = b.n;
+    f.muted_samples = b.muted;
+    f.gap_samples = b.gap;
+    f.rms = std::sqrt(b.sum_sq / b.n);
+  }
+  const int64_t ahead = latency_samples();
+  while (!gaps_.empty() && gaps_.front()[1] <= centre) gaps_.pop_front();
+  f.gap_ahead = !gaps_.empty() && gaps_.front()[0] < centre + ahead;
+  f.at_start = centre < ahead;
   f.positions = s.positions;
   f.codes = s.codes;
   on_frame(f);

@@ -1,7 +1,8 @@
 # meshtalkd (firmware-host/daemon/, docs/daemon.md):
 #   daemon_unit_test         the ring and the configuration (no model)                unit
 #   daemon_test              a Daemon on simulated devices in this process, on a
-#                            fast-forward clock: pipeline, faults, reloads, GPIO     sim
+#                            fast-forward clock: pipeline, faults, reloads, GPIO,
+#                            the LosslessSource that paces it                        sim
 #   daemon_integration_test  real time (latency, CPU, starvation, resume), the talker,
 #                            the soak, lip error against `meshtalk eval`             integration
 #   meshtalkd_test           the binary: signals, systemd, --check-config, a second
@@ -21,7 +22,7 @@ target_compile_definitions(daemon_unit_test PRIVATE MT_SOURCE_DIR="${PROJECT_SOU
 
 mt_add_gtest(daemon_test
   SOURCES daemon_test.cpp daemon_faults_test.cpp daemon_gpio_test.cpp daemon_test_util.cpp
-          process_util.cpp
+          process_util.cpp progress_test.cpp
   LIBS mt::daemon mt::hostcommon mt::sim mt::runtime mt::facekit Meshtalk::client
   LABELS sim
   FIXTURES test_models TORCH)

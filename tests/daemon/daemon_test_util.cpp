@@ -114,6 +114,10 @@ DaemonRig::DaemonRig(const std::string& tag, RigOptions options)
     source = std::move(f);
   }
   if (options_.wrap) source = options_.wrap(std::move(source));
+  if (options_.lossless && !options_.real_time) {
+    progress_ = std::make_shared<ProgressBoard>();
+    source = std::make_unique<LosslessSource>(std::move(source), progress_, *clock);
+  }
   source_ = source.get();
   devices_.audio = std::move(source);
   devices_.clock = clock;
@@ -138,7 +142,7 @@ DaemonRig::~DaemonRig() {
 
 Status DaemonRig::start() {
   DaemonOptions o;
-  o.lossless_capture = options_.lossless && !options_.real_time;
+  o.progress = progress_;
   o.on_publish = log_.hook();
   o.on_thread_start = options_.on_thread_start;
   if (options_.daemon_options) options_.daemon_options(o);

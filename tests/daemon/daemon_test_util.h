@@ -81,7 +81,7 @@ struct RigOptions {
   std::string faults;      // fault script wrapped around the simulated microphone
   bool gpio = false;       // a SimGpioChip: mute 0, wear 1, LED 2; worn and unmuted at start
   bool real_time = false;  // MonotonicClock instead of a fast-forward SimulatedClock
-  bool lossless = true;    // DaemonOptions::lossless_capture (ignored in real time)
+  bool lossless = true;    // the source inside a LosslessSource (progress.h; not in real time)
   bool keep_positions = false;
   std::function<void(Config&)> configure;                   // adjust the config before create()
   std::function<void(const char* thread)> on_thread_start;  // DaemonOptions::on_thread_start
@@ -123,6 +123,7 @@ class DaemonRig {
   RigOptions options_;
   Config config_;
   SimulatedClock clock_{SimulatedClock::Mode::kFastForward};
+  std::shared_ptr<ProgressBoard> progress_;  // with RigOptions::lossless: the LosslessSource's
   FrameLog log_;
   hal::AudioSource* source_ = nullptr;
   sim::FaultInjectingSource* faults_ = nullptr;

@@ -396,6 +396,99 @@ TEST(Animator, BlockSizesDoNotChangeTheResult) {
   EXPECT_LE(max_abs_diff(small.meshes, big.meshes), 1e-5f);
 }
 
+// Frame summaries (animator.h): each frame's own samples, by tag, whatever the block sizes.
+struct Summaries {
+  std::vector<AnimatedFrame> frames;  // positions and codes not kept
+};
+Summaries summarise(Animator& a, std::span<const float> audio, std::span<const SampleTag> tags,
+                    size_t block) {
+  Summaries out;
+  auto sink = [&](const AnimatedFrame& f) {
+    AnimatedFrame copy = f;
+    copy.positions = {};
+    copy.codes = {};
+    out.frames.push_back(copy);
+  };
+  for (size_t i = 0; i < audio.size();) {
+    // A block never spans two tags.
+    size_t n = std::min(block, audio.size() - i);
+    for (size_t k = 1; k < n; ++k)
+      if (tags[i + k] != tags[i]) {
+        n = k;
+        break;
+      }
+    Status st = a.push(audio.subspan(i, n), 0, tags[i], sink);
+    EXPECT_TRUE(st.ok()) << st.error().message();
+    i += n;
+  }
+  Status st = a.finish(sink);
+  EXPECT_TRUE(st.ok()) << st.error().message();
+  return out;
+}
+
+TEST(Animator, EachFrameSummarisesItsOwnSamplesByTag) {
+  auto m = load_or_die(kFloat);
+  auto a = Animator::create(m, neutral(), {1, true});
+  ASSERT_TRUE(a.ok());
+  const int64_t rate = 16000, fps = 30;
+  // 1 s: real audio of amplitude 0.5 (a square wave: RMS 0.5), then 0.2 s muted silence, then
+  // 0.1 s of gap silence from sample 19200, then real audio again.
+  const size_t n = 24000;
+  std::vector<float> audio(n);
+  std::vector<SampleTag> tags(n, SampleTag::kReal);
+  for (size_t i = 0; i < n; ++i) audio[i] = (i % 2 == 0) ? 0.5f : -0.5f;
+  for (size_t i = 16000; i < 19200; ++i) audio[i] = 0.0f, tags[i] = SampleTag::kMuted;
+  for (size_t i = 19200; i < 20800; ++i) audio[i] = 0.0f, tags[i] = SampleTag::kGap;
+  const int64_t ahead = (*a)->latency_samples();
+  for (size_t block : {size_t{1}, size_t{160}, size_t{777}, n}) {
+    SCOPED_TRACE("blocks of " + std::to_string(block));
+    const Summaries got = summarise(**a, audio, tags, block);
+    ASSERT_EQ(got.frames.size(), static_cast<size_t>(n * fps / rate));
+    uint64_t total = 0;
+    for (const AnimatedFrame& f : got.frames) {
+      const int64_t t = f.index;
+      // The frame's own samples: s with ⌊s·fps/rate⌋ = t.
+      const int64_t from = (t * rate + fps - 1) / fps, to = ((t + 1) * rate + fps - 1) / fps;
+      uint32_t muted = 0, gap = 0;
+      for (int64_t s = from; s < to; ++s) {
+        muted += tags[static_cast<size_t>(s)] == SampleTag::kMuted;
+        gap += tags[static_cast<size_t>(s)] == SampleTag::kGap;
+      }
+      ASSERT_EQ(f.samples, static_cast<uint32_t>(to - from)) << "frame " << t;
+      EXPECT_EQ(f.muted_samples, muted) << "frame " << t;
+      EXPECT_EQ(f.gap_samples, gap) << "frame " << t;
+      const double rms = std::sqrt(0.25 * static_cast<double>(f.samples - muted - gap) / f.samples);
+      EXPECT_NEAR(f.rms, rms, 1e-6) << "frame " << t;
+      const int64_t centre = t * rate / fps;
+      EXPECT_EQ(f.gap_ahead, centre < 20800 && centre + ahead > 19200) << "frame " << t;
+      EXPECT_EQ(f.at_start, centre < ahead) << "frame " << t;
+      total += f.samples;
+    }
+    EXPECT_EQ(total, n);
+  }
+}
+
+TEST(Animator, AResetForgetsTheGapsOfTheUtteranceBefore) {
+  auto m = load_or_die(kFloat);
+  auto a = Animator::create(m, neutral(), {1, true});
+  ASSERT_TRUE(a.ok());
+  std::vector<AnimatedFrame> frames;
+  auto sink = [&](const AnimatedFrame& f) { frames.push_back(f); };
+  const std::vector<float> silence(8000, 0.0f);
+  ASSERT_TRUE((*a)->push(silence, 0, SampleTag::kGap, sink).ok());
+  (*a)->reset();  // the gap belonged to the utterance before
+  frames.clear();
+  ASSERT_TRUE((*a)->push(silence, 0, sink).ok());
+  ASSERT_TRUE((*a)->finish(sink).ok());
+  ASSERT_EQ(frames.size(), 15u);
+  for (const AnimatedFrame& f : frames) {
+    EXPECT_FALSE(f.gap_ahead) << "frame " << f.index;
+    EXPECT_EQ(f.gap_samples, 0u) << "frame " << f.index;
+    // Every frame emitted, finish()'s too, had all its samples pushed: 533 or 534.
+    EXPECT_GE(f.samples, 533u) << "frame " << f.index;
+  }
+}
+
 TEST(Animator, ArgmaxIsDeterministicAndSeedsChangeTheSample) {
   auto m = load_or_die(kFloat);
   const auto audio = babble(2.0, 8);

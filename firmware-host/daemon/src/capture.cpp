@@ -1,7 +1,7 @@
 // The capture thread: the AudioSource's only caller (audio_source.h, "Threads"). It opens the
 // source when the control thread enables capture, reads it, and pushes the audio into the
-// ring; it never blocks on the inference thread (except in lossless simulation) and never
-// touches the Gpio.
+// ring; it never blocks on the inference thread (a LosslessSource around a simulated source
+// may, inside read(): progress.h) and never touches the Gpio.
 #include <pthread.h>
 
 #include <algorithm>
@@ -38,8 +38,6 @@ void Daemon::Impl::capture_main() {
   bool open = false;
   bool expect_overrun = false;  // after resuming a stopped (kStop) PCM its first overrun is ours
   uint64_t failed_opens = 0;
-  const int64_t chunk_ns =
-      static_cast<int64_t>(kChunkFrames) * kNsPerSec / audio_config.sample_rate;
 
   while (!stop_requested.load()) {
     const uint64_t seen = capture_bell.seq();
@@ -76,20 +74,6 @@ void Daemon::Impl::capture_main() {
       expect_overrun = true;  // resumed a stopped PCM: it has overrun while nobody read it
     }
     if (!capture_active.exchange(true)) wake_control();
-
-    if (options.lossless_capture) {
-      // Simulation: before reading (which moves a simulated clock on), wait until the model
-      // has taken all the audio so far, and the silence that bridges a gone or stalled
-      // microphone is filled up to the clock, as it would be in real time (DaemonOptions).
-      while (capture_enabled.load() && !stop_requested.load()) {
-        const uint64_t s = capture_bell.seq();
-        const int64_t timeline = timeline_ns.load(std::memory_order_acquire);
-        const bool filling = source_gone.load() || inference_stalled.load();
-        const bool behind = filling && timeline >= 0 && clock.now_ns() - timeline > 2 * chunk_ns;
-        if (fill_samples() == 0 && !behind) break;
-        capture_bell.wait(s, 20 * kNsPerMs);
-      }
-    }
 
     auto r = source.read(block, kReadTimeoutNs);
     capture_heartbeat.fetch_add(1, std::memory_order_relaxed);
@@ -130,18 +114,6 @@ void Daemon::Impl::capture_main() {
           break;
       }
       work.ring();  // the inference thread decides whether the face needs silence now
-      if (options.lossless_capture) {
-        // Simulation: let the inference thread see this moment before time moves on, so that
-        // a stall or an unplug is bridged as it would be in real time.
-        const int64_t t = clock.now_ns();
-        const int64_t give_up = monotonic_now_ns() + kNsPerSec;
-        while (inference_seen_ns.load() < t && capture_enabled.load() && !stop_requested.load() &&
-               monotonic_now_ns() < give_up) {
-          const uint64_t s = capture_bell.seq();
-          if (inference_seen_ns.load() >= t) break;
-          capture_bell.wait(s, 5 * kNsPerMs);
-        }
-      }
       continue;
     }
     expect_overrun = false;

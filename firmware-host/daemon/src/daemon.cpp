@@ -203,6 +203,7 @@ void Daemon::Impl::wake_control() {
 }
 
 void Daemon::Impl::wake_all() {
+  if (stop_requested.load()) options.progress->stop();  // a LosslessSource waits no more
   work.ring();
   capture_bell.ring();
   wake_control();
@@ -286,6 +287,8 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   d.audio_config = audio_config_for(c, meta);
   d.model_fps = meta.fps;
   MT_RETURN_IF_ERROR(hal::validate(d.audio_config));
+  if (!d.options.progress) d.options.progress = std::make_shared<ProgressBoard>();
+  d.options.progress->attach([&d] { return d.fill_samples(); }, [&d] { d.work.ring(); });
 
   // The segment first: a second daemon on the same name stops here, before touching anything.
   shm::WriterOptions wo;

@@ -135,8 +135,6 @@ struct Daemon::Impl {
   // ---- inference → everyone ---------------------------------------------------------------------
   std::atomic<uint64_t> inference_heartbeat{0};
   std::atomic<bool> inference_stalled{false};  // filling with silence for a gone/stalled source
-  std::atomic<int64_t> timeline_ns{-1};        // capture time the model has heard up to (-1: none)
-  std::atomic<int64_t> inference_seen_ns{0};   // the clock when the inference thread last looked
   std::atomic<uint64_t> frames_published{0}, frames_speech{0}, frames_silence{0}, frames_muted{0},
       frames_degraded{0}, samples_dropped{0}, animator_resets{0};
   std::atomic<double> latency_p50_ms{0}, latency_p99_ms{0}, fps{0};

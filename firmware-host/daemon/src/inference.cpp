@@ -14,8 +14,7 @@
 namespace mt::daemon {
 namespace {
 
-// Where a sample pushed into the model came from.
-enum class Kind : uint8_t { kReal, kMuted, kGap };
+using Kind = inference::SampleTag;
 
 // Short gaps in the captured audio (an overrun) are filled with silence; longer ones end the
 // utterance. Within the tolerance a gap or an overlap is timestamp jitter and left alone.
@@ -24,7 +23,6 @@ constexpr int64_t kGapToleranceNs = 15 * kNsPerMs;
 constexpr int64_t kOverlapToleranceNs = 2 * kNsPerMs;
 // Audio kept to warm up a new Animator after a reload, so that frames continue seamlessly.
 constexpr std::size_t kHistoryChunks = 50;   // 0.5 s
-constexpr std::size_t kLevelBuckets = 64;    // per-frame audio levels, frames ahead of emission
 constexpr std::size_t kLatencyWindow = 300;  // frames (10 s) of latency for p50 / p99
 constexpr int kMaxChunksPerPass = 32;
 
@@ -39,14 +37,6 @@ class Pipeline {
   void run();
 
  private:
-  struct Bucket {
-    int64_t frame = -1;
-    double sum_sq = 0;
-    uint32_t n = 0, n_muted = 0, n_gap = 0;
-  };
-  struct Range {
-    int64_t from = 0, to = 0;  // utterance samples [from, to)
-  };
   struct HistoryChunk {
     AudioChunk chunk;
     Kind kind = Kind::kReal;
@@ -64,17 +54,13 @@ class Pipeline {
                std::span<const float> positions, bool counts_latency);
   void publish_rest_frame();
   void end_utterance(bool flush, const char* why);
-  void mark_degraded(int64_t from_sample, int64_t to_sample);
-  bool degraded_at(int64_t sample);
   void maybe_write_stats(int64_t now, bool force = false);
   void wait_for_work(uint64_t seen, int64_t fill_deadline_ns);
   int64_t fill_lag_ns() const;
-  void set_timeline() { d_.timeline_ns.store(stream_ns_, std::memory_order_release); }
-  int64_t frame_centre(int64_t index) const { return index * rate_ / fps_; }
+  void report(int64_t now);
 
   Daemon::Impl& d_;
   const int rate_;
-  int fps_ = 30;
   const int64_t chunk_ns_;
   std::unique_ptr<inference::Animator> animator_;
   std::vector<float> template_;
@@ -86,9 +72,9 @@ class Pipeline {
   // before the first audio of a new run.
   int64_t stream_ns_ = -1;
   Kind last_kind_ = Kind::kReal;
-  int64_t utt_samples_ = 0;  // samples pushed into the current utterance
-  std::array<Bucket, kLevelBuckets> buckets_{};
-  std::deque<Range> degraded_;
+  // The utterance was restarted by a problem (a drop, a long gap, a model error): its first
+  // frames, which have no history, are flagged degraded.
+  bool cold_start_ = false;
   std::deque<HistoryChunk> history_;
   int64_t suppress_until_ns_ = INT64_MIN;  // replaying history: frames up to here are old
 
@@ -106,7 +92,6 @@ class Pipeline {
 void Pipeline::run() {
   animator_ = std::move(d_.initial_animator);
   settings_ = d_.initial_settings;
-  fps_ = animator_->model().meta().fps;
   {
     std::lock_guard lock(d_.state_mu);
     template_ = d_.assets.template_positions;
@@ -123,6 +108,7 @@ void Pipeline::run() {
     const InferenceMode m = d_.inference_mode.load();
     if (m != mode_) enter_mode(m);
     if (mode_ == InferenceMode::kIdle) {
+      report(d_.clock.now_ns());
       maybe_write_stats(d_.clock.now_ns(), true);
       if (d_.inference_mode.load() == InferenceMode::kIdle && !d_.has_pending.load())
         d_.work.wait(seen, -1);  // near-zero CPU until the headset is worn again
@@ -140,7 +126,6 @@ void Pipeline::run() {
       d_.ring_samples_out.fetch_add(n, std::memory_order_release);
       did = true;
     }
-    if (did && d_.options.lossless_capture) d_.capture_bell.ring();
     if (d_.stop_requested.load()) break;
 
     if (d_.source_ended.load() && d_.ring.empty() && mode_ == InferenceMode::kLive) {
@@ -154,10 +139,7 @@ void Pipeline::run() {
     const int64_t now = d_.clock.now_ns();
     const bool filled = fill_if_due(now);
     did = did || filled;
-    if (d_.options.lossless_capture) {
-      d_.inference_seen_ns.store(now);
-      d_.capture_bell.ring();
-    }
+    report(now);
     maybe_write_stats(now);
     if (did) continue;
     // When does the next silence chunk fall due?
@@ -166,6 +148,14 @@ void Pipeline::run() {
     wait_for_work(seen, deadline);
   }
   maybe_write_stats(d_.clock.now_ns(), true);
+}
+
+void Pipeline::report(int64_t now) {
+  InferenceProgress p;
+  p.timeline_ns = stream_ns_;
+  p.seen_ns = now;
+  p.bridging = d_.source_gone.load() || d_.inference_stalled.load();
+  d_.options.progress->report(p);
 }
 
 void Pipeline::wait_for_work(uint64_t seen, int64_t deadline) {
@@ -199,12 +189,9 @@ void Pipeline::apply_pending() {
   if (!p->animator) return;
   animator_ = std::move(p->animator);
   template_ = std::move(p->template_positions);
-  fps_ = animator_->model().meta().fps;
   // Warm the new model up on the recent audio, publishing only what is newer than the last
   // frame out, so that the face continues without a hole.
-  utt_samples_ = 0;
-  buckets_ = {};
-  degraded_.clear();
+  cold_start_ = false;
   suppress_until_ns_ = last_capture_ns_;
   const std::deque<HistoryChunk> replay = std::move(history_);
   history_.clear();
@@ -224,14 +211,11 @@ void Pipeline::enter_mode(InferenceMode m) {
       d_.ring.pop();
       d_.ring_samples_out.fetch_add(n, std::memory_order_release);
     }
-    if (d_.options.lossless_capture) d_.capture_bell.ring();
     end_utterance(false, nullptr);
     stream_ns_ = -1;
-    set_timeline();
     publish_rest_frame();
   } else if (mode_ == InferenceMode::kIdle) {
     stream_ns_ = -1;  // a new run: its timeline starts with its first audio
-    set_timeline();
   }
   mode_ = m;
   d_.inference_stalled = false;
@@ -250,7 +234,6 @@ bool Pipeline::fill_if_due(int64_t now) {
   if (stream_ns_ < 0) {
     if (!muted && !gone) return false;  // live: the timeline starts with the first audio
     stream_ns_ = now;
-    set_timeline();
   }
   const int64_t lag = fill_lag_ns();
   if (stream_ns_ + chunk_ns_ > now - lag) return false;
@@ -260,26 +243,27 @@ bool Pipeline::fill_if_due(int64_t now) {
                           ? std::string("microphone gone")
                           : "no audio for " + std::to_string(settings_.stall_ns / kNsPerMs) + " ms")
                   << ": the face goes on on silence (frames flagged degraded)";
-    // The frames whose look-ahead reaches into the silence are not out yet: flag them too.
-    mark_degraded(utt_samples_ - animator_->latency_samples(), utt_samples_);
+    // The silence below is pushed as a gap: the frames whose look-ahead reaches into it, not
+    // out yet, come out flagged too.
     if (!gone) {
       // A stall: its own time is lost (not dropped audio: there was none); silence from now.
       stream_ns_ = std::max(stream_ns_, now - chunk_ns_);
-      set_timeline();
     }
   }
-  // Fell far behind (a starved thread)? Skip the silence it can no longer use in time.
+  // Fell far behind (a starved thread)? Skip the silence it can no longer use in time; the
+  // silence after the jump stands for lost time, so it is a gap even when muted.
+  Kind next = kind;
   const int64_t behind = now - stream_ns_;
   if (behind > settings_.budget_ns + chunk_ns_) {
     const int64_t skip = (behind - chunk_ns_) / chunk_ns_ * chunk_ns_;
     dropped_samples_ += static_cast<uint64_t>(skip * rate_ / kNsPerSec);
-    mark_degraded(utt_samples_, utt_samples_ + animator_->latency_samples());
     stream_ns_ += skip;
-    set_timeline();
+    next = Kind::kGap;
   }
   int pushed = 0;
   while (stream_ns_ + chunk_ns_ <= now && pushed < kMaxChunksPerPass) {
-    push(silence_, stream_ns_, kind);
+    push(silence_, stream_ns_, next);
+    next = kind;
     ++pushed;
   }
   return pushed > 0;
@@ -304,14 +288,12 @@ bool Pipeline::check_drop() {
     d_.ring_samples_out.fetch_add(n, std::memory_order_release);
     dropped += n;
   }
-  if (d_.options.lossless_capture) d_.capture_bell.ring();
   dropped_samples_ += dropped;
   MT_LOG(kWarn) << "inference fell behind (" << fill * 1000 / static_cast<uint64_t>(rate_)
                 << " ms of audio waiting): dropped the oldest "
                 << dropped * 1000 / static_cast<uint64_t>(rate_) << " ms, restarting the utterance";
   end_utterance(false, "fell behind");
   stream_ns_ = -1;
-  set_timeline();
   return true;
 }
 
@@ -322,16 +304,10 @@ void Pipeline::end_utterance(bool flush, const char* why) {
   } else {
     animator_->reset();
   }
-  utt_samples_ = 0;
-  buckets_ = {};
-  degraded_.clear();
   history_.clear();
   suppress_until_ns_ = INT64_MIN;
-  if (why != nullptr) {
-    d_.animator_resets.fetch_add(1);
-    // The first frames of the new utterance have no history: flagged degraded.
-    mark_degraded(0, animator_->latency_samples());
-  }
+  cold_start_ = why != nullptr;
+  if (why != nullptr) d_.animator_resets.fetch_add(1);
 }
 
 void Pipeline::process_real(const AudioChunk& c) {
@@ -364,10 +340,6 @@ void Pipeline::process_real(const AudioChunk& c) {
 
 void Pipeline::push_silence(int64_t from_ns, int64_t duration_ns, Kind kind) {
   const int64_t n = duration_ns * rate_ / kNsPerSec;
-  // Marked before pushing: the frames whose look-ahead reaches into the gap come out during
-  // the push.
-  if (kind == Kind::kGap)
-    mark_degraded(utt_samples_ - animator_->latency_samples(), utt_samples_ + n);
   int64_t t = from_ns;
   for (int64_t done = 0; done < n;) {
     const int64_t k = std::min<int64_t>(n - done, static_cast<int64_t>(kChunkFrames));
@@ -382,16 +354,6 @@ void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kin
   // the stop by the push in progress only (daemon.h, "Stopping"), not by a pass, a silence
   // fill or a reload's warm-up.
   if (samples.empty() || d_.stop_requested.load()) return;
-  // Per-frame levels first: the frames these samples complete are emitted inside push().
-  for (std::size_t i = 0; i < samples.size(); ++i) {
-    const int64_t k = (utt_samples_ + static_cast<int64_t>(i)) * fps_ / rate_;
-    Bucket& b = buckets_[static_cast<std::size_t>(k) % kLevelBuckets];
-    if (b.frame != k) b = Bucket{k};
-    b.sum_sq += static_cast<double>(samples[i]) * samples[i];
-    ++b.n;
-    b.n_muted += kind == Kind::kMuted;
-    b.n_gap += kind == Kind::kGap;
-  }
   if (record) {
     HistoryChunk h;
     h.chunk.capture_ns = capture_ns;
@@ -401,12 +363,10 @@ void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kin
     history_.push_back(h);
     if (history_.size() > kHistoryChunks) history_.pop_front();
   }
-  utt_samples_ += static_cast<int64_t>(samples.size());
   stream_ns_ = capture_ns + static_cast<int64_t>(samples.size()) * kNsPerSec / rate_;
-  set_timeline();
   last_kind_ = kind;
   if (d_.options.before_model_push) d_.options.before_model_push();
-  Status s = animator_->push(samples, capture_ns, callback_);
+  Status s = animator_->push(samples, capture_ns, kind, callback_);
   if (!s.ok()) {
     // kInternal resets the utterance inside the Animator; a model that keeps failing is fatal.
     MT_LOG(kError) << "model: " << s.error().message();
@@ -414,41 +374,26 @@ void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kin
       Error e = s.error();
       d_.fail(e.context("the model failed 10 times"));
     }
-    utt_samples_ = 0;
-    buckets_ = {};
-    degraded_.clear();
-    mark_degraded(0, animator_->latency_samples());
+    cold_start_ = true;
   }
-}
-
-void Pipeline::mark_degraded(int64_t from, int64_t to) {
-  if (to <= from) return;
-  degraded_.push_back({from, to});
-}
-
-bool Pipeline::degraded_at(int64_t sample) {
-  while (!degraded_.empty() && degraded_.front().to <= sample) degraded_.pop_front();
-  for (const Range& r : degraded_)
-    if (sample >= r.from && sample < r.to) return true;
-  return false;
 }
 
 void Pipeline::on_frame(const inference::AnimatedFrame& f) {
   if (f.capture_ns <= suppress_until_ns_) return;  // already published by the previous model
   suppress_until_ns_ = INT64_MIN;
-  const Bucket& b = buckets_[static_cast<std::size_t>(f.index) % kLevelBuckets];
-  const bool have = b.frame == f.index && b.n > 0;
-  const uint32_t n = have ? b.n : 0;
-  const uint32_t real = have ? n - b.n_muted - b.n_gap : 0;
+  // The flags from the frame's summary (animator.h, "Frame summaries"; daemon.h, "Frame flags").
+  const uint32_t n = f.samples;
+  const uint32_t real = n - f.muted_samples - f.gap_samples;
+  const bool heard = n > 0 && real * 2 >= n;  // mostly captured audio
   uint32_t flags = 0;
-  const bool is_muted = have && b.n_muted * 2 > n;
+  const bool is_muted = f.muted_samples * 2 > n;
   if (is_muted) flags |= MT_SHM_FLAG_MUTED;
-  const double rms = have ? std::sqrt(b.sum_sq / n) : 0.0;
-  const bool speech = !is_muted && real * 2 >= n && n > 0 && rms > settings_.speech_rms;
+  const bool speech = !is_muted && heard && f.rms > settings_.speech_rms;
   flags |= speech ? MT_SHM_FLAG_SPEECH : MT_SHM_FLAG_SILENCE;
-  if ((have && b.n_gap > 0) || degraded_at(frame_centre(f.index)) || settings_.fell_back)
+  if (!f.at_start) cold_start_ = false;
+  if (f.gap_samples > 0 || f.gap_ahead || (cold_start_ && f.at_start) || settings_.fell_back)
     flags |= MT_SHM_FLAG_DEGRADED;
-  publish(next_frame_++, f.capture_ns, flags, f.positions, have && real * 2 >= n && n > 0);
+  publish(next_frame_++, f.capture_ns, flags, f.positions, heard);
 }
 
 void Pipeline::publish(uint64_t frame_number, int64_t capture_ns, uint32_t flags,
@@ -493,7 +438,7 @@ void Pipeline::maybe_write_stats(int64_t now, bool force) {
   fps_mark_ns_ = now;
   fps_mark_frames_ = frames;
   shm::WriterStats st;
-  st.frames_dropped = dropped * static_cast<uint64_t>(fps_) / static_cast<uint64_t>(rate_);
+  st.frames_dropped = d_.frames_spanned(dropped);
   st.audio_overruns = d_.overruns.load();
   st.latency_p50_us = static_cast<uint32_t>(std::lround(std::clamp(p50 * 1000, 0.0, 4e9)));
   st.latency_p99_us = static_cast<uint32_t>(std::lround(std::clamp(p99 * 1000, 0.0, 4e9)));

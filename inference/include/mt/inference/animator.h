@@ -20,14 +20,23 @@
 // meta.frames_for_samples(N) frames. (Float models agree to float rounding; int8 ones within the
 // quantization error, since dynamic quantization scales activations per call.)
 //
+// Frame summaries: the Animator alone maps samples to frames. Each block is pushed with a
+// tag (real audio, silence standing for muted audio, silence standing for a gap: lost or
+// missing audio), and each frame comes out with the summary of its own samples, those whose
+// frame ⌊s·fps/rate⌋ is t: how many, their loudness, how many were muted or gap, and whether
+// the audio it looked ahead at, [centre, centre + latency_samples()), held a gap. The daemon
+// builds its frame flags from these alone (daemon.h, "Frame flags").
+//
 // Threads: not thread-safe; one inference thread owns an Animator. The Model may be shared.
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <span>
+#include <vector>
 
 #include "mt/core/error.h"
 #include "mt/inference/model.h"
@@ -39,9 +48,23 @@ struct AnimatorOptions {
   bool argmax = false;  // most likely code per head instead of sampling
 };
 
+// Where pushed samples came from.
+enum class SampleTag : uint8_t {
+  kReal,   // captured audio
+  kMuted,  // silence in place of muted audio
+  kGap,    // silence in place of audio that was lost or never came
+};
+
 struct AnimatedFrame {
   int64_t index = 0;       // visual frame within the utterance, from 0
   int64_t capture_ns = 0;  // see "Timing"
+  // The frame's own samples (see "Frame summaries"): every frame emitted had all of them
+  // pushed, finish()'s too (533 or 534 at 16 kHz and 30 fps).
+  uint32_t samples = 0;
+  uint32_t muted_samples = 0, gap_samples = 0;  // of them, tagged kMuted / kGap
+  double rms = 0.0;                             // their loudness (RMS)
+  bool gap_ahead = false;            // a kGap sample in [centre, centre + latency_samples())
+  bool at_start = false;             // centre < latency_samples(): the utterance's first frames
   std::span<const float> positions;  // V×3 mm, valid during the callback only
   std::span<const int64_t> codes;    // H (empty for the regression baseline)
 };
@@ -70,12 +93,17 @@ class Animator {
   Animator(const Animator&) = delete;
   Animator& operator=(const Animator&) = delete;
 
-  // Appends 16 kHz mono samples whose first one was captured at capture_ns
+  // Appends 16 kHz mono samples of kind `tag` whose first one was captured at capture_ns
   // (CLOCK_MONOTONIC; 0 if unknown) and calls on_frame for every frame they complete, in
   // order. Any block size, including 0. Errors: kInvalidArgument (a NaN or infinite
   // sample, naming its index; nothing of the block is used), kInternal (libtorch failed,
   // the message names the method; the utterance is reset).
-  Status push(std::span<const float> samples, int64_t capture_ns, const FrameCallback& on_frame);
+  Status push(std::span<const float> samples, int64_t capture_ns, SampleTag tag,
+              const FrameCallback& on_frame);
+  // Real audio.
+  Status push(std::span<const float> samples, int64_t capture_ns, const FrameCallback& on_frame) {
+    return push(samples, capture_ns, SampleTag::kReal, on_frame);
+  }
 
   // End of the utterance: emits the frames still owed for the samples pushed so far (mel
   // frames past the end are silence, as in training), then reset().
@@ -103,6 +131,8 @@ class Animator {
  private:
   Animator() = default;
   Status on_mel(std::span<const float> mel, const FrameCallback& on_frame);
+  // Adds samples (the first at utterance position `first`) to their frames' summaries.
+  void summarise(std::span<const float> samples, int64_t first, SampleTag tag);
   int64_t capture_ns_of(int64_t sample) const;
 
   std::shared_ptr<const Model> model_;
@@ -119,6 +149,15 @@ class Animator {
   std::array<BlockTime, kBlocks> blocks_{};
   AnimatorTimings timings_;
   int64_t block_count_ = 0;
+  // Summaries of the frames whose samples are in but which are not out yet, by index modulo
+  // the size; and the kGap ranges [from, to) of samples not yet behind every frame's centre.
+  struct Summary {
+    int64_t frame = -1;
+    double sum_sq = 0.0;
+    uint32_t n = 0, muted = 0, gap = 0;
+  };
+  std::vector<Summary> summaries_;
+  std::deque<std::array<int64_t, 2>> gaps_;
 };
 
 }  // namespace mt::inference

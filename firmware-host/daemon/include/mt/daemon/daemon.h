@@ -5,8 +5,9 @@
 //
 // Threads (all started by start(), joined by wait()):
 //   capture    the only caller of the AudioSource: open/read/close. Splits each block into
-//              AudioChunks pushed into an SpscRing; never waits for the inference thread (except
-//              with DaemonOptions::lossless_capture, a simulation mode) and never calls the Gpio.
+//              AudioChunks pushed into an SpscRing; never waits for the inference thread (a
+//              LosslessSource around a simulated source does, progress.h) and never calls the
+//              Gpio.
 //   inference  owns the Animator and the shm::Writer: pops chunks, pushes them into the model,
 //              publishes every frame (frame numbers contiguous for the daemon's whole life,
 //              across resets, reloads, mutes and faults) and writes the statistics into the
@@ -34,6 +35,12 @@
 //   stalled for Config::stall_ms, is replaced by silence (frames flagged DEGRADED) so that the
 //   face never freezes; short gaps (overruns) are filled with silence, long ones end the
 //   utterance.
+// Frame flags: from the Animator's summary of each frame alone (animator.h, "Frame
+//   summaries"; the daemon does no sample-to-frame arithmetic): MUTED when most of its samples
+//   were muted silence; SPEECH when most were captured audio and their level is above
+//   Config::speech_threshold_dbfs, else SILENCE; DEGRADED when some were a gap, its look-ahead
+//   held a gap, it is one of the first frames of an utterance restarted by a problem (a drop, a
+//   long gap, a model error), or the float fallback model runs.
 //
 // Clock: Devices::clock times capture, pacing, statistics and latency (publish time − capture
 //   time of the frame's audio). Use MonotonicClock on a device; in tests a SimulatedClock in
@@ -59,8 +66,8 @@
 //
 // Errors are values: create() and start() return them; a fatal error inside a thread (the
 //   writer refusing a frame, the model failing repeatedly, an audio source that cannot open
-//   for a reason waiting will not cure: kInvalidArgument, kBadFormat, kNotSupported, kNotFound) stops the daemon and wait()
-//   returns it. Nothing throws.
+//   for a reason waiting will not cure: kInvalidArgument, kBadFormat, kNotSupported, kNotFound)
+//   stops the daemon and wait() returns it. Nothing throws.
 #pragma once
 
 #include <cstdint>
@@ -74,6 +81,7 @@
 #include "mt/core/error.h"
 #include "mt/daemon/assets.h"
 #include "mt/daemon/config.h"
+#include "mt/daemon/progress.h"
 #include "mt/hal/audio_source.h"
 #include "mt/hal/gpio.h"
 
@@ -147,11 +155,9 @@ struct DaemonOptions {
   // SIGUSR1 / SIGUSR2 (with handle_signals), on the control thread (meshtalkd --gpio sim
   // toggles its simulated mute switch and wear sensor).
   std::function<void(int signo)> on_user_signal;
-  // Simulation: before each read the capture thread waits until the model has taken all the
-  // audio read so far (and bridged a gone or stalled microphone up to the clock), instead of
-  // the audio piling up; with a kFastForward clock the audio then plays as fast as the model
-  // runs, exactly as it would in real time, without drops. Never on a real microphone.
-  bool lossless_capture = false;
+  // Where the inference thread reports its progress after every pass (progress.h): give the
+  // same board to a LosslessSource around a simulated source. Null: a board of its own.
+  std::shared_ptr<ProgressBoard> progress;
   // --json-status: one JSON object per line per status interval, and a last one at exit.
   std::ostream* json_status = nullptr;
   // Test hooks: called on the inference thread after every publish / at each thread's start
