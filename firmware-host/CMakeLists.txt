@@ -58,4 +58,23 @@ set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INST
 # vectors (std::construct_at of VectorT); it is not in our code.
 set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 
+# The template the shipped models in models/ animate, written from the face model by the lab
+# command beside them (meshtalkd's default: template.ply in the model's folder), with the face
+# model's license. Generated, never committed (git-ignored): it is ICT FaceKit's data.
+set(MT_FACEKIT_DIR ${PROJECT_SOURCE_DIR}/../shared/facekit)
+if(EXISTS ${MT_FACEKIT_DIR}/manifest.json)
+  add_custom_command(
+    OUTPUT ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
+    COMMAND meshtalk facekit template --facekit ${MT_FACEKIT_DIR}
+            --out ${PROJECT_SOURCE_DIR}/models/template.ply
+    DEPENDS meshtalk ${MT_FACEKIT_DIR}/neutral.obj ${MT_FACEKIT_DIR}/manifest.json
+    COMMENT "Writing models/template.ply from the face model"
+    VERBATIM)
+  add_custom_target(default_template ALL
+    DEPENDS ${PROJECT_SOURCE_DIR}/models/template.ply)
+else()
+  message(STATUS "No face model at ${MT_FACEKIT_DIR}: models/template.ply is not written "
+                 "(meshtalkd then needs --template)")
+endif()
+
 add_subdirectory(daemon)

@@ -2,6 +2,9 @@
 # mt::model_meta (meta.json) — none of them with libtorch — and mt::runtime, the one target
 # that includes libtorch. See ../shared/DESIGN.md, "Folders and targets".
 
+# mt::mesh (mesh/): OBJ and PLY mesh files, the templates a model animates.
+add_subdirectory(mesh)
+
 # mt::mel: radix-2 real FFT, HTK mel filterbank, offline and streaming log-mel.
 # Specification of the features: include/mt/inference/mel.h.
 add_library(mt_mel STATIC

@@ -18,10 +18,10 @@
 #include "model_io.h"
 #include "mouth_plot.h"
 #include "mt/core/json.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/inference/animator.h"
 #include "mt/inference/mel.h"
 #include "mt/inference/metrics.h"
+#include "mt/mesh/mesh_io.h"
 #include "progress.h"
 
 namespace mt::cli {
@@ -121,8 +121,8 @@ int cmd_animate(std::span<const std::string> argv) {
   double compute_s = 0;
   const auto sink = [&](const inference::AnimatedFrame& f) {
     if (!write_status.ok()) return;
-    write_status = facekit::write_mesh(frame_path(out, f.index, format), f.positions,
-                                       loaded->templ.triangles);
+    write_status =
+        mesh::write_mesh(frame_path(out, f.index, format), f.positions, loaded->templ.triangles);
     if (!mouth.empty()) opening.push_back(inference::mouth_opening(f.positions, landmarks));
     ++written;
     progress.update(static_cast<size_t>(written));

@@ -3,6 +3,7 @@
 //                          [--identities K] [--expressions FILE] [--landmarks FILE]
 //                          [--facekit DIR] [--json]
 //   meshtalk facekit info [--facekit DIR] [--topology narrow|full] [--json]
+//   meshtalk facekit template --out FILE [--facekit DIR] [--json]
 #include <unistd.h>
 
 #include <algorithm>
@@ -20,6 +21,7 @@
 #include "mt/core/json.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/import.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
 namespace {
@@ -28,7 +30,9 @@ constexpr const char* kUsage =
     "usage: meshtalk facekit SUBCOMMAND [options]   (meshtalk facekit SUBCOMMAND --help)\n\n"
     "subcommands:\n"
     "  import CHECKOUT --out DIR   build a face-model folder from an ICT-FaceKit checkout\n"
-    "  info                        load and validate a face-model folder, print its counts\n";
+    "  info                        load and validate a face-model folder, print its counts\n"
+    "  template --out FILE         write the neutral face as the template meshtalkd reads\n"
+    "                              beside its model (template.ply)\n";
 
 std::string json_array(std::span<const float> values) {
   std::ostringstream out;
@@ -121,6 +125,62 @@ int cmd_info(std::span<const std::string> argv) {
       "neutral bounding box, mm (x left, y up, z forward):\n"
       "  min %9.3f %9.3f %9.3f\n  max %9.3f %9.3f %9.3f\n",
       lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
+  return 0;
+}
+
+// The neutral face as a mesh file, with the face model's license beside it: the template a
+// model ships with (meshtalkd's default: template.ply in the model's folder, mt/daemon/assets.h).
+int cmd_template(std::span<const std::string> argv) {
+  std::string out, dir_flag;
+  bool json = false;
+  Args args("meshtalk facekit template --out FILE [--facekit DIR] [--json]",
+            "Write the face model's neutral face (the narrow topology the models animate) as a\n"
+            "mesh file, PLY (binary) or OBJ by its extension: the default template meshtalkd\n"
+            "reads beside its model, as template.ply. The face model's license goes beside it\n"
+            "(LICENSE.facekit in FILE's folder): the mesh is ICT FaceKit's data (MIT).\n"
+            "DIR defaults to MT_FACEKIT, then ../shared/facekit.");
+  args.option("--out", &out, "FILE", "the mesh file to write", Args::kRequired)
+      .option("--facekit", &dir_flag, "DIR", "face-model folder")
+      .flag("--json", &json, "print one JSON line on stdout");
+  if (auto code = args.parse(argv)) return *code;
+
+  auto dir = facekit::find_facekit_dir(dir_flag);
+  if (!dir) return fail("template", dir.error(), json);
+  auto model = facekit::FaceModel::load(*dir, facekit::Topology::kNarrow);
+  if (!model) return fail("template", model.error(), json);
+  const Status written = mesh::write_mesh(out, model->neutral(), model->triangles());
+  if (!written.ok()) return fail("template", written.error(), json);
+  const std::size_t slash = out.rfind('/');
+  const std::string license_out =
+      (slash == std::string::npos ? std::string() : out.substr(0, slash + 1)) + "LICENSE.facekit";
+  std::ifstream license_in(*dir + "/LICENSE");
+  if (!license_in)
+    return fail("template",
+                Error(Errc::kNotFound, *dir + "/LICENSE: cannot read the face "
+                                              "model's license to ship beside it"),
+                json);
+  std::ofstream license_file(license_out, std::ios::trunc);
+  license_file << out.substr(slash == std::string::npos ? 0 : slash + 1)
+               << " is the neutral face of the ICT FaceKit face model (USC Institute for "
+                  "Creative Technologies), from "
+               << *dir << ", under its license:\n\n"
+               << license_in.rdbuf();
+  license_file.close();
+  if (!license_file)
+    return fail("template", Error(Errc::kIo, license_out + ": cannot write"), json);
+  if (json) {
+    JsonObject o;
+    o.add("ok", true)
+        .add("out", out)
+        .add("license", license_out)
+        .add("facekit", *dir)
+        .add("vertices", model->vertex_count())
+        .add("triangles", model->triangle_count());
+    std::cout << o.str() << std::endl;
+  } else {
+    std::printf("wrote %s (%u vertices, %u triangles, from %s) and %s\n", out.c_str(),
+                model->vertex_count(), model->triangle_count(), dir->c_str(), license_out.c_str());
+  }
   return 0;
 }
 
@@ -238,6 +298,7 @@ int cmd_facekit(std::span<const std::string> args) {
   }
   if (args[0] == "import") return cmd_import(args.subspan(1));
   if (args[0] == "info") return cmd_info(args.subspan(1));
+  if (args[0] == "template") return cmd_template(args.subspan(1));
   std::cerr << "meshtalk facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
   return kExitUsage;
 }

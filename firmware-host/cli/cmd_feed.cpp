@@ -9,15 +9,15 @@
 #include "args.h"
 #include "commands.h"
 #include "frame_stream.h"
-#include "model_io.h"
 #include "meshtalk/shm_layout.h"
+#include "model_io.h"
 #include "mt/core/clock.h"
 #include "mt/core/json.h"
 #include "mt/core/log.h"
 #include "mt/core/stats.h"
 #include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/hostcommon/audio_spec.h"
+#include "mt/mesh/mesh_io.h"
 #include "mt/shm/writer.h"
 
 namespace mt::cli {

@@ -19,13 +19,13 @@
 
 namespace mt::cli {
 
-Expected<facekit::Mesh> load_template(const std::string& mesh_path, const std::string& facekit_dir) {
-  if (!mesh_path.empty()) return facekit::read_mesh(mesh_path);
+Expected<mesh::Mesh> load_template(const std::string& mesh_path, const std::string& facekit_dir) {
+  if (!mesh_path.empty()) return mesh::read_mesh(mesh_path);
   auto dir = facekit::find_facekit_dir(facekit_dir);
   if (!dir.ok()) return dir.error();
   auto model = facekit::FaceModel::load(*dir);
   if (!model.ok()) return model.error();
-  facekit::Mesh m;
+  mesh::Mesh m;
   m.positions.assign(model->neutral().begin(), model->neutral().end());
   m.triangles.assign(model->triangles().begin(), model->triangles().end());
   return m;
@@ -122,7 +122,7 @@ Status write_mesh_folder(const std::string& dir, std::span<const float> meshes,
     char name[64];
     std::snprintf(name, sizeof name, "frame_%06zu.%s", f, format.c_str());
     const std::string path = (std::filesystem::path(dir) / name).string();
-    if (Status st = facekit::write_mesh(path, meshes.subspan(f * stride, stride), triangles);
+    if (Status st = mesh::write_mesh(path, meshes.subspan(f * stride, stride), triangles);
         !st.ok()) {
       progress.abort();
       return st;

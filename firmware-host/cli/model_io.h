@@ -10,18 +10,18 @@
 
 #include "mt/core/error.h"
 #include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/inference/animator.h"
 #include "mt/inference/model.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
 
 // The template: mesh_path (OBJ/PLY) when given, else the face model's neutral face.
-Expected<facekit::Mesh> load_template(const std::string& mesh_path, const std::string& facekit_dir);
+Expected<mesh::Mesh> load_template(const std::string& mesh_path, const std::string& facekit_dir);
 
 struct LoadedModel {
   std::shared_ptr<const inference::Model> model;
-  facekit::Mesh templ;        // checked against the model's topology
+  mesh::Mesh templ;           // checked against the model's topology
   std::string template_name;  // the file, or "the face model's neutral face (DIR)"
 };
 

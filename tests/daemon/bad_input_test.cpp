@@ -31,7 +31,8 @@ enum class Tool { kMeshtalkd, kMeshtalk };
 
 // A file the row writes into its folder before running. `content` is the text, or one of:
 //   "<dir>" a folder, "<fifo>" a FIFO, "<garbage>" 4 KiB of random bytes, "<half-model>" the
-//   first half of the float test model, "<wav:RATE:FRAMES>" a 16-bit mono WAV of silence.
+//   first half of the float test model, "<model>" a link to it (in a folder without its
+//   template), "<wav:RATE:FRAMES>" a 16-bit mono WAV of silence.
 // {dir} and {model} in the text are replaced as in the arguments.
 struct File {
   std::string name;
@@ -193,6 +194,17 @@ const std::vector<Row>& rows() {
                 {{"t.stl", "solid x\nendsolid x\n"}}, "mesh format '.stl' not supported"),
       check_row("TemplateMissing", {"--template", "{dir}/none.obj"}, {},
                 "mesh file {dir}/none.obj does not exist"),
+      check_row("DefaultTemplateMissing", {"--model", "{dir}/m.pt"}, {{"m.pt", "<model>"}},
+                "default template: mesh file {dir}/template.ply does not exist (the model's "
+                "folder ships none: write it from the face model with `meshtalk facekit "
+                "template --out {dir}/template.ply`"),
+      check_row("FacekitFlagRemoved", {"--facekit", "{dir}"}, {},
+                "unknown flag --facekit (removed: the default template is template.ply beside "
+                "the model",
+                2),
+      config_row("FacekitKeyRemoved", "facekit = \"\"\n",
+                 "c.toml:3: model.facekit: unknown key (removed: the default template is "
+                 "template.ply beside the model"),
 
       // ---- audio ----
       audio_row("AudioFileMissing", "sim:{dir}/none.wav", {},
@@ -301,6 +313,8 @@ void write_file(const fs::path& path, const std::string& content, const std::str
     fs::create_directory(path);
   } else if (content == "<fifo>") {
     ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0) << path;
+  } else if (content == "<model>") {
+    fs::create_symlink(testing::kFloatModel, path);
   } else {
     std::string bytes;
     if (content == "<garbage>") {

@@ -13,7 +13,7 @@
 #include <map>
 
 #include "daemon_test_util.h"
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
 namespace {
@@ -226,8 +226,8 @@ TEST_F(DaemonReload, ACorruptModelIsRefusedAndTheOldOneKeepsRunning) {
 
 TEST_F(DaemonReload, AFaceOfAnotherTopologyIsRefused) {
   const std::string ply = "/tmp/mt-daemon-reload-grid-" + std::to_string(::getpid()) + ".ply";
-  ASSERT_TRUE(facekit::write_mesh(ply, std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0},
-                                  std::vector<uint32_t>{0, 1, 2})
+  ASSERT_TRUE(mesh::write_mesh(ply, std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0},
+                               std::vector<uint32_t>{0, 1, 2})
                   .ok());
   Config next = rig_->config();
   next.template_path = ply;

@@ -16,9 +16,9 @@
 #include "daemon_test_util.h"
 #include "mt/core/stats.h"
 #include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/hostcommon/talker_audio.h"
 #include "mt/inference/metrics.h"
+#include "mt/mesh/mesh_io.h"
 #include "mt/talker/dataset.h"
 
 namespace mt::daemon {
@@ -486,7 +486,7 @@ TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
   std::vector<float> person(stride);
   ASSERT_TRUE(face->identity_face(seq->identity, person).ok());
   const std::string ply = "/tmp/mt-daemon-eval-" + std::to_string(::getpid()) + ".ply";
-  ASSERT_TRUE(facekit::write_mesh(ply, person, face->triangles()).ok());
+  ASSERT_TRUE(mesh::write_mesh(ply, person, face->triangles()).ok());
   auto audio = sim::read_audio_file(seq->audio_path);
   ASSERT_TRUE(audio.ok());
   auto clip = sim::convert_clip(*audio, 16000, 1);

@@ -6,9 +6,9 @@
 #include <cmath>
 
 #include "daemon_test_util.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/hostcommon/gpio_spec.h"
 #include "mt/inference/animator.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
 namespace {
@@ -140,7 +140,7 @@ TEST(DaemonAssets, ATemplateOfAnotherTopologyIsRefusedNamingIt) {
   const std::string ply = "/tmp/mt-daemon-grid-" + std::to_string(::getpid()) + ".ply";
   const std::vector<float> grid = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0};
   const std::vector<uint32_t> tris = {0, 1, 3, 0, 3, 2};
-  ASSERT_TRUE(facekit::write_mesh(ply, grid, tris).ok());
+  ASSERT_TRUE(mesh::write_mesh(ply, grid, tris).ok());
   Config c = testing::base_config("topology");
   c.template_path = ply;
 

@@ -1,6 +1,8 @@
 // `meshtalk facekit` (firmware-host/cli/cmd_facekit.cpp), called in-process.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <span>
 #include <string>
 #include <vector>
@@ -8,6 +10,7 @@
 #include "facekit_test_util.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/import.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
 int cmd_facekit(std::span<const std::string> args);
@@ -110,6 +113,51 @@ TEST(CmdFacekit, InfoOnAMissingFolderFailsAndSaysWhy) {
 
   EXPECT_EQ(code, 1);
   EXPECT_NE(err.find("/nonexistent/facekit"), std::string::npos) << err;
+}
+
+TEST(CmdFacekit, TemplateWritesTheNeutralFaceAndTheFaceModelsLicenseBesideIt) {
+  if (testing::shared_dir().empty()) GTEST_SKIP() << "../shared/facekit is absent";
+  TempDir out;
+  ::testing::internal::CaptureStdout();
+  const int code = run({"template", "--facekit", testing::shared_dir(), "--out",
+                        out.file("template.ply"), "--json"});
+  const std::string json = ::testing::internal::GetCapturedStdout();
+  ASSERT_EQ(code, 0) << json;
+  EXPECT_NE(json.find("\"vertices\":6706"), std::string::npos) << json;
+
+  auto mesh = mesh::read_mesh(out.file("template.ply"));
+  ASSERT_TRUE(mesh.ok()) << mesh.error().message();
+  auto face = FaceModel::load(testing::shared_dir());
+  ASSERT_TRUE(face.ok());
+  EXPECT_TRUE(std::equal(mesh->positions.begin(), mesh->positions.end(), face->neutral().begin(),
+                         face->neutral().end()))
+      << "the neutral face, bit for bit";
+  EXPECT_TRUE(std::equal(mesh->triangles.begin(), mesh->triangles.end(), face->triangles().begin(),
+                         face->triangles().end()));
+  const std::string license = testing::read_text(out.file("LICENSE.facekit"));
+  EXPECT_NE(license.find("template.ply is the neutral face of the ICT FaceKit"), std::string::npos)
+      << license;
+  EXPECT_NE(license.find("MIT License"), std::string::npos) << license;
+}
+
+TEST(CmdFacekit, TemplateOfAFolderWithoutALicenseFailsNamingIt) {
+  TempDir checkout, folder, out;
+  testing::write_fake_checkout(checkout.path());
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  write_text(checkout.file("names.txt"), "browDown_L\neyeBlink_L\njawOpen\nmouthClose\n");
+  ASSERT_EQ(run({"import", checkout.path(), "--out", folder.path(), "--vertices", "20",
+                 "--narrow-vertices", "12", "--identities", "3", "--expressions",
+                 checkout.file("names.txt"), "--landmarks", landmarks_file(checkout)}),
+            0);
+  ASSERT_EQ(std::remove(folder.file("LICENSE").c_str()), 0);  // the import copied the fake one
+  const int code = run({"template", "--facekit", folder.path(), "--out", out.file("t.ply")});
+  (void)::testing::internal::GetCapturedStdout();
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find(folder.path() + "/LICENSE: cannot read the face model's license"),
+            std::string::npos)
+      << err;
 }
 
 TEST(CmdFacekit, UnknownSubcommandAndMissingOutAreUsageErrors) {

@@ -13,7 +13,7 @@
 #include <set>
 
 #include "facekit_test_util.h"
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::facekit {
 namespace {
@@ -82,7 +82,7 @@ TEST(FaceModelShared, NarrowBasesAreThePrefixOfTheFullOnes) {
 TEST(FaceModelShared, NeutralWithZeroCoefficientsEqualsNeutralObjBitForBit) {
   REQUIRE_SHARED();
   const FaceModel* sut = shared_model(Topology::kFull);
-  auto obj = read_mesh(shared_dir() + "/neutral.obj");  // OpenMesh's reading of the file
+  auto obj = mesh::read_mesh(shared_dir() + "/neutral.obj");  // OpenMesh's reading of the file
   ASSERT_TRUE(obj.ok()) << obj.error().to_string();
   ASSERT_EQ(obj->positions.size(), std::size_t{sut->vertex_count()} * 3);
   const std::vector<float> zero_identity(sut->identity_count(), 0.0f);
@@ -99,7 +99,7 @@ TEST(FaceModelShared, NeutralWithZeroCoefficientsEqualsNeutralObjBitForBit) {
 TEST(FaceModelShared, NarrowNeutralIsThePrefixOfNeutralObj) {
   REQUIRE_SHARED();
   const FaceModel* sut = shared_model(Topology::kNarrow);
-  auto obj = read_mesh(shared_dir() + "/neutral.obj");
+  auto obj = mesh::read_mesh(shared_dir() + "/neutral.obj");
   ASSERT_TRUE(obj.ok()) << obj.error().to_string();
   std::vector<float> out(std::size_t{sut->vertex_count()} * 3);
 

@@ -8,7 +8,7 @@
 
 #include "facekit_test_util.h"
 #include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::facekit {
 namespace {
@@ -99,7 +99,7 @@ TEST_F(ImportFake, ImportedNeutralObjReadsBackThroughOpenMesh) {
   const auto model = FaceModel::load(out_.path(), Topology::kFull);
   ASSERT_TRUE(model.ok());
 
-  const auto sut = read_mesh(out_.file("neutral.obj"));
+  const auto sut = mesh::read_mesh(out_.file("neutral.obj"));
 
   ASSERT_TRUE(sut.ok()) << sut.error().to_string();
   ASSERT_EQ(sut->positions.size(), model->neutral().size());

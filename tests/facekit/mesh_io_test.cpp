@@ -1,5 +1,6 @@
-// write_mesh / read_mesh (OpenMesh): formats by extension, exact round trips, errors.
-#include "mt/facekit/mesh_io.h"
+// mt::mesh write_mesh / read_mesh (OpenMesh): formats by extension, exact round trips, errors.
+// Here, beside the face model's tests, for their temporary-folder helpers.
+#include "mt/mesh/mesh_io.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -12,6 +13,9 @@
 namespace mt::facekit {
 namespace {
 
+using mesh::Mesh;
+using mesh::read_mesh;
+using mesh::write_mesh;
 using ::testing::HasSubstr;
 using testing::read_text;
 using testing::TempDir;

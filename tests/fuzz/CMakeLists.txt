@@ -21,10 +21,9 @@ find_package(nlohmann_json 3 REQUIRED)
 
 mt_add_fuzzer(meta SOURCES fuzz_meta.cpp LIBS mt::model_meta)
 mt_add_fuzzer(config SOURCES fuzz_config.cpp fuzz_util.cpp LIBS mt::daemon_config)
-# The OBJ reader is internal to mt::facekit (src/obj_reader.h).
-mt_add_fuzzer(obj SOURCES fuzz_obj.cpp fuzz_util.cpp LIBS mt::facekit)
-target_include_directories(fuzz_obj PRIVATE ${PROJECT_SOURCE_DIR}/sim/facekit/src)
-mt_add_fuzzer(template SOURCES fuzz_template.cpp fuzz_util.cpp LIBS mt::facekit)
+# The strict OBJ reader (mt/mesh/detail/obj_reader.h) and the template reader (mt::mesh).
+mt_add_fuzzer(obj SOURCES fuzz_obj.cpp fuzz_util.cpp LIBS mt::mesh)
+mt_add_fuzzer(template SOURCES fuzz_template.cpp fuzz_util.cpp LIBS mt::mesh)
 mt_add_fuzzer(client SOURCES fuzz_client.cpp LIBS Meshtalk::client)
 # audio_spec.cpp with the talker's spec (talker_source.cpp) registered, but without the speech
 # engines (mt::talker), whose synthesis is no parser: fuzz_talker_stub.cpp stands in for

@@ -1,4 +1,4 @@
-// The face-model OBJ reader (sim/facekit/src/obj_reader.cpp): any bytes are read or refused
+// The strict OBJ reader (inference/mesh/src/obj_reader.cpp): any bytes are read or refused
 // with kCorrupt; what is read has finite coordinates within the radius and face indices below
 // the vertex count.
 #include <cmath>
@@ -6,12 +6,12 @@
 #include <cstdlib>
 
 #include "fuzz_util.h"
-#include "obj_reader.h"
+#include "mt/mesh/detail/obj_reader.h"
 
 namespace {
 
 template <typename T>
-void check(const mt::Expected<mt::facekit::detail::ObjData<T>>& obj, double max_radius) {
+void check(const mt::Expected<mt::mesh::detail::ObjData<T>>& obj, double max_radius) {
   if (!obj.ok()) {
     if (obj.error().code() != mt::Errc::kCorrupt) std::abort();
     return;
@@ -30,7 +30,7 @@ void check(const mt::Expected<mt::facekit::detail::ObjData<T>>& obj, double max_
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
-  using mt::facekit::detail::read_obj;
+  using mt::mesh::detail::read_obj;
   const mt::fuzz::InputFile file(data, size, ".obj");
   check(read_obj<float>(file.path(), true, 10000.0), 10000.0);
   check(read_obj<double>(file.path(), false), INFINITY);

@@ -1,4 +1,4 @@
-// The template reader (read_mesh in sim/facekit/src/mesh_io.cpp, what --template reads): the
+// The template reader (read_mesh in inference/mesh/src/mesh_io.cpp, what --template reads): the
 // first byte picks the format (even: OBJ through our reader, odd: PLY through OpenMesh), the
 // rest is the file. Either a Mesh of finite vertices within kMaxMeshRadiusMm and triangles
 // below the vertex count, or a refusal; never a crash.
@@ -7,12 +7,12 @@
 #include <cstdlib>
 
 #include "fuzz_util.h"
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   const mt::fuzz::InputFile file(data + 1, size - 1, data[0] % 2 == 0 ? ".obj" : ".ply");
-  auto mesh = mt::facekit::read_mesh(file.path());
+  auto mesh = mt::mesh::read_mesh(file.path());
   if (!mesh.ok()) return 0;
   if (mesh->positions.size() % 3 != 0 || mesh->triangles.size() % 3 != 0) std::abort();
   const std::size_t v = mesh->positions.size() / 3;
@@ -20,7 +20,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
     const float* p = &mesh->positions[3 * i];
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) std::abort();
     const double r = std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1] + double(p[2]) * p[2]);
-    if (r > mt::facekit::kMaxMeshRadiusMm * (1 + 1e-6)) std::abort();
+    if (r > mt::mesh::kMaxMeshRadiusMm * (1 + 1e-6)) std::abort();
   }
   for (uint32_t t : mesh->triangles)
     if (t >= v) std::abort();

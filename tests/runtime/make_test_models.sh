@@ -9,8 +9,13 @@ out=$1
 meshtalk=$2
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 stamp=$(cat "$0" "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum | cut -c1-16)
+# The template the models ship with (meshtalkd's default: template.ply beside the model).
+template() {
+  [ -f "$out/template.ply" ] || "$meshtalk" facekit template --out "$out/template.ply"
+}
 if [ -f "$out/stamp" ] && [ "$(cat "$out/stamp")" = "$stamp" ] &&
    [ -f "$out/model.pt" ] && [ -f "$out/model_int8.pt" ] && [ -f "$out/baseline.pt" ]; then
+  template
   echo "test models in $out are up to date"
   exit 0
 fi
@@ -25,4 +30,5 @@ cd "$root"
   --no-progress --set train.aug_wave=false
 for f in model.pt model_int8.pt baseline.pt eval.json; do cp "$out/run/$f" "$out/$f"; done
 ln -sfn run/dataset "$out/dataset"
+template
 echo "$stamp" > "$out/stamp"

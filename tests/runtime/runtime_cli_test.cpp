@@ -7,14 +7,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 
 #include "../support/subprocess.h"
 #include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
 #include "mt/inference/mel.h"
 #include "mt/inference/model.h"
+#include "mt/mesh/mesh_io.h"
 #include "mt/sim/wav_file.h"
 #include "mt/talker/dataset.h"
 
@@ -89,9 +88,9 @@ TestSequence first_test_sequence(const fs::path& dir) {
         s.templ, std::span(seq->weights).subspan(size_t{f} * seq->channels, seq->channels), out).ok());
     char name[32];
     std::snprintf(name, sizeof name, "frame_%06u.ply", f);
-    EXPECT_TRUE(facekit::write_mesh((dir / "truth" / name).string(), out, face().triangles()).ok());
+    EXPECT_TRUE(mesh::write_mesh((dir / "truth" / name).string(), out, face().triangles()).ok());
   }
-  EXPECT_TRUE(facekit::write_mesh((dir / "person.obj").string(), s.templ, face().triangles()).ok());
+  EXPECT_TRUE(mesh::write_mesh((dir / "person.obj").string(), s.templ, face().triangles()).ok());
   return s;
 }
 
@@ -100,7 +99,7 @@ std::vector<float> read_folder(const fs::path& dir, size_t frames) {
   for (size_t f = 0; f < frames; ++f) {
     char name[32];
     std::snprintf(name, sizeof name, "frame_%06zu.ply", f);
-    auto m = facekit::read_mesh((dir / name).string());
+    auto m = mesh::read_mesh((dir / name).string());
     EXPECT_TRUE(m.ok()) << (dir / name);
     if (m.ok()) out.insert(out.end(), m->positions.begin(), m->positions.end());
   }
@@ -137,7 +136,7 @@ TEST(MeshtalkAnimate, AStereo44kWavGivesOneMeshPerThirtiethOfASecond) {
   const auto want = static_cast<size_t>(std::floor(seconds * 30 + 1e-9));
   EXPECT_NEAR(j["frames"].get<double>(), want, 1);
   EXPECT_EQ(count_files(dir / "out", ".ply"), j["frames"].get<size_t>());
-  auto mesh = facekit::read_mesh((dir / "out" / "frame_000000.ply").string());
+  auto mesh = mesh::read_mesh((dir / "out" / "frame_000000.ply").string());
   ASSERT_TRUE(mesh.ok());
   EXPECT_EQ(mesh->positions.size(), size_t{6706} * 3);
   EXPECT_EQ(mesh->triangles.size(), face().triangles().size());
@@ -183,7 +182,7 @@ TEST(MeshtalkAnimate, PlotsTheMouthsOpeningAgainstTheLoudness) {
   std::vector<double> opening;
   while (std::getline(csv, line)) opening.push_back(std::stod(line.substr(line.find(',', line.find(',') + 1) + 1)));
   ASSERT_EQ(static_cast<int64_t>(opening.size()), frames);
-  auto mesh = facekit::read_mesh((dir / "out" / "frame_000010.ply").string());
+  auto mesh = mesh::read_mesh((dir / "out" / "frame_000010.ply").string());
   ASSERT_TRUE(mesh.ok());
   const auto& lm = face().landmarks();
   const float* up = &mesh->positions[size_t{lm[62]} * 3];
@@ -259,7 +258,7 @@ TEST(MeshtalkAnimate, BadInputsFailNamingTheFile) {
   std::ofstream(dir / "broken.pt") << "not a model";
   std::vector<float> tri = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   std::vector<uint32_t> one = {0, 1, 2};
-  ASSERT_TRUE(facekit::write_mesh((dir / "small.obj").string(), tri, one).ok());
+  ASSERT_TRUE(mesh::write_mesh((dir / "small.obj").string(), tri, one).ok());
   const std::string wav = "/usr/share/sounds/alsa/Front_Center.wav";
   const std::string out = (dir / "out").string();
 

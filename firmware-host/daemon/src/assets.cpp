@@ -5,8 +5,7 @@
 #include "mt/core/clock.h"
 #include "mt/core/log.h"
 #include "mt/core/posix.h"
-#include "mt/facekit/face_model.h"
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
 namespace {
@@ -17,23 +16,25 @@ struct Template {
   std::string origin;
 };
 
-Expected<Template> load_template(const Config& c) {
-  Template t;
-  if (!c.template_path.empty()) {
-    auto mesh = facekit::read_mesh(c.template_path);
-    if (!mesh.ok()) return mesh.error().context("template (model.template)");
-    t.positions = std::move(mesh->positions);
-    t.triangles = std::move(mesh->triangles);
-    t.origin = c.template_path;
-    return t;
+// model_path: the model file that was loaded (the fallback when it stood in).
+Expected<Template> load_template(const Config& c, const std::string& model_path) {
+  const bool configured = !c.template_path.empty();
+  const std::string path = configured ? c.template_path : default_template_path(model_path);
+  auto mesh = mesh::read_mesh(path);
+  if (!mesh.ok()) {
+    if (!configured && mesh.error().code() == Errc::kNotFound)
+      return Error(Errc::kNotFound,
+                   "default template: " + mesh.error().message() +
+                       " (the model's folder ships none: write it from the face model with "
+                       "`meshtalk facekit template --out " +
+                       path + "`, or give one with model.template / --template)");
+    return mesh.error().context(configured ? "template (model.template)"
+                                           : "default template (beside the model)");
   }
-  auto dir = facekit::find_facekit_dir(c.facekit_dir);
-  if (!dir.ok()) return dir.error().context("default template (model.facekit)");
-  auto face = facekit::FaceModel::load(*dir);
-  if (!face.ok()) return face.error().context("default template (model.facekit)");
-  t.positions.assign(face->neutral().begin(), face->neutral().end());
-  t.triangles.assign(face->triangles().begin(), face->triangles().end());
-  t.origin = "neutral face of " + *dir;
+  Template t;
+  t.positions = std::move(mesh->positions);
+  t.triangles = std::move(mesh->triangles);
+  t.origin = path;
   return t;
 }
 
@@ -42,6 +43,12 @@ bool same_options(const inference::LoadOptions& a, const inference::LoadOptions&
 }
 
 }  // namespace
+
+std::string default_template_path(const std::string& model_path) {
+  const std::size_t slash = model_path.rfind('/');
+  return (slash == std::string::npos ? std::string() : model_path.substr(0, slash + 1)) +
+         "template.ply";
+}
 
 Expected<FileStamp> stamp_file(const std::string& path) {
   struct stat st {};
@@ -103,7 +110,7 @@ Expected<Assets> load_assets(const Config& c, const Assets* previous) {
     }
   }
 
-  auto t = load_template(c);
+  auto t = load_template(c, a.fell_back ? c.int8_fallback : c.model_path);
   if (!t.ok()) return t.error();
   MT_RETURN_IF_ERROR(a.model->check_template(t->positions, t->triangles, t->origin));
   a.template_positions = std::move(t->positions);

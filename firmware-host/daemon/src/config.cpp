@@ -64,13 +64,9 @@ std::vector<ConfigKey> build_keys() {
                   "most likely code per head instead of sampling (a face without idle motion)",
                   &Config::argmax, 0, 0, {}, kReload));
   k.push_back(key("model", "template", "--template", "FILE",
-                  "neutral face to animate, OBJ or PLY of the model's topology (default: the "
-                  "face model's neutral face)",
+                  "neutral face to animate, OBJ or PLY of the model's topology (default: "
+                  "template.ply beside the model file)",
                   &Config::template_path, 0, 0, {}, kReload));
-  k.push_back(key("model", "facekit", "--facekit", "DIR",
-                  "face model folder for the default template (default: MT_FACEKIT, then "
-                  "../shared/facekit)",
-                  &Config::facekit_dir, 0, 0, {}, kReload));
   // [gpio]
   k.push_back(key("gpio", "chip", "--gpio", "SPEC",
                   "gpiod:CHIP (a libgpiod chip name, path, number or label), sim, or none",
@@ -248,6 +244,14 @@ std::string toml_value(const ConfigKey& k, const Config& c) {
   return q + "\"";
 }
 
+// Keys and flags that existed once, and what replaced them (appended to "unknown ...").
+std::string removed_key_note(const std::string& key_or_flag) {
+  if (key_or_flag == "model.facekit" || key_or_flag == "--facekit")
+    return " (removed: the default template is template.ply beside the model, written by "
+           "`meshtalk facekit template`; give another with model.template / --template)";
+  return "";
+}
+
 std::string where_in_file(const std::string& path, const toml::source_region& src,
                           const std::string& dotted) {
   return path + ":" + std::to_string(src.begin.line) + ": " + dotted;
@@ -371,7 +375,8 @@ Status load_config_file(const std::string& path, Config* config) {
         if (sname == k.section && kname == k.name) found = &k;
       if (found == nullptr)
         return Error(Errc::kInvalidArgument,
-                     where_in_file(path, node.source(), sname + "." + kname) + ": unknown key");
+                     where_in_file(path, node.source(), sname + "." + kname) + ": unknown key" +
+                         removed_key_note(sname + "." + kname));
       MT_RETURN_IF_ERROR(set_from_node(*found, node, path, &c));
     }
   }
@@ -478,7 +483,9 @@ Expected<CommandLine> parse_command_line(std::span<const std::string> args) {
       if (has_value) return Error(Errc::kInvalidArgument, name + " takes no value");
       cl.overrides.emplace_back(find_key_by_flag("--" + name.substr(5)), "false");
     } else if (a.rfind("-", 0) == 0) {
-      return Error(Errc::kInvalidArgument, "unknown flag " + name + " (see meshtalkd --help)");
+      const std::string note = removed_key_note(name);
+      return Error(Errc::kInvalidArgument,
+                   "unknown flag " + name + (note.empty() ? " (see meshtalkd --help)" : note));
     } else {
       return Error(Errc::kInvalidArgument,
                    "unexpected argument '" + a + "' (see meshtalkd --help)");

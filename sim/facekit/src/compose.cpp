@@ -7,10 +7,11 @@
 #include <algorithm>
 #include <cstring>
 
-#include "file_util.h"
+#include "finite.h"
 #include "mt/facekit/face_model.h"
 
 namespace mt::facekit {
+
 namespace {
 
 // y[0, n) += Σ_k coeffs[k] · basis[k·stride + (0, n)], skipping zero coefficients.

@@ -5,11 +5,17 @@
 #include <cstring>
 #include <unordered_set>
 
-#include "file_util.h"
+#include "finite.h"
 #include "manifest.h"
-#include "obj_reader.h"
+#include "mt/mesh/detail/file_util.h"
+#include "mt/mesh/detail/obj_reader.h"
 
 namespace mt::facekit {
+
+// The whole-file helpers and the OBJ reader of mt::mesh (mt/mesh/detail/).
+namespace detail {
+using namespace ::mt::mesh::detail;  // NOLINT
+}  // namespace detail
 
 const char* topology_name(Topology topology) {
   return topology == Topology::kFull ? "full" : "narrow";

@@ -8,11 +8,17 @@
 #include <nlohmann/json.hpp>
 #include <system_error>
 
-#include "file_util.h"
 #include "manifest.h"
-#include "obj_reader.h"
+#include "mt/mesh/detail/file_util.h"
+#include "mt/mesh/detail/obj_reader.h"
 
 namespace mt::facekit {
+
+// The whole-file helpers and the OBJ reader of mt::mesh (mt/mesh/detail/).
+namespace detail {
+using namespace ::mt::mesh::detail;  // NOLINT
+}  // namespace detail
+
 namespace {
 
 namespace fs = std::filesystem;

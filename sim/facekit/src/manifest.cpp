@@ -2,9 +2,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "file_util.h"
+#include "mt/mesh/detail/file_util.h"
 
 namespace mt::facekit::detail {
+
+using namespace ::mt::mesh::detail;  // NOLINT: the file helpers of mt::mesh (mt/mesh/detail/)
 namespace {
 
 using nlohmann::json;

@@ -4,9 +4,15 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "file_util.h"
+#include "mt/mesh/detail/file_util.h"
 
 namespace mt::facekit {
+
+// The whole-file helpers and the OBJ reader of mt::mesh (mt/mesh/detail/).
+namespace detail {
+using namespace ::mt::mesh::detail;  // NOLINT
+}  // namespace detail
+
 namespace {
 
 constexpr const char* kFormat = "meshtalk-region-masks";

@@ -8,9 +8,11 @@
 // holds the same file (same path, size, modification time and inode) with the same load
 // options, its Model is shared.
 //
-// Template. Config::template_path (OBJ or PLY), or the face model's neutral face
-// (facekit::FaceModel::load(find_facekit_dir(Config::facekit_dir))). Checked against the
-// model's topology fingerprint with Model::check_template.
+// Template. Config::template_path (OBJ or PLY), else default_template_path() of the model file
+// loaded (the fallback when it stood in): the file template.ply in the model's folder, which the
+// lab writes from the face model
+// (`meshtalk facekit template`) and ships beside the model. Checked against the model's
+// topology fingerprint with Model::check_template.
 //
 // Errors name the file and what is wrong; nothing throws. Threads: any thread (loading a model
 // sets libtorch's process-wide intra-op thread count, see inference/model.h).
@@ -53,6 +55,9 @@ struct Assets {
   // "model.pt (int8, onednn), template neutral face of ../shared/facekit"
   std::string describe() const;
 };
+
+// template.ply in the folder of `model_path`.
+std::string default_template_path(const std::string& model_path);
 
 Expected<Assets> load_assets(const Config& config, const Assets* previous = nullptr);
 

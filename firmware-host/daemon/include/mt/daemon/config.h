@@ -46,7 +46,6 @@ struct Config {
   uint64_t seed = 1;
   bool argmax = false;
   std::string template_path;
-  std::string facekit_dir;
   // [gpio]
   std::string gpio = "none";  // gpiod:CHIP | sim | none
   int mute_line = 0;          // -1: no such line

@@ -1,4 +1,4 @@
-#include "obj_reader.h"
+#include "mt/mesh/detail/obj_reader.h"
 
 #include <charconv>
 #include <cmath>
@@ -7,9 +7,9 @@
 #include <sstream>
 #include <string_view>
 
-#include "file_util.h"
+#include "mt/mesh/detail/file_util.h"
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 namespace {
 
 bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r'; }
@@ -156,4 +156,4 @@ Expected<ObjData<T>> read_obj(const std::string& path, bool faces, double max_ra
 template Expected<ObjData<float>> read_obj<float>(const std::string&, bool, double);
 template Expected<ObjData<double>> read_obj<double>(const std::string&, bool, double);
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail

@@ -9,7 +9,7 @@
 
 #include "mt/core/error.h"
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 
 // The file's bytes. kNotFound when it does not exist, kIo otherwise.
 Expected<std::string> read_text_file(const std::string& path);
@@ -26,9 +26,6 @@ Expected<std::vector<float>> read_f32_file(const std::string& path, std::size_t 
 Expected<std::shared_ptr<const float>> map_f32_file(const std::string& path, std::size_t count,
                                                     const std::string& shape_text);
 
-// True when none of v[0, n) is NaN or ±inf. Branch-free and vectorised (compose.cpp, -O3).
-bool all_finite(const float* v, std::size_t n);
-
 // Writes `bytes` to `path` (created or truncated).
 Status write_file(const std::string& path, std::string_view bytes);
 
@@ -38,4 +35,4 @@ std::string f32_bytes(const std::vector<float>& values);
 // Joins a folder and a file name.
 std::string join(const std::string& dir, const std::string& name);
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail

@@ -16,7 +16,7 @@
 
 #include "mt/core/error.h"
 
-namespace mt::facekit {
+namespace mt::mesh {
 
 struct Mesh {
   std::vector<float> positions;     // V×3
@@ -51,4 +51,4 @@ inline constexpr double kMaxMeshRadiusMm = 10000.0;
 // cannot add (non-manifold); they are absent from the result.
 Expected<Mesh> read_mesh(const std::string& path);
 
-}  // namespace mt::facekit
+}  // namespace mt::mesh

@@ -11,7 +11,7 @@
 
 #include "mt/core/error.h"
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 
 template <typename T>
 struct ObjData {
@@ -35,4 +35,4 @@ Expected<ObjData<T>> read_obj(const std::string& path, bool faces,
 extern template Expected<ObjData<float>> read_obj<float>(const std::string&, bool, double);
 extern template Expected<ObjData<double>> read_obj<double>(const std::string&, bool, double);
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail

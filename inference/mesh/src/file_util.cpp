@@ -1,4 +1,4 @@
-#include "file_util.h"
+#include "mt/mesh/detail/file_util.h"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -11,7 +11,7 @@
 
 #include "mt/core/posix.h"
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 namespace {
 
 Expected<UniqueFd> open_for_reading(const std::string& path) {
@@ -146,4 +146,4 @@ std::string join(const std::string& dir, const std::string& name) {
   return dir.back() == '/' ? dir + name : dir + "/" + name;
 }
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail

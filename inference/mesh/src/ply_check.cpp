@@ -11,7 +11,7 @@
 #include <string_view>
 #include <vector>
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 namespace {
 
 enum class Format { kAscii, kLittle, kBig };
@@ -272,4 +272,4 @@ Status check_ply(const std::string& path) {
                                           : check_binary_body(path, file, *header);
 }
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail

@@ -1,4 +1,4 @@
-#include "mt/facekit/mesh_io.h"
+#include "mt/mesh/mesh_io.h"
 
 // OpenMesh's PropertyT::push_back() copies a default-constructed (uninitialised) VectorT;
 // with sanitizers GCC 12 flags that inside OpenMesh's headers. Not our code to fix.
@@ -19,10 +19,10 @@
 #include <vector>
 
 #include "mt/core/posix.h"
-#include "obj_reader.h"
+#include "mt/mesh/detail/obj_reader.h"
 #include "ply_check.h"
 
-namespace mt::facekit {
+namespace mt::mesh {
 namespace {
 
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<>;  // float points
@@ -145,4 +145,4 @@ Expected<Mesh> read_mesh(const std::string& path) {
   return out;
 }
 
-}  // namespace mt::facekit
+}  // namespace mt::mesh

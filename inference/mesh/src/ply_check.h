@@ -10,7 +10,7 @@
 
 #include "mt/core/error.h"
 
-namespace mt::facekit::detail {
+namespace mt::mesh::detail {
 
 // The longest property list a body may hold (a polygon's vertex count): the face data has
 // triangles and quads.
@@ -27,4 +27,4 @@ inline constexpr long kMaxPlyListLength = 64;
 // kIo from reading. Finiteness and the radius bound are the caller's.
 Status check_ply(const std::string& path);
 
-}  // namespace mt::facekit::detail
+}  // namespace mt::mesh::detail
