@@ -21,6 +21,16 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 option(MT_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
 set(MT_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
 option(MT_BUILD_TESTS "Build the test suites" ON)
+# The lab: the synthetic world (face model, speech engines, talker, dataset writer, renderer,
+# forced alignment) and its tool meshtalk-lab. OFF builds the device part alone: core, hal
+# with the simulated back ends, inference, the shm writer and C client, meshtalkd and the
+# device tool meshtalk, without espeak-ng, flite, festival, pocketsphinx, libpng or ffmpeg's
+# packages (the tests need the lab's world, so they are off too).
+option(MT_LAB "Build the lab (synthetic world, meshtalk-lab) and the tests" ON)
+if(NOT MT_LAB AND MT_BUILD_TESTS)
+  message(STATUS "MT_LAB=OFF: the device part alone, without the tests (MT_BUILD_TESTS off)")
+  set(MT_BUILD_TESTS OFF)
+endif()
 option(MT_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; scripts/fuzz.sh)" OFF)
 
 include(GNUInstallDirs)

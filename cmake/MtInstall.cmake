@@ -1,7 +1,10 @@
-# Install rules (DESIGN.md, "Folders and targets"). Two components:
+# Install rules (DESIGN.md, "Folders and targets"). Components:
 #   meshtalk_client  libmeshtalk-client, its C headers (include/meshtalk/), the CMake package
 #                    MeshtalkClient (imported target Meshtalk::client) and meshtalk-client.pc
-#   meshtalk_cli     the `meshtalk` command-line tool
+#   meshtalk_cli     the device tool `meshtalk`
+#   meshtalkd        the daemon, its unit, sysusers entry and example configuration
+#                    (firmware-host/daemon/CMakeLists.txt), the shipped model and its template
+#   meshtalk_lab     the lab's tool `meshtalk-lab` (MT_LAB builds only)
 # Another project then uses:  find_package(MeshtalkClient 0.1 REQUIRED)
 #                             target_link_libraries(app PRIVATE Meshtalk::client)
 # or:                         cc app.c $(pkg-config --cflags --libs meshtalk-client)
@@ -55,3 +58,14 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT meshtalk_client)
 
 install(TARGETS meshtalk RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_cli)
+
+# The shipped model and its template, where meshtalkd.toml looks (DATADIR/meshtalk). The
+# template is written by the build from the face model (sim/lab/CMakeLists.txt): a device-only
+# build installs the one a lab build left in models/, if any.
+install(FILES ${PROJECT_SOURCE_DIR}/models/model_int8.pt
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd)
+install(FILES ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd OPTIONAL)
+if(MT_LAB)
+  install(TARGETS meshtalk-lab RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_lab)
+endif()

@@ -1,10 +1,11 @@
 # The shared-memory transport (DESIGN.md, "Shared-memory segment"):
 #   mt::shm               the writer (C++), used by meshtalkd and the tools
 #   meshtalk-client       libmeshtalk-client, the public C reader API (shared library, installed)
-#   meshtalk              the command-line tool (cli/): watch, record, bench, ...
-#   mt::hostcommon        what the tool and the daemon share (common/): audio source and GPIO
+#   meshtalk, mt::cli     the device tool (cli/): feed, watch, record, bench shm; mt::cli is
+#                         what the lab's tool (sim/lab/, meshtalk-lab) builds on
+#   mt::hostcommon        what the tools and the daemon share (common/): audio source and GPIO
 #                         chip specs
-#   mt::talker_source     the synthetic talker as a source spec (common/), the tool's only
+#   mt::talker_source     the synthetic talker as a source spec (common/), the lab tool's only
 #   meshtalkd, mt::daemon the on-device daemon (daemon/) and its systemd unit (systemd/)
 # Install rules: cmake/MtInstall.cmake.
 
@@ -30,51 +31,28 @@ set_target_properties(meshtalk-client PROPERTIES
 
 add_subdirectory(common)
 
-find_package(OpenMesh REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
-add_executable(meshtalk
-  cli/main.cpp
+# The device tool and what the lab's tool (sim/lab/) builds on: the argument parser, the
+# segment reader loop, the dispatcher and the device commands.
+find_package(OpenMesh REQUIRED)  # record writes its meshes with OpenMesh
+add_library(mt_cli STATIC
   cli/args.cpp
+  cli/commands.cpp
   cli/frame_stream.cpp
   cli/cmd_watch.cpp
   cli/cmd_record.cpp
   cli/cmd_bench.cpp
-  cli/cmd_feed.cpp
-  cli/cmd_render.cpp
-  cli/cmd_facekit.cpp
-  cli/cmd_dataset.cpp
-  cli/model_io.cpp
-  cli/cmd_animate.cpp
-  cli/mouth_plot.cpp
-  cli/cmd_eval.cpp
-  cli/cmd_eval_real.cpp
-  cli/cmd_bench_model.cpp)
-target_link_libraries(meshtalk PRIVATE mt::shm Meshtalk::client mt::core OpenMeshCore
-                      mt::sim mt::hal_alsa mt::facekit mt::render mt::talker
-                      mt::runtime mt::metrics mt::mel nlohmann_json::nlohmann_json
-                      mt::hostcommon mt::talker_source mt::align mt::build_flags)
-set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+  cli/cmd_feed.cpp)
+add_library(mt::cli ALIAS mt_cli)
+target_include_directories(mt_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli)
+target_link_libraries(mt_cli PUBLIC mt::core
+                      PRIVATE mt::shm Meshtalk::client mt::mesh mt::hostcommon mt::sim
+                              OpenMeshCore mt::build_flags)
 # GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
 # vectors (std::construct_at of VectorT); it is not in our code.
 set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 
-# The template the shipped models in models/ animate, written from the face model by the lab
-# command beside them (meshtalkd's default: template.ply in the model's folder), with the face
-# model's license. Generated, never committed (git-ignored): it is ICT FaceKit's data.
-set(MT_FACEKIT_DIR ${PROJECT_SOURCE_DIR}/../shared/facekit)
-if(EXISTS ${MT_FACEKIT_DIR}/manifest.json)
-  add_custom_command(
-    OUTPUT ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
-    COMMAND meshtalk facekit template --facekit ${MT_FACEKIT_DIR}
-            --out ${PROJECT_SOURCE_DIR}/models/template.ply
-    DEPENDS meshtalk ${MT_FACEKIT_DIR}/neutral.obj ${MT_FACEKIT_DIR}/manifest.json
-    COMMENT "Writing models/template.ply from the face model"
-    VERBATIM)
-  add_custom_target(default_template ALL
-    DEPENDS ${PROJECT_SOURCE_DIR}/models/template.ply)
-else()
-  message(STATUS "No face model at ${MT_FACEKIT_DIR}: models/template.ply is not written "
-                 "(meshtalkd then needs --template)")
-endif()
+add_executable(meshtalk cli/main.cpp)
+target_link_libraries(meshtalk PRIVATE mt::cli mt::build_flags)
+set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 add_subdirectory(daemon)

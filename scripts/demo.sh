@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: meshtalkd on the simulated microphone (real speech from the alsa-utils
 # recordings, at real-time pace) -> the model -> the shared-memory segment; `meshtalk watch`
-# reports what a renderer receives, `meshtalk record` keeps the frames and `meshtalk render`
+# reports what a renderer receives, `meshtalk record` keeps the frames and `meshtalk-lab render`
 # turns them into demo.mp4 with the sound.
 #   scripts/demo.sh
 # Model: the shipped default model, models/model_int8.pt (models/MODEL.md); in a checkout
@@ -23,7 +23,7 @@ if [ ! -f "$model" ]; then
   model=build-test-models/model_int8.pt
   if [ ! -f "$model" ]; then
     echo "demo: $PWD/models/model_int8.pt is missing; training the tiny test model instead (about 2 minutes)..."
-    tests/runtime/make_test_models.sh "$PWD/build-test-models" "$PWD/build/bin/meshtalk" >/dev/null
+    tests/runtime/make_test_models.sh "$PWD/build-test-models" "$PWD/build/bin/meshtalk-lab" >/dev/null
   fi
 fi
 
@@ -50,5 +50,5 @@ kill -INT $recorder $watcher
 wait $recorder $watcher || true
 trap - EXIT
 echo "demo: rendering $out/demo.mp4..."
-build/bin/meshtalk render --meshes "$out/frames" --out "$out/demo.mp4" --audio "$wav" --quiet
+build/bin/meshtalk-lab render --meshes "$out/frames" --out "$out/demo.mp4" --audio "$wav" --quiet
 echo "demo: the video is $out/demo.mp4 (model $model; frames in $out/frames)"

@@ -26,7 +26,7 @@ PACKAGES=(
   libtorch-dev
   # meshtalkd: TOML configuration, systemd notifications
   libtomlplusplus-dev libsystemd-dev
-  # sim/align (meshtalk eval-real): pocketsphinx forced phone alignment, its US-English
+  # sim/align (meshtalk-lab eval-real): pocketsphinx forced phone alignment, its US-English
   # acoustic model and CMU dictionary, and the recordings of the development list
   # (docs/real-speech/dev.tsv) and of tests/runtime/align_test
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us pocketsphinx-testdata

@@ -3,15 +3,15 @@
 # baseline go into OUT (default models/; the float files are 170 and 84 MB at the default size,
 # over the 80 MB that all shipped models may take, and the recipe remakes them), and the
 # numbers of models/MODEL.md are measured into OUT:
-#   eval_int8.json    meshtalk eval of the shipped int8 files on the run's test split (sampling
+#   eval_int8.json    meshtalk-lab eval of the shipped int8 files on the run's test split (sampling
 #                     over 5 seeds, argmax, reconstruction, baseline, perplexity, lip errors per voice)
 #   eval_float.json   the same for the run's float files, on the split's first FLOAT_SEQUENCES
 #                     sequences (default 200: the float files take about 4 s per test sequence)
-#   quantcheck.json   meshtalk quantcheck, float against int8, on the same sequences
+#   quantcheck.json   meshtalk-lab quantcheck, float against int8, on the same sequences
 #   mouth_NAME.svg/.csv, mouth.json   animate --mouth on the recordings in /usr/share/sounds/alsa
 #   front_center.mp4  the rendered video of one of them
 #   recipe.json       the run's stage timings
-#   [FLOAT_SEQUENCES=N] [KEEP_BASELINE=1] scripts/ship-model.sh RUN [OUT]   (needs build/bin/meshtalk)
+#   [FLOAT_SEQUENCES=N] [KEEP_BASELINE=1] scripts/ship-model.sh RUN [OUT]   (needs build/bin/meshtalk-lab)
 # KEEP_BASELINE=1: the run has no baseline (recipe --no-baseline); OUT's baseline_int8.pt
 # stays and is the baseline of both evaluations (the float one too).
 # The int8 evaluation and the float ones run side by side (one core each).
@@ -19,7 +19,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 run=${1:?usage: scripts/ship-model.sh RUN [OUT]}
 out=${2:-models}
-meshtalk=build/bin/meshtalk
+meshtalk=build/bin/meshtalk-lab
 [ -x "$meshtalk" ] || { echo "ship-model: $meshtalk missing: build first" >&2; exit 1; }
 keep=${KEEP_BASELINE:-0}
 need=(model.pt model_int8.pt recipe.json dataset/test)

@@ -1,4 +1,5 @@
-# mt::sim: simulated devices (audio replay and synthesis, fault injection, GPIO chip).
+# mt::sim: simulated devices (audio replay and synthesis, fault injection, GPIO chip), part of
+# the device: the tests and the demo drive meshtalkd through them.
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 
 add_library(mt_sim STATIC
@@ -12,7 +13,11 @@ target_link_libraries(mt_sim PUBLIC mt::hal PRIVATE PkgConfig::SNDFILE mt::build
 
 # Simulated GPIO chip sources join mt_sim.
 include(${CMAKE_CURRENT_SOURCE_DIR}/gpio.cmake)
-add_subdirectory(render)
-add_subdirectory(facekit)
-add_subdirectory(talker)
-add_subdirectory(align)
+# The lab (MT_LAB): the synthetic world and its tool.
+if(MT_LAB)
+  add_subdirectory(render)
+  add_subdirectory(facekit)
+  add_subdirectory(talker)
+  add_subdirectory(align)
+  add_subdirectory(lab)
+endif()

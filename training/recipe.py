@@ -6,10 +6,10 @@ and int8 of the model and of the baseline) -> evaluation.
   /usr/bin/python3 -m training.recipe --config default --out runs/default --nproc 2
 
 Without --data the dataset is generated first with the C++ generator (issue 3):
-  build/bin/meshtalk dataset --out RUN/dataset --train-identities N --val-identities N
+  build/bin/meshtalk-lab dataset --out RUN/dataset --train-identities N --val-identities N
       --test-identities N --sentences-per-identity M --seed S --engines E [--bank-voices]
 With --step2-people N (default per config, STEP2_PEOPLE) N more people for step 2 alone:
-  build/bin/meshtalk dataset --out RUN/dataset_step2 --train-identities N --val-identities 0
+  build/bin/meshtalk-lab dataset --out RUN/dataset_step2 --train-identities N --val-identities 0
       --test-identities 0 --sentences-per-identity M --seed S+1 --engines E [--bank-voices]
 with M, S, E and the voices the dataset's own (read from its dataset.json; E: --engines, by
 default ENGINES of the config): other people, drawn
@@ -22,7 +22,7 @@ continues where it stopped; SIGTERM or SIGHUP ends the running stage too. Timing
 RUN/recipe.json (seconds per stage, summed over the runs that resumed it), metrics to
 RUN/eval.json (--eval-sequences N: only the test split's first N sequences; the Python
 evaluation of the default model takes about 6 s per sequence on this project's machine, the
-whole 1,200-sequence test split about 2 hours; `build/bin/meshtalk eval` does it in 13 minutes
+whole 1,200-sequence test split about 2 hours; `build/bin/meshtalk-lab eval` does it in 13 minutes
 with the int8 files).
 """
 from __future__ import annotations
@@ -47,7 +47,7 @@ STEP2_PEOPLE = {"tiny": 0, "default": 300}
 # Iterations of step 1 fine-tuned on those people too (--step1-more-iters): more voices for the
 # audio encoder, from the finished step 1 (a cheaper way there than step 1 from scratch on all).
 STEP1_MORE_ITERS = {"tiny": 0, "default": 3000}
-# The speech engines whose voices the people take (meshtalk dataset --engines), per config:
+# The speech engines whose voices the people take (meshtalk-lab dataset --engines), per config:
 # the tiny models of the tests stay with espeak-ng, the fastest and always installed.
 ENGINES = {"tiny": "espeak-ng", "default": "espeak-ng,flite,festival"}
 
@@ -82,15 +82,15 @@ def main(argv=None):
     p.add_argument("--set", action="append", default=[])
     p.add_argument("--out", required=True)
     p.add_argument("--data", default=None, help="use this dataset, skip generation")
-    p.add_argument("--meshtalk", default=str(REPO_ROOT / "build" / "bin" / "meshtalk"),
-                   help="the C++ CLI that generates datasets")
+    p.add_argument("--meshtalk", default=str(REPO_ROOT / "build" / "bin" / "meshtalk-lab"),
+                   help="the lab tool that generates datasets (meshtalk-lab)")
     p.add_argument("--identities", default=None, metavar="TRAIN,VAL,TEST,SENTENCES")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--bank-voices", action="store_true",
-                   help="generate the dataset with `meshtalk dataset --bank-voices` (training "
+                   help="generate the dataset with `meshtalk-lab dataset --bank-voices` (training "
                         "people in the bank's 16 voices, as for the first shipped model)")
     p.add_argument("--engines", default=None, metavar="LIST",
-                   help="speech engines of the generated datasets (meshtalk dataset --engines; "
+                   help="speech engines of the generated datasets (meshtalk-lab dataset --engines; "
                         "default: espeak-ng,flite,festival, the tiny config espeak-ng)")
     p.add_argument("--facekit", default=None)
     p.add_argument("--device", default=None, choices=["cpu", "cuda"])

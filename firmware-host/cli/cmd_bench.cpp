@@ -1,5 +1,5 @@
 // meshtalk bench shm: time Writer::publish() and mt_client_read_latest() for one frame.
-// meshtalk bench --model M: the runtime, see cmd_bench_model.cpp.
+// meshtalk-lab bench --model M: the runtime, see sim/lab/cmd_bench_model.cpp.
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -19,20 +19,26 @@
 
 namespace mt::cli {
 
-int cmd_bench(std::span<const std::string> argv) {
-  // `bench --model M ...` and `bench model --model M ...`: the runtime (cmd_bench_model.cpp).
-  if (!argv.empty() && argv[0] == "model") return cmd_bench_model(argv.subspan(1));
-  for (const std::string& a : argv)
-    if (a == "--model" || a.rfind("--model=", 0) == 0) return cmd_bench_model(argv);
+int cmd_bench(std::span<const std::string> argv, const CommandFn& model_bench) {
+  // `bench --model M ...` and `bench model --model M ...`: the runtime, the lab's.
+  bool model = !argv.empty() && argv[0] == "model";
+  for (const std::string& a : argv) model = model || a == "--model" || a.rfind("--model=", 0) == 0;
+  if (model && !model_bench) {
+    std::cerr << "meshtalk bench: a model is benchmarked by the lab's tool: meshtalk-lab bench "
+                 "--model M (see meshtalk-lab bench model --help)\n";
+    return kExitUsage;
+  }
+  if (model) return model_bench(argv[0] == "model" ? argv.subspan(1) : argv);
   std::string what;
   uint32_t vertices = 6706;
   uint64_t iterations = 5000;
   uint32_t slots = MT_SHM_DEFAULT_SLOTS;
   bool json = false;
-  Args args("meshtalk bench shm [--vertices V] [--iterations N] [--json]\n"
-            "       meshtalk bench --model M [--float F] [--heads H] [--json]  (see bench model --help)",
-            "Publish N frames of V vertices into a private segment and copy each out again\n"
-            "with libmeshtalk-client in this process; report median and p99 times.");
+  Args args(
+      "meshtalk bench shm [--vertices V] [--iterations N] [--json]\n"
+      "       meshtalk-lab bench --model M [--float F] [--heads H] [--json]  (the lab's)",
+      "Publish N frames of V vertices into a private segment and copy each out again\n"
+      "with libmeshtalk-client in this process; report median and p99 times.");
   args.positional("WHAT", &what, "what to measure: shm")
       .option("--vertices", &vertices, "V", "vertices per frame (default 6706, the narrow face)")
       .option("--iterations", &iterations, "N", "frames to time (default 5000)")

@@ -10,12 +10,10 @@
 #include "commands.h"
 #include "frame_stream.h"
 #include "meshtalk/shm_layout.h"
-#include "model_io.h"
 #include "mt/core/clock.h"
 #include "mt/core/json.h"
 #include "mt/core/log.h"
 #include "mt/core/stats.h"
-#include "mt/facekit/face_model.h"
 #include "mt/hostcommon/audio_spec.h"
 #include "mt/mesh/mesh_io.h"
 #include "mt/shm/writer.h"
@@ -38,27 +36,27 @@ uint64_t frame_start(uint64_t k) { return (k * kRate + kFps - 1) / kFps; }
 }  // namespace
 
 int cmd_feed(std::span<const std::string> argv) {
-  std::string audio, shm_name, mesh_path, facekit_dir, faults, alsa_config, group;
+  std::string audio, shm_name, mesh_path, faults, alsa_config, group;
   uint64_t seconds = 0;
   bool loop = false, json = false;
-  Args args("meshtalk feed --audio SPEC --shm NAME [options]",
+  Args args("meshtalk feed --audio SPEC --shm NAME --mesh FILE [options]",
             "Capture audio and publish one frame per 1/30 s of it to a shared-memory segment:\n"
             "the template mesh (unanimated), the capture time of the frame's audio, and flags\n"
             "(speech or silence by level; degraded after lost audio). A transport and timing\n"
             "exerciser: it runs no model.\n"
-            "SPEC: alsa:PCM_NAME | sim:FILE.wav | sim:talker:SEED | sim:tone:HZ | sim:babble:SEED |\n"
-            "      sim:noise:SEED");
+            "SPEC: alsa:PCM_NAME | sim:FILE.wav | sim:tone:HZ | sim:babble:SEED | sim:noise:SEED\n"
+            "      (and sim:talker:SEED in meshtalk-lab feed)");
   args.option("--audio", &audio, "SPEC", "audio source", Args::kRequired)
       .option("--shm", &shm_name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
-      .option("--mesh", &mesh_path, "FILE", "template mesh (OBJ or PLY); default: the face "
-              "model's neutral narrow face")
-      .option("--facekit", &facekit_dir, "DIR", "face model folder (default: MT_FACEKIT, then "
-              "../shared/facekit)")
+      .option("--mesh", &mesh_path, "FILE",
+              "template mesh, OBJ or PLY (models/template.ply: the shipped model's)",
+              Args::kRequired)
       .flag("--loop", &loop, "sim files: replay from the start when they end")
       .option("--faults", &faults, "SCRIPT", "inject faults, e.g. 'overrun@2+0.1; loss@5+1'")
       .option("--alsa-config", &alsa_config, "FILE", "ALSA configuration to resolve the PCM in")
       .option("--group", &group, "GROUP", "let GROUP read the segment (mode 0640)")
-      .option("--seconds", &seconds, "N", "stop after N seconds of audio (default: until the "
+      .option("--seconds", &seconds, "N",
+              "stop after N seconds of audio (default: until the "
               "source ends or a signal); a device that has not delivered them 2 s after that is "
               "an error")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
@@ -69,9 +67,9 @@ int cmd_feed(std::span<const std::string> argv) {
     std::cerr << "meshtalk feed: " << source.error().message() << "\n";
     return 1;
   }
-  auto mesh = load_template(mesh_path, facekit_dir);
-  if (!mesh.ok()) {
-    std::cerr << "meshtalk feed: template: " << mesh.error().message() << "\n";
+  auto face = mesh::read_mesh(mesh_path);
+  if (!face.ok()) {
+    std::cerr << "meshtalk feed: template: " << face.error().message() << "\n";
     return 1;
   }
   hal::AudioSource& mic = **source;
@@ -81,8 +79,8 @@ int cmd_feed(std::span<const std::string> argv) {
   }
   shm::WriterOptions wo;
   wo.name = shm_name;
-  wo.vertex_count = static_cast<uint32_t>(mesh->positions.size() / 3);
-  wo.triangles = mesh->triangles;
+  wo.vertex_count = static_cast<uint32_t>(face->positions.size() / 3);
+  wo.triangles = face->triangles;
   wo.fps_num = kFps;
   wo.group = group;
   auto writer = shm::Writer::create(wo);
@@ -159,7 +157,7 @@ int cmd_feed(std::span<const std::string> argv) {
           const double rms = std::sqrt(sum_squares / static_cast<double>(in_frame));
           uint32_t flags = rms > kSpeechRms ? MT_SHM_FLAG_SPEECH : MT_SHM_FLAG_SILENCE;
           if (degraded) flags |= MT_SHM_FLAG_DEGRADED;
-          Status s = (*writer)->publish({frame, frame_capture_ns, flags}, mesh->positions);
+          Status s = (*writer)->publish({frame, frame_capture_ns, flags}, face->positions);
           if (!s.ok()) {
             failure = s.error().message();
             break;

@@ -12,7 +12,9 @@ target_include_directories(mt_hostcommon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(mt_hostcommon PUBLIC mt::hal mt::sim mt::core
                       PRIVATE mt::hal_alsa mt::hal_gpiod mt::build_flags)
 
-add_library(mt_talker_source STATIC src/talker_source.cpp src/talker_audio.cpp)
-add_library(mt::talker_source ALIAS mt_talker_source)
-target_link_libraries(mt_talker_source PUBLIC mt::hostcommon mt::talker mt::sim
-                      PRIVATE mt::build_flags)
+if(MT_LAB)
+  add_library(mt_talker_source STATIC src/talker_source.cpp src/talker_audio.cpp)
+  add_library(mt::talker_source ALIAS mt_talker_source)
+  target_link_libraries(mt_talker_source PUBLIC mt::hostcommon mt::talker mt::sim
+                        PRIVATE mt::build_flags)
+endif()

@@ -4,7 +4,7 @@
 #                            fast-forward clock: pipeline, faults, reloads, GPIO,
 #                            the LosslessSource that paces it                        sim
 #   daemon_integration_test  real time (latency, CPU, starvation, resume), the talker,
-#                            the soak, lip error against `meshtalk eval`             integration
+#                            the soak, lip error against `meshtalk-lab eval`             integration
 #   meshtalkd_test           the binary: signals, systemd, --check-config, a second
 #                            daemon, `meshtalk watch`                                integration
 #   bad_input_test           the binaries handed broken files, flags and specs      integration
@@ -36,8 +36,8 @@ mt_add_gtest(daemon_integration_test
   FIXTURES test_models
   RUN_SERIAL TORCH)
 target_compile_definitions(daemon_integration_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
-  MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
-add_dependencies(daemon_integration_test meshtalk)
+  MESHTALK_BIN="$<TARGET_FILE:meshtalk>" MESHTALK_LAB_BIN="$<TARGET_FILE:meshtalk-lab>")
+add_dependencies(daemon_integration_test meshtalk meshtalk-lab)
 
 # The meshtalkd binary from outside (signals, systemd notifications, --check-config, a second
 # daemon, `meshtalk watch` on its segment): no libtorch in the test process itself.
@@ -60,8 +60,9 @@ mt_add_gtest(bad_input_test
   FIXTURES test_models
   TORCH)
 target_compile_definitions(bad_input_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
-  MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
-add_dependencies(bad_input_test meshtalkd meshtalk)
+  MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>"
+  MESHTALK_LAB_BIN="$<TARGET_FILE:meshtalk-lab>")
+add_dependencies(bad_input_test meshtalkd meshtalk meshtalk-lab)
 
 # The systemd unit as systemd reads it (skipped where systemd-analyze is absent). Its
 # ExecStart is pointed at the built binary, which verify requires to exist.

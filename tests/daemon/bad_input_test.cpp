@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 using testing::Child;
 using namespace std::chrono_literals;
 
-enum class Tool { kMeshtalkd, kMeshtalk };
+enum class Tool { kMeshtalkd, kMeshtalk, kMeshtalkLab };
 
 // A file the row writes into its folder before running. `content` is the text, or one of:
 //   "<dir>" a folder, "<fifo>" a FIFO, "<garbage>" 4 KiB of random bytes, "<half-model>" the
@@ -100,6 +100,15 @@ Row tool_row(std::string name, std::vector<std::string> args, std::vector<File> 
              int exit_code, std::string message) {
   return {std::move(name),  Tool::kMeshtalk, std::move(args),
           std::move(files), exit_code,       std::move(message)};
+}
+
+// The same for the lab's tool, meshtalk-lab.
+Row lab_row(std::string name, std::vector<std::string> args, std::vector<File> files, int exit_code,
+            std::string message) {
+  Row r =
+      tool_row(std::move(name), std::move(args), std::move(files), exit_code, std::move(message));
+  r.tool = Tool::kMeshtalkLab;
+  return r;
 }
 
 const std::vector<Row>& rows() {
@@ -196,7 +205,7 @@ const std::vector<Row>& rows() {
                 "mesh file {dir}/none.obj does not exist"),
       check_row("DefaultTemplateMissing", {"--model", "{dir}/m.pt"}, {{"m.pt", "<model>"}},
                 "default template: mesh file {dir}/template.ply does not exist (the model's "
-                "folder ships none: write it from the face model with `meshtalk facekit "
+                "folder ships none: write it from the face model with `meshtalk-lab facekit "
                 "template --out {dir}/template.ply`"),
       check_row("FacekitFlagRemoved", {"--facekit", "{dir}"}, {},
                 "unknown flag --facekit (removed: the default template is template.ply beside "
@@ -257,21 +266,30 @@ const std::vector<Row>& rows() {
                "no segment {shm}: is the daemon running?"),
       tool_row("BenchShmTooManyVertices", {"bench", "shm", "--vertices", "99999999"}, {}, 2,
                "--vertices 99999999 is out of range"),
-      tool_row("AnimateAudioMissing",
-               {"animate", "--model", "{model}", "--audio", "{dir}/none.wav", "--out", "{dir}/out"},
+      tool_row("BenchModelIsTheLabs", {"bench", "--model", "{model}"}, {}, 2,
+               "a model is benchmarked by the lab's tool: meshtalk-lab bench --model M"),
+      tool_row("FeedTalkerIsTheLabs",
+               {"feed", "--audio", "sim:talker:3", "--shm", "{shm}", "--mesh", "{dir}/t.ply"}, {},
+               1, "the synthetic talker belongs to the lab and is not part of this program"),
+      tool_row("FeedWithoutAMesh", {"feed", "--audio", "sim:silence", "--shm", "{shm}"}, {}, 2,
+               "--mesh"),
+      lab_row("LabUnknownCommand", {"frobnicate"}, {}, 2, "unknown command 'frobnicate'"),
+      lab_row("AnimateAudioMissing",
+              {"animate", "--model", "{model}", "--audio", "{dir}/none.wav", "--out", "{dir}/out"},
+              {}, 1, "audio file {dir}/none.wav does not exist"),
+      lab_row("AnimateAudioGarbage",
+              {"animate", "--model", "{model}", "--audio", "{dir}/a.wav", "--out", "{dir}/out"},
+              {{"a.wav", "<garbage>"}}, 1, "audio file {dir}/a.wav cannot be read"),
+      lab_row("AnimateModelGarbage",
+              {"animate", "--model", "{dir}/m.pt", "--audio", "{dir}/a.wav", "--out", "{dir}/out"},
+              {{"m.pt", "<garbage>"}, {"a.wav", "<wav:16000:16000>"}}, 1,
+              "not a TorchScript model file"),
+      lab_row("FeedTalkerWithoutSentences",
+              {"feed", "--audio", "sim:talker:1:0", "--shm", "{shm}", "--mesh", "{dir}/t.ply"}, {},
+              1, "expected sim:talker:SEED or sim:talker:SEED:SENTENCES (1..100)"),
+      tool_row("FeedAudioMissing",
+               {"feed", "--audio", "sim:{dir}/none.wav", "--shm", "{shm}", "--mesh", "{dir}/t.ply"},
                {}, 1, "audio file {dir}/none.wav does not exist"),
-      tool_row("AnimateAudioGarbage",
-               {"animate", "--model", "{model}", "--audio", "{dir}/a.wav", "--out", "{dir}/out"},
-               {{"a.wav", "<garbage>"}}, 1, "audio file {dir}/a.wav cannot be read"),
-      tool_row("AnimateModelGarbage",
-               {"animate", "--model", "{dir}/m.pt", "--audio", "{dir}/a.wav", "--out", "{dir}/out"},
-               {{"m.pt", "<garbage>"}, {"a.wav", "<wav:16000:16000>"}}, 1,
-               "not a TorchScript model file"),
-      tool_row("FeedTalkerWithoutSentences",
-               {"feed", "--audio", "sim:talker:1:0", "--shm", "{shm}"}, {}, 1,
-               "expected sim:talker:SEED or sim:talker:SEED:SENTENCES (1..100)"),
-      tool_row("FeedAudioMissing", {"feed", "--audio", "sim:{dir}/none.wav", "--shm", "{shm}"}, {},
-               1, "audio file {dir}/none.wav does not exist"),
   };
   return r;
 }
@@ -354,7 +372,10 @@ TEST_P(BadInput, IsRefusedNamingTheCause) {
   std::vector<std::string> args;
   for (const std::string& a : row.args) args.push_back(expand(a));
 
-  auto child = Child::spawn(row.tool == Tool::kMeshtalkd ? MESHTALKD_BIN : MESHTALK_BIN, args);
+  const char* program = row.tool == Tool::kMeshtalkd  ? MESHTALKD_BIN
+                        : row.tool == Tool::kMeshtalk ? MESHTALK_BIN
+                                                      : MESHTALK_LAB_BIN;
+  auto child = Child::spawn(program, args);
   ASSERT_TRUE(child);
   const int code = child->wait(60s);
   std::cout << "exit " << code << ", stderr: " << child->err();  // the message, for a reader

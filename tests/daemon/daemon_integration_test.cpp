@@ -465,14 +465,14 @@ TEST(DaemonSoak, TenSimulatedMinutesOfSpeechMutesHeadsetOffAndFaultsKeepMemoryFl
 }  // namespace
 }  // namespace mt::daemon
 
-// ---- lip error against `meshtalk eval`, fast-forward
+// ---- lip error against `meshtalk-lab eval`, fast-forward
 // ---------------------------------------------
 
 namespace mt::daemon {
 namespace {
 
 // The first held-out (test split) sequence of the models' dataset, said into the simulated
-// microphone by its own person, with the seed `meshtalk eval` samples it with: the daemon's
+// microphone by its own person, with the seed `meshtalk-lab eval` samples it with: the daemon's
 // lip error against the ground truth is the evaluation's (within 10%).
 TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
   const std::string split = testing::kModels + "/dataset/test";
@@ -491,9 +491,10 @@ TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
   ASSERT_TRUE(audio.ok());
   auto clip = sim::convert_clip(*audio, 16000, 1);
   ASSERT_TRUE(clip.ok());
-  // `meshtalk eval` runs in parallel with the daemon.
-  auto eval = Child::spawn(MESHTALK_BIN, {"eval", "--model", testing::kFloatModel, "--data", split,
-                                          "--seeds", "1", "--max-sequences", "1", "--json"});
+  // `meshtalk-lab eval` runs in parallel with the daemon.
+  auto eval =
+      Child::spawn(MESHTALK_LAB_BIN, {"eval", "--model", testing::kFloatModel, "--data", split,
+                                      "--seeds", "1", "--max-sequences", "1", "--json"});
   ASSERT_TRUE(eval);
 
   RigOptions o;
@@ -534,8 +535,9 @@ TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
             out.end());
   const double eval_lip = testing::json_number(out, "lip_error_mm");
   ASSERT_GT(eval_lip, 0) << eval->out();
-  std::printf("[ measured ] lip error of test/seq_000000: daemon %.4f mm, meshtalk eval %.4f mm\n",
-              daemon_lip, eval_lip);
+  std::printf(
+      "[ measured ] lip error of test/seq_000000: daemon %.4f mm, meshtalk-lab eval %.4f mm\n",
+      daemon_lip, eval_lip);
   EXPECT_NEAR(daemon_lip, eval_lip, 0.1 * eval_lip);
   std::remove(ply.c_str());
 }

@@ -11,13 +11,14 @@ mt_add_gtest(facekit_test
   LIBS mt::facekit
   LABELS unit)
 
-# The `meshtalk facekit` command, compiled in-process with the CLI's argument parser.
+# The `meshtalk-lab facekit` command, compiled in-process with the CLI's argument parser.
 set(MT_CLI_DIR ${PROJECT_SOURCE_DIR}/firmware-host/cli)
+set(MT_LAB_DIR ${PROJECT_SOURCE_DIR}/sim/lab)
 mt_add_gtest(facekit_cli_test
   SOURCES
     facekit_test_util.cpp
     cmd_facekit_test.cpp
-    ${MT_CLI_DIR}/cmd_facekit.cpp
+    ${MT_LAB_DIR}/cmd_facekit.cpp
     ${MT_CLI_DIR}/args.cpp
   LIBS mt::facekit
   LABELS unit)

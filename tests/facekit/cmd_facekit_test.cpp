@@ -1,4 +1,4 @@
-// `meshtalk facekit` (firmware-host/cli/cmd_facekit.cpp), called in-process.
+// `meshtalk-lab facekit` (firmware-host/cli/cmd_facekit.cpp), called in-process.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -5,7 +5,7 @@
 find_package(nlohmann_json 3 REQUIRED)
 set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
 add_test(NAME make_test_models
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.sh ${MT_TEST_MODELS} $<TARGET_FILE:meshtalk>)
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/make_test_models.sh ${MT_TEST_MODELS} $<TARGET_FILE:meshtalk-lab>)
 set_tests_properties(make_test_models PROPERTIES FIXTURES_SETUP test_models LABELS "unit;integration"
                      TIMEOUT 900 RUN_SERIAL TRUE)
 
@@ -48,11 +48,11 @@ mt_add_gtest(runtime_cli_test
   RUN_SERIAL TORCH)
 target_compile_definitions(runtime_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
                            MT_SHIPPED_MODELS="${PROJECT_SOURCE_DIR}/models"
-                           MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
-add_dependencies(runtime_cli_test meshtalk)
+                           MESHTALK_LAB_BIN="$<TARGET_FILE:meshtalk-lab>")
+add_dependencies(runtime_cli_test meshtalk-lab)
 mt_slow_when_sanitized(make_test_models)
 
-# meshtalk eval-real (pocketsphinx alignment, the model through the streaming runtime, the
+# meshtalk-lab eval-real (pocketsphinx alignment, the model through the streaming runtime, the
 # lips measured on the phones) on the tiny models and dataset.
 mt_add_gtest(eval_real_cli_test
   SOURCES eval_real_cli_test.cpp
@@ -61,5 +61,5 @@ mt_add_gtest(eval_real_cli_test
   FIXTURES test_models
   RUN_SERIAL TORCH)
 target_compile_definitions(eval_real_cli_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
-                           MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
-add_dependencies(eval_real_cli_test meshtalk)
+                           MESHTALK_LAB_BIN="$<TARGET_FILE:meshtalk-lab>")
+add_dependencies(eval_real_cli_test meshtalk-lab)

@@ -1,4 +1,4 @@
-// `meshtalk eval-real`, run as a subprocess on the tiny models and dataset of the test_models
+// `meshtalk-lab eval-real`, run as a subprocess on the tiny models and dataset of the test_models
 // fixture and on recordings pocketsphinx-testdata ships. Skips without the pocketsphinx model.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -31,7 +31,7 @@ const std::string kGoForward = "/usr/share/pocketsphinx/test/data/goforward.raw"
 const std::string kAcousticModel = "/usr/share/pocketsphinx/model/en-us/en-us/mdef";
 
 Outcome meshtalk(const std::vector<std::string>& args) {
-  return mt::testing::run_program(MESHTALK_BIN, args, std::chrono::seconds(300));
+  return mt::testing::run_program(MESHTALK_LAB_BIN, args, std::chrono::seconds(300));
 }
 
 nlohmann::json parse(const std::string& s) {

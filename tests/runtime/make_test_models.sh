@@ -3,7 +3,7 @@
 # the tiny training recipe (dataset -> step 1 -> step 2 -> baseline -> float/int8 export),
 # about 2 minutes on 2 cores. Skipped when OUT already holds models made by the same
 # training code and dataset generator (OUT/stamp).
-#   tests/runtime/make_test_models.sh OUT MESHTALK_BINARY
+#   tests/runtime/make_test_models.sh OUT MESHTALK_LAB_BINARY
 set -euo pipefail
 out=$1
 meshtalk=$2

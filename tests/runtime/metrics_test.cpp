@@ -1,5 +1,5 @@
 // mt::metrics' measures of a mouth against the sound (no libtorch; the evaluation metrics
-// proper are tested through `meshtalk eval`, which must equal training/eval.py).
+// proper are tested through `meshtalk-lab eval`, which must equal training/eval.py).
 #include <gtest/gtest.h>
 
 #include <array>
@@ -63,7 +63,7 @@ TEST(MouthFollowsSound, SplitsSpeechFromSilenceAndCorrelates) {
   EXPECT_EQ(mouth_follows_sound({}, {}).speech_frames, 0);
 }
 
-// ---- lips on aligned phones (meshtalk eval-real) ----
+// ---- lips on aligned phones (meshtalk-lab eval-real) ----
 
 TEST(LipShape, MeasuresTheSmallestInnerGapTheCentreOpeningAndTheCornerDistance) {
   std::array<uint32_t, 68> lm{};

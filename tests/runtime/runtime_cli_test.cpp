@@ -31,7 +31,7 @@ const std::string kBaseline = kModels + "/baseline.pt";
 const std::string kTest = kModels + "/dataset/test";
 
 Outcome meshtalk(const std::vector<std::string>& args) {
-  return mt::testing::run_program(MESHTALK_BIN, args, std::chrono::seconds(300));
+  return mt::testing::run_program(MESHTALK_LAB_BIN, args, std::chrono::seconds(300));
 }
 
 nlohmann::json parse(const std::string& s) {

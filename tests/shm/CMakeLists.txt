@@ -10,8 +10,9 @@ mt_add_gtest(shm_writer_test SOURCES shm_writer_test.cpp LIBS mt::shm Meshtalk::
 mt_add_gtest(shm_client_test SOURCES shm_client_test.cpp LIBS mt::shm Meshtalk::client LABELS unit)
 mt_add_gtest(shm_multiprocess_test SOURCES shm_multiprocess_test.cpp
              LIBS mt::shm Meshtalk::client LABELS integration)
+# The device tool (meshtalk: no libtorch), so it runs in the sanitizer pass too.
 mt_add_gtest(shm_cli_test SOURCES shm_cli_test.cpp
-             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration RUN_SERIAL TORCH)
+             LIBS mt::shm Meshtalk::client OpenMeshCore LABELS integration RUN_SERIAL)
 target_compile_definitions(shm_cli_test PRIVATE MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(shm_cli_test meshtalk)
 

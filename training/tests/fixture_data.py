@@ -1,5 +1,5 @@
 """Writes tiny datasets in the exact on-disk format of docs/dataset-format.md, for tests,
-until (and independently of) the C++ generator `meshtalk dataset`.
+until (and independently of) the C++ generator `meshtalk-lab dataset`.
 
 Sequences are plausible and learnable: random identity coefficients; a speech-like loudness
 envelope (random syllable bumps) that modulates a few sines (the audio) and drives jawOpen

@@ -1,4 +1,4 @@
-"""The real synthetic dataset generator (build*/bin/meshtalk dataset, docs/dataset-format.md)
+"""The real synthetic dataset generator (build*/bin/meshtalk-lab dataset, docs/dataset-format.md)
 feeds the pipeline: the reader accepts it, step 1 runs on it and reports code usage. Skipped
 when the generator is not built."""
 import json
@@ -14,7 +14,7 @@ from training.model import MeshTalk
 from training.train import Step1Loss
 
 REPO = Path(__file__).resolve().parents[2]
-GENERATOR = REPO / "build" / "bin" / "meshtalk"
+GENERATOR = REPO / "build" / "bin" / "meshtalk-lab"
 
 
 @pytest.fixture(scope="module")

@@ -26,7 +26,7 @@ Expected<Template> load_template(const Config& c, const std::string& model_path)
       return Error(Errc::kNotFound,
                    "default template: " + mesh.error().message() +
                        " (the model's folder ships none: write it from the face model with "
-                       "`meshtalk facekit template --out " +
+                       "`meshtalk-lab facekit template --out " +
                        path + "`, or give one with model.template / --template)");
     return mesh.error().context(configured ? "template (model.template)"
                                            : "default template (beside the model)");

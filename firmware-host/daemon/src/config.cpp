@@ -248,7 +248,7 @@ std::string toml_value(const ConfigKey& k, const Config& c) {
 std::string removed_key_note(const std::string& key_or_flag) {
   if (key_or_flag == "model.facekit" || key_or_flag == "--facekit")
     return " (removed: the default template is template.ply beside the model, written by "
-           "`meshtalk facekit template`; give another with model.template / --template)";
+           "`meshtalk-lab facekit template`; give another with model.template / --template)";
   return "";
 }
 

@@ -80,7 +80,7 @@ std::string neutral_obj_text(const std::vector<float>& positions,
 
 std::string readme_text(const std::string& source_dir, const detail::Manifest& m, bool license) {
   return "# ICT FaceKit, face area, as compact arrays\n\n"
-         "Made by `meshtalk facekit import` from " +
+         "Made by `meshtalk-lab facekit import` from " +
          source_dir +
          " (ICT FaceKit morphable face model, USC Institute for Creative Technologies, Vision "
          "and Graphics Lab; MIT license" +

@@ -1,5 +1,5 @@
 // Evaluation metrics of MeshTalk outputs against ground truth (paper §4, MESHTALK.md
-// "Metrics"), exactly as training/eval.py computes them, so that `meshtalk eval` (C++) and
+// "Metrics"), exactly as training/eval.py computes them, so that `meshtalk-lab eval` (C++) and
 // `python -m training.eval` agree:
 //   lip error          per frame the maximum L2 error over the lip vertices, mean over frames
 //   vertex error       mean L2 error over all vertices and frames
@@ -86,7 +86,7 @@ MouthFollowsSound mouth_follows_sound(std::span<const double> opening_mm,
                                       std::span<const double> loudness_db,
                                       double speech_db = 20.0, double silence_db = 40.0);
 
-// ---- lips on aligned phones (issue 16 §3: `meshtalk eval-real`, real recordings) ----
+// ---- lips on aligned phones (issue 16 §3: `meshtalk-lab eval-real`, real recordings) ----
 // The lips of a mesh sequence measured on the phones of a forced alignment, with the ICT
 // landmarks (68-point scheme; 48-59 outer lip contour, 60-67 inner). Phones are the CMU
 // dictionary's, lower case without stress ("p", "aa"); any other label ("sil") is ignored.

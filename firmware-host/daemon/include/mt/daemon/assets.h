@@ -11,7 +11,7 @@
 // Template. Config::template_path (OBJ or PLY), else default_template_path() of the model file
 // loaded (the fallback when it stood in): the file template.ply in the model's folder, which the
 // lab writes from the face model
-// (`meshtalk facekit template`) and ships beside the model. Checked against the model's
+// (`meshtalk-lab facekit template`) and ships beside the model. Checked against the model's
 // topology fingerprint with Model::check_template.
 //
 // Errors name the file and what is wrong; nothing throws. Threads: any thread (loading a model

@@ -1,6 +1,6 @@
 // mt::align: forced phone alignment of speech against its transcript with pocketsphinx
 // (Debian 12's 0.8+5prealpha and its US-English acoustic model and CMU dictionary). Lab side
-// (issue 16 §3, `meshtalk eval-real`): linked into the `meshtalk` tool only, never into
+// (issue 16 §3, `meshtalk-lab eval-real`): linked into the `meshtalk` tool only, never into
 // meshtalkd.
 //
 // Method (chosen by trying what 5prealpha offers; the reasons are in src/align.cpp):

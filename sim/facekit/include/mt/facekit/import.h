@@ -1,6 +1,6 @@
 // Builds a face-model folder (the format of ../shared/facekit, see its README.md and
 // manifest.json) from an original ICT-FaceKit checkout (USC ICT Vision and Graphics Lab,
-// MIT license). The `meshtalk facekit import` command's core.
+// MIT license). The `meshtalk-lab facekit import` command's core.
 //
 // Input: CHECKOUT/FaceXModel/ (or CHECKOUT itself when it is that folder) holding
 //   generic_neutral_mesh.obj            the neutral head, 26,719 vertices in the original

@@ -1,4 +1,4 @@
-// meshtalk animate / retarget / dub: offline use of a model on files (issue 5 §3).
+// meshtalk-lab animate / retarget / dub: offline use of a model on files (issue 5 §3).
 //   animate   audio → a mesh per 1/30 s, through the streaming Animator the device runs
 //   retarget  the paper's re-targeting (§4.3): encode a mesh sequence of one person with its
 //             audio into codes, decode them on another person's face
@@ -13,8 +13,8 @@
 #include <iostream>
 
 #include "args.h"
-#include "commands.h"
 #include "frame_stream.h"
+#include "lab_commands.h"
 #include "model_io.h"
 #include "mouth_plot.h"
 #include "mt/core/json.h"
@@ -71,11 +71,12 @@ int cmd_animate(std::span<const std::string> argv) {
   uint64_t seed = 1;
   int threads = 1;
   bool argmax = false, json = false, quiet = false;
-  Args args("meshtalk animate --model M --audio IN.wav [--template FACE.obj] --out DIR "
-            "[--video OUT.mp4] [--mouth PLOT.svg] [--seed S] [--argmax] [--json]",
-            "Animate a face from a sound file with the streaming runtime the device runs: one\n"
-            "mesh per 1/30 s of audio as DIR/frame_000000.ply, ... (any WAV rate and channel\n"
-            "count; resampled to 16 kHz mono), optionally rendered into a video with the sound.");
+  Args args(
+      "meshtalk-lab animate --model M --audio IN.wav [--template FACE.obj] --out DIR "
+      "[--video OUT.mp4] [--mouth PLOT.svg] [--seed S] [--argmax] [--json]",
+      "Animate a face from a sound file with the streaming runtime the device runs: one\n"
+      "mesh per 1/30 s of audio as DIR/frame_000000.ply, ... (any WAV rate and channel\n"
+      "count; resampled to 16 kHz mono), optionally rendered into a video with the sound.");
   args.option("--model", &model_path, "M", "exported model (.pt, float or int8)", Args::kRequired)
       .option("--audio", &audio_path, "WAV", "the speech to animate", Args::kRequired)
       .option("--template", &template_path, "MESH", "the face (OBJ/PLY of the model's topology; "
@@ -178,10 +179,10 @@ int cmd_animate(std::span<const std::string> argv) {
     }
     std::cout << o.str() << "\n";
   } else {
-    std::cerr << "meshtalk animate: " << written << " frames (" << seconds << " s of audio) in "
+    std::cerr << "meshtalk-lab animate: " << written << " frames (" << seconds << " s of audio) in "
               << out << (video.empty() ? "" : ", video " + video) << "\n";
     if (!mouth.empty())
-      std::cerr << "meshtalk animate: mouth opening " << follows.open_speech_mm << " mm over "
+      std::cerr << "meshtalk-lab animate: mouth opening " << follows.open_speech_mm << " mm over "
                 << follows.speech_frames << " speech frames, " << follows.open_silence_mm
                 << " mm over " << follows.silence_frames
                 << " silent ones; correlation with loudness " << follows.correlation << "; plot "
@@ -249,12 +250,13 @@ int encode_decode(const char* cmd, const std::string& model_path, const std::str
 int cmd_retarget(std::span<const std::string> argv) {
   std::string model, meshes, audio, source, target, out, format = "ply", facekit;
   bool json = false;
-  Args args("meshtalk retarget --model M --meshes DIR --audio A.wav --template TARGET.obj "
-            "--out DIR [--source-template S.obj] [--json]",
-            "Re-targeting (MeshTalk §4.3): the motion of a mesh sequence of one person (DIR,\n"
-            "with its audio A.wav) carried over to another face: encoded into the categorical\n"
-            "codes with the person's neutral face (--source-template; default the face model's\n"
-            "neutral face) and decoded on TARGET.");
+  Args args(
+      "meshtalk-lab retarget --model M --meshes DIR --audio A.wav --template TARGET.obj "
+      "--out DIR [--source-template S.obj] [--json]",
+      "Re-targeting (MeshTalk §4.3): the motion of a mesh sequence of one person (DIR,\n"
+      "with its audio A.wav) carried over to another face: encoded into the categorical\n"
+      "codes with the person's neutral face (--source-template; default the face model's\n"
+      "neutral face) and decoded on TARGET.");
   args.option("--model", &model, "M", "exported MeshTalk model (.pt)", Args::kRequired)
       .option("--meshes", &meshes, "DIR", "the source sequence, one mesh per frame",
               Args::kRequired)
@@ -273,13 +275,14 @@ int cmd_retarget(std::span<const std::string> argv) {
 int cmd_dub(std::span<const std::string> argv) {
   std::string model, meshes, audio, templ, out, format = "ply", facekit;
   bool json = false;
-  Args args("meshtalk dub --model M --meshes DIR --audio NEW.wav --out DIR [--template FACE.obj] "
-            "[--json]",
-            "Mesh dubbing: an existing mesh sequence of a person re-animated for new speech.\n"
-            "The expression encoder keeps what audio does not explain (eyes, brows, blinks) from\n"
-            "the meshes, the audio encoder drives the mouth from NEW.wav (the cross-modality\n"
-            "disentanglement of MeshTalk §3.1). FACE: the person's neutral face (default: the face\n"
-            "model's neutral face).");
+  Args args(
+      "meshtalk-lab dub --model M --meshes DIR --audio NEW.wav --out DIR [--template FACE.obj] "
+      "[--json]",
+      "Mesh dubbing: an existing mesh sequence of a person re-animated for new speech.\n"
+      "The expression encoder keeps what audio does not explain (eyes, brows, blinks) from\n"
+      "the meshes, the audio encoder drives the mouth from NEW.wav (the cross-modality\n"
+      "disentanglement of MeshTalk §3.1). FACE: the person's neutral face (default: the face\n"
+      "model's neutral face).");
   args.option("--model", &model, "M", "exported MeshTalk model (.pt)", Args::kRequired)
       .option("--meshes", &meshes, "DIR", "the sequence to dub, one mesh per frame",
               Args::kRequired)

@@ -1,9 +1,9 @@
-// meshtalk facekit: the face-model folder (DESIGN.md, "Face model and data").
-//   meshtalk facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]
+// meshtalk-lab facekit: the face-model folder (DESIGN.md, "Face model and data").
+//   meshtalk-lab facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]
 //                          [--identities K] [--expressions FILE] [--landmarks FILE]
 //                          [--facekit DIR] [--json]
-//   meshtalk facekit info [--facekit DIR] [--topology narrow|full] [--json]
-//   meshtalk facekit template --out FILE [--facekit DIR] [--json]
+//   meshtalk-lab facekit info [--facekit DIR] [--topology narrow|full] [--json]
+//   meshtalk-lab facekit template --out FILE [--facekit DIR] [--json]
 #include <unistd.h>
 
 #include <algorithm>
@@ -27,7 +27,8 @@ namespace mt::cli {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: meshtalk facekit SUBCOMMAND [options]   (meshtalk facekit SUBCOMMAND --help)\n\n"
+    "usage: meshtalk-lab facekit SUBCOMMAND [options]   (meshtalk-lab facekit SUBCOMMAND "
+    "--help)\n\n"
     "subcommands:\n"
     "  import CHECKOUT --out DIR   build a face-model folder from an ICT-FaceKit checkout\n"
     "  info                        load and validate a face-model folder, print its counts\n"
@@ -58,7 +59,7 @@ Expected<std::vector<std::string>> read_names(const std::string& path) {
 }
 
 int fail(const std::string& what, const Error& error, bool json) {
-  std::cerr << "meshtalk facekit " << what << ": " << error.message() << "\n";
+  std::cerr << "meshtalk-lab facekit " << what << ": " << error.message() << "\n";
   if (json) {
     JsonObject out;
     out.add("ok", false).add("error", error.message()).add("code", errc_name(error.code()));
@@ -70,7 +71,7 @@ int fail(const std::string& what, const Error& error, bool json) {
 int cmd_info(std::span<const std::string> argv) {
   std::string dir_flag, topology_text = "narrow";
   bool json = false;
-  Args args("meshtalk facekit info [--facekit DIR] [--topology narrow|full] [--json]",
+  Args args("meshtalk-lab facekit info [--facekit DIR] [--topology narrow|full] [--json]",
             "Load and validate a face-model folder; print its counts and the neutral face's\n"
             "bounding box (mm). DIR defaults to MT_FACEKIT, then ../shared/facekit.");
   args.option("--facekit", &dir_flag, "DIR", "face-model folder")
@@ -133,7 +134,7 @@ int cmd_info(std::span<const std::string> argv) {
 int cmd_template(std::span<const std::string> argv) {
   std::string out, dir_flag;
   bool json = false;
-  Args args("meshtalk facekit template --out FILE [--facekit DIR] [--json]",
+  Args args("meshtalk-lab facekit template --out FILE [--facekit DIR] [--json]",
             "Write the face model's neutral face (the narrow topology the models animate) as a\n"
             "mesh file, PLY (binary) or OBJ by its extension: the default template meshtalkd\n"
             "reads beside its model, as template.ply. The face model's license goes beside it\n"
@@ -189,7 +190,7 @@ int cmd_import(std::span<const std::string> argv) {
   facekit::ImportOptions options;
   bool json = false;
   Args args(
-      "meshtalk facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]\n"
+      "meshtalk-lab facekit import CHECKOUT --out DIR [--vertices N] [--narrow-vertices M]\n"
       "                        [--identities K] [--expressions FILE] [--landmarks FILE]\n"
       "                        [--facekit DIR] [--json]",
       "Build a face-model folder (the format of ../shared/facekit) from an original\n"
@@ -299,7 +300,7 @@ int cmd_facekit(std::span<const std::string> args) {
   if (args[0] == "import") return cmd_import(args.subspan(1));
   if (args[0] == "info") return cmd_info(args.subspan(1));
   if (args[0] == "template") return cmd_template(args.subspan(1));
-  std::cerr << "meshtalk facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
+  std::cerr << "meshtalk-lab facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
   return kExitUsage;
 }
 

@@ -1,6 +1,6 @@
-// meshtalk eval-real: a lip check on real recordings (issue 16 §3). Each recording is
+// meshtalk-lab eval-real: a lip check on real recordings (issue 16 §3). Each recording is
 // force-aligned to its transcript at the phone level (mt::align, pocketsphinx), animated
-// through the streaming runtime the device runs (animate_streaming, as `meshtalk animate`),
+// through the streaming runtime the device runs (animate_streaming, as `meshtalk-lab animate`),
 // and the lips of the meshes are measured on the aligned phones (mt::metrics, lip_check: the
 // definitions are in metrics.h). --synthetic measures dataset sequences the same way (their
 // audio aligned with their text), --truth their true meshes instead of the model's.
@@ -10,13 +10,12 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <optional>
 
-#include <nlohmann/json.hpp>
-
 #include "args.h"
-#include "commands.h"
 #include "frame_stream.h"
+#include "lab_commands.h"
 #include "model_io.h"
 #include "mouth_plot.h"
 #include "mt/align/align.h"
@@ -34,7 +33,7 @@ using inference::PhoneSpan;
 using nlohmann::json;
 
 int fail(const std::string& message) {
-  std::cerr << "meshtalk eval-real: " << message << "\n";
+  std::cerr << "meshtalk-lab eval-real: " << message << "\n";
   return 1;
 }
 
@@ -175,7 +174,7 @@ class Evaluation {
       j["plot"] = path;
     }
     if (!o_.json)
-      std::cerr << "meshtalk eval-real: [" << recordings_.size() + 1 << "] " << file << ": "
+      std::cerr << "meshtalk-lab eval-real: [" << recordings_.size() + 1 << "] " << file << ": "
                 << summary_line(r) << "\n";
     recordings_.push_back(std::move(j));
     return Status::Ok();
@@ -183,7 +182,7 @@ class Evaluation {
 
   void skip(const std::string& what) {
     ++skipped_;
-    if (!o_.json) std::cerr << "meshtalk eval-real: skipped " << what << "\n";
+    if (!o_.json) std::cerr << "meshtalk-lab eval-real: skipped " << what << "\n";
   }
 
   json report(const std::string& source) const {
@@ -227,26 +226,29 @@ Status model_shapes(const LoadedModel& m, std::span<const float> templ, std::spa
 
 int cmd_eval_real(std::span<const std::string> argv) {
   Options o;
-  Args args("meshtalk eval-real --model M (--list LIST.tsv | --synthetic DATASET/SPLIT "
-            "[--max-sequences N] [--truth]) [--json] [--plot DIR] [--template FACE.obj] "
-            "[--seed S] [--argmax]",
-            "A lip check on real recordings: each recording of LIST (lines\n"
-            "'recording.wav<TAB>transcript'; relative paths from the list's folder; '#' comments;\n"
-            "*.raw is headerless 16 kHz mono s16le) is force-aligned to its transcript phone by\n"
-            "phone (pocketsphinx), animated through the streaming runtime the device runs, and\n"
-            "the lips are measured on the phones: bilabial closure rate, median gap on /p b m/,\n"
-            "opening on open vowels, contrast, rounding, /f v/ (docs/eval-real.md).");
+  Args args(
+      "meshtalk-lab eval-real --model M (--list LIST.tsv | --synthetic DATASET/SPLIT "
+      "[--max-sequences N] [--truth]) [--json] [--plot DIR] [--template FACE.obj] "
+      "[--seed S] [--argmax]",
+      "A lip check on real recordings: each recording of LIST (lines\n"
+      "'recording.wav<TAB>transcript'; relative paths from the list's folder; '#' comments;\n"
+      "*.raw is headerless 16 kHz mono s16le) is force-aligned to its transcript phone by\n"
+      "phone (pocketsphinx), animated through the streaming runtime the device runs, and\n"
+      "the lips are measured on the phones: bilabial closure rate, median gap on /p b m/,\n"
+      "opening on open vowels, contrast, rounding, /f v/ (docs/eval-real.md).");
   args.option("--model", &o.model, "M", "exported model (.pt, float or int8); not with --truth")
       .option("--list", &o.list, "TSV", "the recordings and their transcripts")
       .option("--synthetic", &o.synthetic, "SPLIT",
-              "instead of --list: the sequences of a dataset split (meshtalk dataset), their "
+              "instead of --list: the sequences of a dataset split (meshtalk-lab dataset), their "
               "audio aligned with their text")
       .option("--max-sequences", &o.max_sequences, "N", "with --synthetic: the first N only")
       .flag("--truth", &o.truth,
             "with --synthetic: measure the dataset's true meshes instead of the model's")
-      .option("--template", &o.templ, "MESH", "the face for --list (default: the face model's "
+      .option("--template", &o.templ, "MESH",
+              "the face for --list (default: the face model's "
               "neutral face; --synthetic uses each sequence's person)")
-      .option("--plot", &o.plot, "DIR", "an SVG per recording: the lip gap over time with the "
+      .option("--plot", &o.plot, "DIR",
+              "an SVG per recording: the lip gap over time with the "
               "aligned phones (created)")
       .option("--seed", &o.seed, "S", "sampling seed (default 1)")
       .flag("--argmax", &o.argmax, "most likely codes instead of sampling")
@@ -255,7 +257,7 @@ int cmd_eval_real(std::span<const std::string> argv) {
       .flag("--json", &o.json, "print one JSON object on stdout, no progress lines");
   if (auto code = args.parse(argv)) return *code;
   const auto usage = [](const std::string& m) {
-    std::cerr << "meshtalk eval-real: " << m << "\n";
+    std::cerr << "meshtalk-lab eval-real: " << m << "\n";
     return kExitUsage;
   };
   if (o.list.empty() == o.synthetic.empty()) return usage("give one of --list and --synthetic");

@@ -1,15 +1,14 @@
-// meshtalk bench --model M: the runtime's speed on one inference thread, side by side with a
+// meshtalk-lab bench --model M: the runtime's speed on one inference thread, side by side with a
 // reference that samples the way the original MeshTalk release does.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-
 #include <nlohmann/json.hpp>
 
 #include "args.h"
-#include "commands.h"
+#include "lab_commands.h"
 #include "model_io.h"
 #include "mt/core/clock.h"
 #include "mt/core/stats.h"
@@ -171,15 +170,16 @@ int cmd_bench_model(std::span<const std::string> argv) {
   std::string model_path, float_path, audio_path, facekit;
   int seconds = 60, reference_seconds = 5, heads = 0;
   bool json_out = false, no_reference = false;
-  Args args("meshtalk bench --model M [--float F] [--heads 16|64] [--seconds S] "
-            "[--reference-seconds R] [--json]",
-            "The streaming runtime on ONE inference thread: real-time factor (compute time /\n"
-            "audio time), per-frame compute p50/p99, resident memory, per-stage times; for M\n"
-            "and for its float sibling (F, default: M with _int8 removed from its name, when\n"
-            "it exists). In the same run, a reference that samples the way the original\n"
-            "MeshTalk release does (the audio encoder on each frame's whole window, every head\n"
-            "by re-running the context model over the whole history), on the first R seconds:\n"
-            "speedup = reference_rtf / rtf. Audio: S seconds of speech-like babble, or --audio.");
+  Args args(
+      "meshtalk-lab bench --model M [--float F] [--heads 16|64] [--seconds S] "
+      "[--reference-seconds R] [--json]",
+      "The streaming runtime on ONE inference thread: real-time factor (compute time /\n"
+      "audio time), per-frame compute p50/p99, resident memory, per-stage times; for M\n"
+      "and for its float sibling (F, default: M with _int8 removed from its name, when\n"
+      "it exists). In the same run, a reference that samples the way the original\n"
+      "MeshTalk release does (the audio encoder on each frame's whole window, every head\n"
+      "by re-running the context model over the whole history), on the first R seconds:\n"
+      "speedup = reference_rtf / rtf. Audio: S seconds of speech-like babble, or --audio.");
   args.option("--model", &model_path, "M", "exported model (.pt), usually the int8 one",
               Args::kRequired)
       .option("--float", &float_path, "F", "its float model (default: see above)")

@@ -1,14 +1,13 @@
-// meshtalk eval / quantcheck: the metrics of training/eval.py computed by the C++ runtime on a
+// meshtalk-lab eval / quantcheck: the metrics of training/eval.py computed by the C++ runtime on a
 // dataset split, and the int8-versus-float accuracy check.
 #include <cmath>
 #include <iostream>
 #include <map>
-
 #include <nlohmann/json.hpp>
 
 #include "args.h"
-#include "commands.h"
 #include "frame_stream.h"
+#include "lab_commands.h"
 #include "model_io.h"
 #include "mt/inference/gumbel.h"
 #include "mt/inference/mel.h"
@@ -222,14 +221,15 @@ Expected<json> evaluate(const EvalOptions& o) {
 int cmd_eval(std::span<const std::string> argv) {
   EvalOptions o;
   bool json_out = false;
-  Args args("meshtalk eval --model M --data DATASET/SPLIT [--baseline B] [--seeds N] "
-            "[--max-sequences N] [--json]",
-            "The metrics of `python -m training.eval`, computed by the C++ runtime on a dataset\n"
-            "split: lip error, vertex error, upper-face std ratio, blink rate ratio, for\n"
-            "audio-driven sampling (mean over --seeds seeds, the same noise as the Python\n"
-            "evaluation), argmax, reconstruction and the regression baseline; the context\n"
-            "model's perplexity; and the lip errors per speaker's voice (\"voices\") and per\n"
-            "speech engine (\"engines\"). The top-level values are the sampling mode's.");
+  Args args(
+      "meshtalk-lab eval --model M --data DATASET/SPLIT [--baseline B] [--seeds N] "
+      "[--max-sequences N] [--json]",
+      "The metrics of `python -m training.eval`, computed by the C++ runtime on a dataset\n"
+      "split: lip error, vertex error, upper-face std ratio, blink rate ratio, for\n"
+      "audio-driven sampling (mean over --seeds seeds, the same noise as the Python\n"
+      "evaluation), argmax, reconstruction and the regression baseline; the context\n"
+      "model's perplexity; and the lip errors per speaker's voice (\"voices\") and per\n"
+      "speech engine (\"engines\"). The top-level values are the sampling mode's.");
   args.option("--model", &o.model, "M", "exported MeshTalk model (.pt)", Args::kRequired)
       .option("--data", &o.data, "DIR", "a dataset split, e.g. DATASET/test", Args::kRequired)
       .option("--baseline", &o.baseline, "B", "exported regression baseline (.pt)")
@@ -239,14 +239,14 @@ int cmd_eval(std::span<const std::string> argv) {
       .flag("--json", &json_out, "print the results as JSON on stdout");
   if (auto code = args.parse(argv)) return *code;
   if (o.seeds < 1 || o.seeds > 100) {
-    std::cerr << "meshtalk eval: --seeds " << o.seeds << " out of range 1..100\n";
+    std::cerr << "meshtalk-lab eval: --seeds " << o.seeds << " out of range 1..100\n";
     return kExitUsage;
   }
   install_stop_signals();
   o.progress = !json_out;
   auto res = evaluate(o);
   if (!res) {
-    std::cerr << "meshtalk eval: " << res.error().message() << "\n";
+    std::cerr << "meshtalk-lab eval: " << res.error().message() << "\n";
     return 1;
   }
   if (json_out) {
@@ -281,12 +281,13 @@ int cmd_quantcheck(std::span<const std::string> argv) {
   std::string float_path, int8_path, data, facekit;
   uint64_t max_sequences = 0;
   bool json_out = false;
-  Args args("meshtalk quantcheck --float F --int8 Q --data DATASET/SPLIT [--max-sequences N] "
-            "[--json]",
-            "How much int8 quantization changes the output: the float model's sampled codes\n"
-            "(seed 1) decoded by both models (mean and max per-vertex distance, and each one's\n"
-            "lip error on those codes), and each model's own audio-to-mesh lip error with the\n"
-            "same seed.");
+  Args args(
+      "meshtalk-lab quantcheck --float F --int8 Q --data DATASET/SPLIT [--max-sequences N] "
+      "[--json]",
+      "How much int8 quantization changes the output: the float model's sampled codes\n"
+      "(seed 1) decoded by both models (mean and max per-vertex distance, and each one's\n"
+      "lip error on those codes), and each model's own audio-to-mesh lip error with the\n"
+      "same seed.");
   args.option("--float", &float_path, "F", "float model (.pt)", Args::kRequired)
       .option("--int8", &int8_path, "Q", "int8 model of the same training (.pt)", Args::kRequired)
       .option("--data", &data, "DIR", "a dataset split, e.g. DATASET/test", Args::kRequired)
@@ -295,7 +296,7 @@ int cmd_quantcheck(std::span<const std::string> argv) {
       .flag("--json", &json_out, "print the results as JSON on stdout");
   if (auto code = args.parse(argv)) return *code;
   const auto fail = [](const std::string& message) {
-    std::cerr << "meshtalk quantcheck: " << message << "\n";
+    std::cerr << "meshtalk-lab quantcheck: " << message << "\n";
     return 1;
   };
   install_stop_signals();

@@ -1,4 +1,4 @@
-// meshtalk render: draw a sequence of face meshes into an MP4 (with its sound) or one frame
+// meshtalk-lab render: draw a sequence of face meshes into an MP4 (with its sound) or one frame
 // into a PNG, with the software renderer of mt::render.
 #include <unistd.h>
 
@@ -10,9 +10,8 @@
 #include <vector>
 
 #include "args.h"
-#include "progress.h"
-#include "commands.h"
 #include "frame_stream.h"  // install_stop_signals, stop_requested
+#include "lab_commands.h"
 #include "mt/core/json.h"
 #include "mt/facekit/face_model.h"
 #include "mt/render/camera.h"
@@ -21,6 +20,7 @@
 #include "mt/render/renderer.h"
 #include "mt/render/video_writer.h"
 #include "mt/talker/dataset.h"
+#include "progress.h"
 
 namespace mt::cli {
 namespace {
@@ -96,7 +96,8 @@ int cmd_render(std::span<const std::string> argv) {
   uint64_t frame_index = 0;
   bool json = false, quiet = false;
   Args args(
-      "meshtalk render (--meshes DIR | --sequence DATASET_SEQ_DIR) (--out VIDEO.mp4 [--audio A.wav] [--fps N] | --png FILE "
+      "meshtalk-lab render (--meshes DIR | --sequence DATASET_SEQ_DIR) (--out VIDEO.mp4 [--audio "
+      "A.wav] [--fps N] | --png FILE "
       "[--frame N]) [--camera front|three-quarter|both] [--size N] [--json]",
       "Draw the meshes in DIR (*.ply, *.obj, in file-name order: frame_000000.ply, ...) with the\n"
       "software renderer: into an H.264 video, muxed with the WAV given (cut to the shorter of\n"
@@ -121,7 +122,7 @@ int cmd_render(std::span<const std::string> argv) {
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
   const auto usage = [](const std::string& message) {
-    std::cerr << "meshtalk render: " << message << "\n";
+    std::cerr << "meshtalk-lab render: " << message << "\n";
     return kExitUsage;
   };
   if (meshes.empty() == sequence.empty())
@@ -137,7 +138,7 @@ int cmd_render(std::span<const std::string> argv) {
       0)
     return usage("--up " + up + " and --forward " + forward + " must be different axes");
   const auto fail = [](const std::string& message) {
-    std::cerr << "meshtalk render: " << message << "\n";
+    std::cerr << "meshtalk-lab render: " << message << "\n";
     return 1;
   };
 

@@ -1,11 +1,11 @@
-// meshtalk dataset: the synthetic training data (sim/talker/dataset.h, docs/dataset-format.md).
+// meshtalk-lab dataset: the synthetic training data (sim/talker/dataset.h, docs/dataset-format.md).
 #include <algorithm>
 #include <cinttypes>
 #include <cstdio>
 #include <iostream>
 
 #include "args.h"
-#include "commands.h"
+#include "lab_commands.h"
 #include "mt/core/json.h"
 #include "mt/talker/dataset.h"
 #include "progress.h"
@@ -17,13 +17,14 @@ int cmd_dataset(std::span<const std::string> argv) {
   std::string topology = "narrow";
   bool json = false, quiet = false, bank_voices = false;
   std::string engines = "espeak-ng,flite,festival";
-  Args args("meshtalk dataset --out DIR [--train-identities N] [--val-identities N] "
-            "[--test-identities N] [--sentences-per-identity M] [--seed S] [options]",
-            "Generate synthetic talking faces: identities of the face model saying generated\n"
-            "sentences in the voices of its speech engines (espeak-ng, and flite and festival\n"
-            "voices of recorded speakers), with phoneme-driven lips and a free upper face.\n"
-            "Splits are disjoint in people, sentences and voices. The same options give the\n"
-            "same bytes; running again on an interrupted folder finishes it.");
+  Args args(
+      "meshtalk-lab dataset --out DIR [--train-identities N] [--val-identities N] "
+      "[--test-identities N] [--sentences-per-identity M] [--seed S] [options]",
+      "Generate synthetic talking faces: identities of the face model saying generated\n"
+      "sentences in the voices of its speech engines (espeak-ng, and flite and festival\n"
+      "voices of recorded speakers), with phoneme-driven lips and a free upper face.\n"
+      "Splits are disjoint in people, sentences and voices. The same options give the\n"
+      "same bytes; running again on an interrupted folder finishes it.");
   args.option("--out", &o.out_dir, "DIR", "dataset folder (created)", Args::kRequired)
       .option("--train-identities", &o.train_identities, "N", "people in train (default 150)")
       .option("--val-identities", &o.val_identities, "N", "people in val (default 20)")
@@ -51,7 +52,8 @@ int cmd_dataset(std::span<const std::string> argv) {
     const std::size_t comma = std::min(engines.find(',', at), engines.size());
     auto e = talker::parse_engine(engines.substr(at, comma - at));
     if (!e.ok()) {
-      std::cerr << "meshtalk dataset: --engines " << engines << ": " << e.error().message() << "\n";
+      std::cerr << "meshtalk-lab dataset: --engines " << engines << ": " << e.error().message()
+                << "\n";
       return 2;
     }
     if (std::find(o.engines.begin(), o.engines.end(), *e) == o.engines.end()) o.engines.push_back(*e);
@@ -73,7 +75,7 @@ int cmd_dataset(std::span<const std::string> argv) {
   });
   if (!summary.ok()) {
     bar.abort();
-    std::cerr << "meshtalk dataset: " << summary.error().message() << "\n";
+    std::cerr << "meshtalk-lab dataset: " << summary.error().message() << "\n";
     return 1;
   }
   const double hours = (summary->audio_s[0] + summary->audio_s[1] + summary->audio_s[2]) / 3600;
