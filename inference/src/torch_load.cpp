@@ -217,7 +217,10 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
     impl->decode_step.reset();
   }
 
+  auto mel = MelSpectrogram::create(meta->mel);
+  if (!mel) return mel.error().context(path);
   std::shared_ptr<Model> model(new Model());
+  model->mel_ = std::make_shared<const MelSpectrogram>(std::move(*mel));
   model->path_ = path;
   model->meta_ = std::move(*meta);
   model->engine_ = engine;

@@ -14,18 +14,25 @@ Status check_size(const std::string& path, const char* what, size_t got, size_t 
                                            " values, expected " + std::to_string(want));
 }
 
+// The utterance's log-mel as an M×n_mels tensor over `*held` (which must outlive its use).
+Expected<torch::Tensor> log_mel(const MelSpectrogram& spec, std::span<const float> samples,
+                                const std::string& what, MelFrames* held) {
+  auto mel = spec.compute(samples);
+  if (!mel) return mel.error().context(what);
+  *held = std::move(*mel);
+  const int64_t n = spec.settings().n_mels, m = held->n_frames();
+  return m > 0 ? float_view(held->data, {m, n}) : torch::zeros({0, n});
+}
+
 }  // namespace
 
-Expected<std::vector<float>> Model::audio_codes(const MelFrames& mel, int64_t frames) const {
-  if (mel.n_mels != meta_.mel.n_mels && !mel.data.empty())
-    return Error(Errc::kInvalidArgument, path_ + ": mel has " + std::to_string(mel.n_mels) +
-                                             " bands, the model " +
-                                             std::to_string(meta_.mel.n_mels));
+Expected<std::vector<float>> Model::audio_codes(std::span<const float> samples,
+                                                int64_t frames) const {
   if (frames <= 0) return std::vector<float>{};
-  const int64_t m = mel.n_frames();
-  torch::Tensor t =
-      m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels}) : torch::zeros({0, meta_.mel.n_mels});
-  auto r = impl_->call(impl_->audio_codes, "audio_codes", {t, frames});
+  MelFrames mel;
+  auto t = log_mel(*mel_, samples, path_ + ": audio_codes", &mel);
+  if (!t) return t.error();
+  auto r = impl_->call(impl_->audio_codes, "audio_codes", {*t, frames});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());
 }
@@ -108,7 +115,7 @@ Expected<std::vector<float>> Model::audio_window_code(std::span<const float> win
   return to_vector<float>(r->toTensor());
 }
 
-Expected<std::vector<float>> Model::baseline_animate(const MelFrames& mel,
+Expected<std::vector<float>> Model::baseline_animate(std::span<const float> samples,
                                                      std::span<const float> templ,
                                                      int64_t frames) const {
   if (meta_.kind != ModelKind::kRegressionBaseline)
@@ -116,10 +123,10 @@ Expected<std::vector<float>> Model::baseline_animate(const MelFrames& mel,
   const int64_t v = meta_.vertex_count;
   MT_RETURN_IF_ERROR(check_size(path_, "template", templ.size(), static_cast<size_t>(v * 3)));
   if (frames <= 0) return std::vector<float>{};
-  const int64_t m = mel.n_frames();
-  torch::Tensor t =
-      m > 0 ? float_view(mel.data, {m, meta_.mel.n_mels}) : torch::zeros({0, meta_.mel.n_mels});
-  auto r = impl_->call(impl_->animate, "animate", {t, float_view(templ, {v, 3}), frames});
+  MelFrames mel;
+  auto t = log_mel(*mel_, samples, path_ + ": baseline_animate", &mel);
+  if (!t) return t.error();
+  auto r = impl_->call(impl_->animate, "animate", {*t, float_view(templ, {v, 3}), frames});
   if (!r) return r.error();
   return to_vector<float>(r->toTensor());
 }

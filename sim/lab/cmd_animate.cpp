@@ -55,15 +55,6 @@ int render_video(const std::string& meshes, const std::string& video, const std:
   return cmd_render(args);
 }
 
-Expected<std::vector<float>> audio_codes_of(const Model& m, std::span<const float> audio,
-                                            int64_t frames) {
-  auto spec = inference::MelSpectrogram::create(m.meta().mel);
-  if (!spec) return spec.error();
-  auto mel = spec->compute(audio);
-  if (!mel) return mel.error();
-  return m.audio_codes(*mel, frames);
-}
-
 }  // namespace
 
 int cmd_animate(std::span<const std::string> argv) {
@@ -135,7 +126,8 @@ int cmd_animate(std::span<const std::string> argv) {
     return fail("animate", st.error().message());
   }
   if (!write_status.ok()) return fail("animate", write_status.error().message());
-  const double seconds = static_cast<double>(audio->size()) / 16000.0;
+  const int rate = loaded->model->meta().sample_rate;
+  const double seconds = static_cast<double>(audio->size()) / rate;
   if (!video.empty() && render_video(out, video, audio_path) != 0)
     return fail("animate", "the meshes are in " + out + ", but the video failed");
   inference::MouthFollowsSound follows;
@@ -143,7 +135,7 @@ int cmd_animate(std::span<const std::string> argv) {
   if (!mouth.empty()) {
     const int fps = loaded->model->meta().fps;
     const std::vector<double> loud =
-        inference::loudness_db(*audio, 16000, fps, static_cast<int64_t>(opening.size()));
+        inference::loudness_db(*audio, rate, fps, static_cast<int64_t>(opening.size()));
     follows = inference::mouth_follows_sound(opening, loud);
     mouth_csv = (mouth.size() > 4 && mouth.ends_with(".svg") ? mouth.substr(0, mouth.size() - 4)
                                                              : mouth) +
@@ -224,7 +216,7 @@ int encode_decode(const char* cmd, const std::string& model_path, const std::str
     std::cerr << "meshtalk " << cmd << ": " << meshes_dir << " has " << mesh_frames
               << " frames, " << audio_path << " " << audio_frames << "; using the first "
               << frames << "\n";
-  auto codes_a = audio_codes_of(m, *audio, frames);
+  auto codes_a = m.audio_codes(*audio, frames);
   if (!codes_a) return fail(cmd, codes_a.error().message());
   auto codes = m.encode(std::span<const float>(*meshes).first(static_cast<size_t>(frames * stride)),
                         *codes_a, source->positions);

@@ -64,7 +64,7 @@ Expected<json> bench_stream(std::shared_ptr<const Model> model, std::span<const 
   int64_t since_frame_ns = 0, total_ns = 0;
   bool emitted = false;
   const auto sink = [&](const inference::AnimatedFrame&) { emitted = true; };
-  constexpr size_t kBlock = 160;
+  const auto kBlock = static_cast<size_t>(model->meta().mel.hop);  // 10 ms, the mic's period
   const auto rss0 = rss_mb();
   Progress progress("bench " + model->path(), audio.size() / kBlock, progress_bar);
   for (size_t i = 0; i < audio.size(); i += kBlock) {
@@ -82,7 +82,7 @@ Expected<json> bench_stream(std::shared_ptr<const Model> model, std::span<const 
     progress.update(i / kBlock + 1);
   }
   const auto rss1 = rss_mb();
-  const double seconds = static_cast<double>(audio.size()) / 16000.0;
+  const double seconds = static_cast<double>(audio.size()) / model->meta().sample_rate;
   const auto& t = (*a)->timings();
   const double frames = static_cast<double>(std::max<int64_t>(t.frames, 1));
   json j = {{"model", model->path()},
@@ -158,7 +158,7 @@ Expected<json> bench_reference(const Model& m, std::span<const float> templ,
   }
   auto meshes = m.decode(codes, templ);
   if (!meshes) return meshes.error();
-  const double seconds = static_cast<double>(audio.size()) / 16000.0;
+  const double seconds = static_cast<double>(audio.size()) / m.meta().sample_rate;
   const double total_s = static_cast<double>(monotonic_now_ns() - t0) / 1e9;
   return json{{"audio_s", seconds}, {"frames", frames}, {"rtf", total_s / seconds},
               {"frame_ms_mean", total_s * 1e3 / static_cast<double>(std::max<int64_t>(frames, 1))}};
@@ -227,7 +227,8 @@ int cmd_bench_model(std::span<const std::string> argv) {
     out["int8_speedup_over_float"] = (*fr)["rtf"].get<double>() / out["rtf"].get<double>();
   }
   if (!no_reference && m.meta().kind == inference::ModelKind::kMeshTalk) {
-    const size_t n = std::min(audio.size(), static_cast<size_t>(reference_seconds) * 16000);
+    const size_t n = std::min(audio.size(), static_cast<size_t>(reference_seconds) *
+                                              static_cast<size_t>(m.meta().sample_rate));
     auto ref = bench_reference(m, loaded->templ.positions, std::span(audio).first(n), bar);
     if (!ref) {
       out["reference"] = nullptr;

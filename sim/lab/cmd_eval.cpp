@@ -60,12 +60,6 @@ double nll(std::span<const float> logits, std::span<const int64_t> codes, int cl
   return s;
 }
 
-Expected<inference::MelFrames> mel_of(std::span<const float> audio) {
-  static const auto spec = inference::MelSpectrogram::create();
-  if (!spec) return spec.error();
-  return spec->compute(audio);
-}
-
 struct EvalOptions {
   std::string model, data, baseline, facekit;
   int seeds = 5;
@@ -136,10 +130,8 @@ Expected<json> evaluate(const EvalOptions& o) {
       ++pg->sequences;
       pg->truth.add(gt, gt, tm);
     }
-    auto mel = mel_of(item->audio);
-    if (!mel) return mel.error().context(split->sequence_dir(i));
-    auto a = m.audio_codes(*mel, item->frames);
-    if (!a) return a.error();
+    auto a = m.audio_codes(item->audio, item->frames);
+    if (!a) return a.error().context(split->sequence_dir(i));
     auto codes = m.encode(gt, *a, tm);
     if (!codes) return codes.error();
     auto logits = m.context_logits(*codes, *a);
@@ -166,7 +158,7 @@ Expected<json> evaluate(const EvalOptions& o) {
       for (PerVoice* pg : pgs) pg->samp[static_cast<size_t>(k)].add(*sm, gt, tm);
     }
     if (base) {
-      auto bm = base->baseline_animate(*mel, tm, item->frames);
+      auto bm = base->baseline_animate(item->audio, tm, item->frames);
       if (!bm) return bm.error();
       reg.add(*bm, gt, tm);
       for (PerVoice* pg : pgs) pg->reg.add(*bm, gt, tm);
@@ -329,11 +321,9 @@ int cmd_quantcheck(std::span<const std::string> argv) {
     const auto& tm = item->templ;
     const auto& gt = item->truth;
     truth.add(gt, gt, tm);
-    auto mel = mel_of(item->audio);
-    if (!mel) return fail(mel.error().message());
     const auto g = noise(mf, item->frames, 1);
-    auto af = mf.audio_codes(*mel, item->frames);
-    auto aq = mq.audio_codes(*mel, item->frames);
+    auto af = mf.audio_codes(item->audio, item->frames);
+    auto aq = mq.audio_codes(item->audio, item->frames);
     if (!af || !aq) return fail((!af ? af : aq).error().message());
     auto cf = mf.sample(*af, g);
     auto cq = mq.sample(*aq, g);

@@ -89,7 +89,8 @@ Status animate_streaming(const std::shared_ptr<const inference::Model>& model,
     on_frame(f);
   };
   double spent = 0;
-  constexpr size_t kBlock = 160;  // 10 ms, as the microphone delivers it
+  // 10 ms (a mel hop), as the microphone delivers it.
+  const auto kBlock = static_cast<size_t>(model->meta().mel.hop);
   for (size_t i = 0; i < audio.size(); i += kBlock) {
     if (stop_requested())
       return Error(Errc::kEndOfStream, "interrupted after " + std::to_string(frames) + " frames");

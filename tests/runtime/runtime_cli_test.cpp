@@ -381,8 +381,7 @@ TEST(MeshtalkRetarget, OntoItsOwnFaceReproducesTheSequenceWithinTheReconstructio
   auto m = Model::load(kFloat);
   ASSERT_TRUE(m.ok());
   auto audio = sim::read_audio_file(s.audio);
-  auto mel = MelSpectrogram::create()->compute(audio->samples);
-  auto codes = (*m)->audio_codes(*mel, s.frames);
+  auto codes = (*m)->audio_codes(audio->samples, s.frames);
   auto enc = (*m)->encode(s.truth, *codes, s.templ);
   auto rec = (*m)->decode(*enc, s.templ);
   ASSERT_TRUE(rec.ok());
@@ -416,8 +415,7 @@ TEST(MeshtalkDub, EncodesTheMeshesWithTheNewAudioAndDecodesOnTheSameFace) {
   auto m = Model::load(kFloat);
   ASSERT_TRUE(m.ok());
   auto audio = sim::read_audio_file(other->audio_path);
-  auto mel = MelSpectrogram::create()->compute(audio->samples);
-  auto codes = (*m)->audio_codes(*mel, frames);
+  auto codes = (*m)->audio_codes(audio->samples, frames);
   const size_t stride = s.templ.size();
   auto enc = (*m)->encode(std::span(s.truth).first(stride * frames), *codes, s.templ);
   auto want = (*m)->decode(*enc, s.templ);

@@ -71,12 +71,8 @@ std::vector<float> babble(double seconds, uint64_t seed = 3) {
 std::vector<float> offline(const Model& m, std::span<const float> audio,
                            std::span<const float> templ, uint64_t seed, bool argmax,
                            std::vector<int64_t>* codes_out = nullptr) {
-  auto mel = MelSpectrogram::create(m.meta().mel);
-  EXPECT_TRUE(mel.ok());
-  auto frames = mel->compute(audio);
-  EXPECT_TRUE(frames.ok());
   const int64_t t = m.meta().frames_for_samples(static_cast<int64_t>(audio.size()));
-  auto codes = m.audio_codes(*frames, t);
+  auto codes = m.audio_codes(audio, t);
   EXPECT_TRUE(codes.ok()) << codes.error().message();
   const int h = m.meta().heads, c = m.meta().classes;
   std::vector<float> g(static_cast<size_t>(t) * h * c, 0.0f);
@@ -672,9 +668,7 @@ TEST(Animator, TheRegressionBaselineStreamsToo) {
   const Streamed got = stream(**a, audio, 900);
   EXPECT_EQ(got.index.size(), 30u);
   EXPECT_TRUE(got.codes.empty());
-  auto mel = MelSpectrogram::create();
-  auto frames = mel->compute(audio);
-  auto want = b->baseline_animate(*frames, neutral(), 30);
+  auto want = b->baseline_animate(audio, neutral(), 30);
   ASSERT_TRUE(want.ok()) << want.error().message();
   EXPECT_LE(max_abs_diff(got.meshes, *want), 1e-3f);
 }

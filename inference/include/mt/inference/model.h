@@ -134,8 +134,9 @@ class Model {
                         const std::string& origin) const;
 
   // ---- whole-sequence path (offline commands, evaluation, parity checks) ----------------
-  // mel: M×n_mels log-mel of the utterance; frames visual frames → frames×A audio codes.
-  Expected<std::vector<float>> audio_codes(const MelFrames& mel, int64_t frames) const;
+  // The utterance's 16 kHz mono samples → frames×A audio codes of its first `frames` visual
+  // frames. The log-mel is the model's own (meta().mel), so no caller computes it otherwise.
+  Expected<std::vector<float>> audio_codes(std::span<const float> samples, int64_t frames) const;
   // Autoregressive sampling of T frames, frame by frame with new_context_step();
   // gumbel: T×H×C noise (zeros: argmax) → T×H codes.
   Expected<std::vector<int64_t>> sample(std::span<const float> audio_codes,
@@ -155,8 +156,8 @@ class Model {
   // the benchmark's reference, which samples the way the original release does.
   // kNotSupported for model files exported before the method existed.
   Expected<std::vector<float>> audio_window_code(std::span<const float> window) const;
-  // Regression baseline only: mel + template → frames×V×3 meshes.
-  Expected<std::vector<float>> baseline_animate(const MelFrames& mel,
+  // Regression baseline only: the utterance's samples + template → frames×V×3 meshes.
+  Expected<std::vector<float>> baseline_animate(std::span<const float> samples,
                                                 std::span<const float> template_positions,
                                                 int64_t frames) const;
 
@@ -175,7 +176,8 @@ class Model {
   ModelMeta meta_;
   std::string engine_;
   bool fell_back_ = false;
-  std::unique_ptr<TorchModule> impl_;  // libtorch side, inference/src/torch_module.h
+  std::unique_ptr<TorchModule> impl_;
+  std::shared_ptr<const MelSpectrogram> mel_;  // meta_.mel's, for the whole-sequence path  // libtorch side, inference/src/torch_module.h
 };
 
 }  // namespace mt::inference
