@@ -698,7 +698,8 @@ def bench(data: str, config: str = "tiny", batches: int = 30, batch: int = 4,
         # Both settings train side by side, in alternating blocks of 5 iterations, so a
         # change in the machine's load (shared here) hits both alike.
         from .model import MeshTalk
-        from .train import Step1Loss, param_groups
+        from .losses import Step1Loss
+        from .loop import param_groups
         from .data import vertex_stats
         names = ("off (aug_wave false)", "defaults")
         runs = {}
@@ -776,7 +777,7 @@ def main(argv=None) -> int:
     from .data import DatasetError
     try:
         if a.bench:
-            from .train import keep_freed_memory, set_threads
+            from .env import keep_freed_memory, set_threads
             set_threads(a.threads)
             keep_freed_memory()   # as training does on CPU
             r = bench(a.bench, a.config, a.batches, a.batch, a.step, a.facekit,

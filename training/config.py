@@ -107,11 +107,11 @@ class TrainConfig:
     region_norm: bool = True          # scale each region term by (rec baseline / its own
                                       # static-mean baseline) so that every region counts as
                                       # much as the whole-face reconstruction, see
-                                      # train.Step1Loss
+                                      # losses.Step1Loss
     w_xmod: float = 1.0
     w_eyelid: float = 1.0
     w_recon: float = 1.0
-    w_usage: float = 1.0              # code-usage (diversity) term, see train.Step1Loss
+    w_usage: float = 1.0              # code-usage (diversity) term, see losses.Step1Loss
     aug_warp: float = 0.1             # training audio: vocal tract length factor drawn from
                                       # U[1 - aug_warp, 1 + aug_warp] per segment
                                       # (mel.augment_log_mel; 0: off); the test voices'

@@ -40,7 +40,7 @@ from .data import Dataset, DatasetError
 from .export import load_exported
 from .facemodel import FaceModel
 from .model import gumbel_noise
-from .train import set_threads
+from .env import set_threads
 
 EYE_PAIRS = [(37, 41), (38, 40), (43, 47), (44, 46)]
 

@@ -28,7 +28,7 @@ from . import FORMAT_VERSION
 from .config import Config
 from .data import DatasetError, load_masks, split_root
 from .model import MeshTalk, RegressionBaseline
-from .train import CheckpointError, load_checkpoint, load_state
+from .checkpoint import CheckpointError, load_checkpoint, load_state
 
 ENGINE_PREFERENCE = ["onednn", "qnnpack", "x86", "fbgemm"]
 

@@ -200,7 +200,7 @@ def main(argv=None):
         return 2
     if fine_iters > 0 and (out / "step1.ckpt").is_file() and not (
             out / "step1_first" / "step1.ckpt").is_file():
-        from .train import CheckpointError, load_checkpoint
+        from .checkpoint import CheckpointError, load_checkpoint
         try:
             old = load_checkpoint(out / "step1.ckpt", "step1")
         except CheckpointError as e:

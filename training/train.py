@@ -1,5 +1,7 @@
 """Training: step 1 (latent space, cross-modality loss), step 2 (context model) and the
-regression baseline. Paper §3.1-3.2; MESHTALK.md "Training".
+regression baseline. Paper §3.1-3.2; MESHTALK.md "Training". The stage drivers and the
+command line; checkpoints are checkpoint.py's, the process environment env.py's, the losses
+losses.py's and the loop loop.py's.
 
   /usr/bin/python3 -m training.train step1    --config tiny --data DATASET --out RUN
   /usr/bin/python3 -m training.train step2    --config tiny --data DATASET --out RUN
@@ -14,438 +16,28 @@ RUN/<stage>.log.jsonl (with validation losses every `val_every` iterations).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
-import time
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
 import torch.distributed as dist
-import torch.nn.functional as F
-from torch import Tensor, nn
+from torch import Tensor
 from tqdm import tqdm
 
-from .config import Config, apply_overrides, get_config
-from .data import Dataset, SegmentSampler, babble_sources, sequence_mel, vertex_stats
-from .facemodel import FaceModel
 from .augment import POSTROLL, apply_plan, check_config, draw_plan
+from .checkpoint import CheckpointError, load_checkpoint, load_state, save_checkpoint
+from .config import Config, apply_overrides, get_config
+from .data import Dataset, SegmentSampler, babble_sources, vertex_stats
+from .env import Env, seed_everything
+from .facemodel import FaceModel
+from .losses import STEP1_NAMES, BaselineLoss, Step1Loss, Step2Loss
+from .loop import resume_checkpoint, data_description, param_groups, run_loop
 from .mel import augment_log_mel, log_mel
-from .model import MeshTalk, RegressionBaseline, gumbel_softmax_st
-
-CKPT_MAGIC = "meshtalk-edge-checkpoint"
-CKPT_VERSION = 1
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file is corrupt, of another kind, or does not match the config/data."""
-
-
-# ---------------------------------------------------------------------------------------
-# Checkpoints
-def save_checkpoint(path: Path, payload: Dict) -> None:
-    payload = dict(payload, magic=CKPT_MAGIC, version=CKPT_VERSION)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
-
-
-def load_checkpoint(path, kind: Optional[str] = None, cfg: Optional[Config] = None) -> Dict:
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path}: checkpoint missing")
-    try:
-        ck = torch.load(path, map_location="cpu")
-    except Exception as e:  # pickle/zip errors of every kind
-        raise CheckpointError(f"{path}: corrupt or not a checkpoint ({type(e).__name__}: "
-                              f"{e})") from e
-    if not isinstance(ck, dict) or ck.get("magic") != CKPT_MAGIC:
-        raise CheckpointError(f"{path}: not a meshtalk-edge checkpoint")
-    if ck.get("version") != CKPT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint version {ck.get('version')}, this code "
-                              f"reads {CKPT_VERSION}")
-    if kind is not None and ck.get("kind") != kind:
-        raise CheckpointError(f"{path}: a '{ck.get('kind')}' checkpoint, expected '{kind}'")
-    if cfg is not None:
-        theirs = ck["config"]["model"]
-        ours = cfg.to_dict()["model"]
-        diff = [k for k in ours if theirs.get(k) != ours[k]]
-        if diff:
-            k = diff[0]
-            raise CheckpointError(f"{path}: model config differs: {k}={theirs.get(k)!r} in the "
-                                  f"checkpoint, {ours[k]!r} requested")
-    return ck
-
-
-def load_state(module: nn.Module, state: Dict, path) -> None:
-    try:
-        module.load_state_dict(state)
-    except RuntimeError as e:
-        raise CheckpointError(f"{path}: weights do not fit the model ({str(e)[:300]})") from e
-
-
-# ---------------------------------------------------------------------------------------
-# Distributed / device
-def set_threads(n: int) -> None:
-    """torch's intra-op threads and OpenBLAS's: Debian's torch calls OpenBLAS (through
-    libblas.so.3), whose own thread pool torch.set_num_threads does not reach; left at one
-    thread per core it fights the other ranks and processes (a 256x20118x512 matmul: 209 ms
-    with one OpenBLAS thread, 282 ms with two, on a busy 2-core machine)."""
-    torch.set_num_threads(n)
-    import ctypes
-    for name in (None, "libopenblas.so.0"):
-        try:
-            ctypes.CDLL(name).openblas_set_num_threads(n)
-            return
-        except (OSError, AttributeError):
-            continue
-
-
-def keep_freed_memory() -> bool:
-    """Makes glibc's malloc keep freed memory for reuse instead of returning it to the kernel.
-    A step-1 batch of the default config makes tensors of 62 MB ([3, B, T, V, 3] floats),
-    above malloc's mmap threshold (32 MB at most), so every such tensor was a fresh mmap whose
-    15,000 pages each faulted on first touch: 130 ms for an element-wise op that takes 2 ms in
-    memory already mapped. Without mmap for large blocks and without trimming, they come from
-    the heap that the previous iteration freed: 3.2 -> 1.6 s per iteration (2 threads, this
-    machine). Returns False where the C library is not glibc (nothing changes)."""
-    import ctypes
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_max = -1, -4   # glibc's malloc.h
-        return bool(libc.mallopt(m_mmap_max, 0)) and bool(libc.mallopt(m_trim_threshold,
-                                                                       2**31 - 1))
-    except (OSError, AttributeError):
-        return False
-
-
-class Env:
-    def __init__(self, device: Optional[str], threads: int):
-        self.world = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
-        self.local = int(os.environ.get("LOCAL_RANK", "0"))
-        if device is None:
-            device = "cuda" if torch.cuda.is_available() else "cpu"
-        self.device = torch.device(f"cuda:{self.local}" if device == "cuda" else device)
-        if self.world > 1 and not dist.is_initialized():
-            dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
-        if self.device.type == "cuda":
-            torch.cuda.set_device(self.device)
-        n = threads or max(1, (os.cpu_count() or 1) // self.world)
-        set_threads(n)
-        if self.device.type == "cpu":
-            keep_freed_memory()
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def wrap(self, module: nn.Module) -> nn.Module:
-        module.to(self.device)
-        if self.world > 1:
-            return nn.parallel.DistributedDataParallel(
-                module, device_ids=[self.local] if self.device.type == "cuda" else None)
-        return module
-
-    def mean(self, x: float) -> float:
-        if self.world == 1:
-            return x
-        t = torch.tensor([x], dtype=torch.float64)
-        dist.all_reduce(t)
-        return float(t) / self.world
-
-    def barrier(self):
-        if self.world > 1:
-            dist.barrier()
-
-
-def seed_everything(seed: int, rank: int) -> None:
-    torch.manual_seed(seed * 1000 + rank)
-    np.random.seed((seed * 1000 + rank) % 2**32)
-
-
-# ---------------------------------------------------------------------------------------
-# Losses
-def region_weights(mask: Tensor, low: float) -> Tensor:
-    return low + (1.0 - low) * mask.clamp(0, 1)
-
-
-def weighted_mse(pred: Tensor, gt: Tensor, w: Tensor) -> Tensor:
-    """Mean over frames of sum_v w_v |pred_v - gt_v|^2 / sum_v w_v  (mm^2)."""
-    d = ((pred - gt) ** 2).sum(-1)                                 # [..., V]
-    return (d * w).sum(-1).mean() / w.sum()
-
-
-class Step1Loss(nn.Module):
-    """Step 1 (paper §3.1, eq. 3): L = L_xMod(mouth) + L_xMod(upper face) + L_eyelid +
-    L_recon (release). The audio and expression encoders run once per segment; the three
-    decodes (reconstruction, audio->mouth, expression->upper face) share one decoder call
-    and one template encoding per segment."""
-
-    def __init__(self, model: MeshTalk, masks: Dict[str, Tensor], cfg: Config):
-        super().__init__()
-        self.audio, self.expr, self.fusion, self.decoder = (model.audio, model.expr,
-                                                            model.fusion, model.decoder)
-        self.register_buffer("mean", model.vertex_mean.clone())
-        self.register_buffer("std", model.vertex_std.clone())
-        self.register_buffer("emean", model.expr_mean.clone())
-        self.register_buffer("estd", model.expr_std.clone())
-        low = cfg.train.region_low
-        self.register_buffer("w_mouth", region_weights(masks["mouth"], low))
-        self.register_buffer("w_upper", region_weights(masks["upper_face"],
-                                                       cfg.train.upper_low))
-        self.register_buffer("w_eyelid", (masks["eyelids"] > 0.5).float())
-        # Region normalisation. Each term's value when predicting the static mean
-        # displacement is sum_v w_v |expr_std_v|^2 / sum_v w_v. On the narrow face the mouth
-        # holds ~96 % of the motion variance and the eyelids ~1 % (rec 2.24, eyelid 0.24
-        # mm^2 per vertex), so with plain mm^2 terms the eyelids' and brows' gradient is
-        # drowned by the mouth's and the upper face is never learnt. With region_norm each
-        # term is scaled by max(1, base(rec) / base(term)) (narrow face: mouth 1, upper face
-        # 4.86, eyelids 5.20), so the upper-face and eyelid terms start as large as rec.
-        var = self.estd.square().sum(-1)                     # [V] mm^2
-        base = lambda w: float((var * w).sum() / w.sum().clamp_min(1e-12))  # noqa: E731
-        b_rec = base(torch.ones_like(var))
-        scale = [1.0, 1.0, 1.0]
-        if cfg.train.region_norm:
-            # Only up-weights: the mouth term (base above rec's) keeps 1, else the lips
-            # get worse (measured, 600 it.: lip 3.2 -> 4.1 mm with the mouth at 0.67).
-            scale = [max(1.0, b_rec / max(base(w), 1e-12))
-                     for w in (self.w_mouth, self.w_upper, self.w_eyelid)]
-        self.register_buffer("region_scale", torch.tensor(scale), persistent=False)
-        self.tau = cfg.train.gumbel_tau
-        self.noise = cfg.train.gumbel_noise
-        self.tr = cfg.train
-        self.v = cfg.model.vertex_count
-        self.heads, self.classes = cfg.model.heads, cfg.model.classes
-        # Code usage of the reconstruction branch's argmax codes: running histogram per head
-        # (decay 0.95 per iteration), for the progress bar and the log.
-        self.register_buffer("usage", torch.zeros(self.heads, self.classes), persistent=False)
-
-    def set_iter(self, it: int, iters: int) -> None:
-        ramp = self.tr.gumbel_anneal * iters
-        self.noise = self.tr.gumbel_noise * (min(1.0, it / ramp) if ramp > 0 else 1.0)
-
-    def usage_stats(self) -> Dict:
-        """Per head: codes with > 1 % of the recent argmax codes, and the perplexity
-        exp(entropy) of their distribution."""
-        p = self.usage / self.usage.sum(-1, keepdim=True).clamp_min(1e-12)
-        ent = -(p * p.clamp_min(1e-12).log()).sum(-1)
-        return {"codes_used": [int(x) for x in (p > 0.01).sum(-1)],
-                "code_perplexity": [round(float(x), 2) for x in ent.exp()]}
-
-    def norm(self, x):
-        return ((x - self.mean) / self.std).flatten(-2)
-
-    def forward(self, mel, ends, meshes, template, hard: bool = False):
-        b, t = meshes.shape[:2]
-        ea = self.audio.codes(mel, ends)                      # [B, T, A]   once
-        # Expression input: normalised displacement from the person's template.
-        xin = (((meshes - template.unsqueeze(1)) - self.emean) / self.estd).flatten(-2)
-        ex = self.expr(xin)                                   # [B, T, E]   once
-        perm = torch.roll(torch.arange(b, device=mel.device), 1)
-        logp = torch.cat([self.fusion(ex, ea),                # reconstruction
-                          self.fusion(ex[perm], ea),          # correct audio, other expr
-                          self.fusion(ex, ea[perm])], 0)      # correct expr, other audio
-        if self.training:
-            with torch.no_grad():
-                c = logp[:b].argmax(-1).reshape(-1, self.heads)           # [B*T, H]
-                hist = F.one_hot(c, self.classes).sum(0).to(self.usage.dtype)
-                self.usage.mul_(0.95).add_(hist)
-        code = gumbel_softmax_st(logp, self.tau, hard, self.noise).flatten(-2)
-        tcode = self.decoder.encode_template(self.norm(template))          # once per seq
-        out, _ = self.decoder(code, tcode.repeat(3, 1), self.decoder.zero_state(code))
-        # The decoder outputs the normalised displacement from the template: mesh =
-        # template + out * expr_std + expr_mean. Squared error in mm per vertex.
-        pred = (template.unsqueeze(1) + out.view(3, b, t, self.v, 3) * self.estd
-                + self.emean)                                # [3, B, T, V, 3]
-        d = (pred - meshes.unsqueeze(0)).square().sum(-1)    # [3, B, T, V]
-        l_rec = d[0].mean()
-        l_mouth = (d[1] * self.w_mouth).sum(-1).mean() / self.w_mouth.sum()
-        l_upper = (d[2] * self.w_upper).sum(-1).mean() / self.w_upper.sum()
-        l_eye = (d[2] * self.w_eyelid).sum(-1).mean() / self.w_eyelid.sum().clamp_min(1)
-        sc = self.region_scale
-        total = (self.tr.w_xmod * (sc[0] * l_mouth + sc[1] * l_upper)
-                 + self.tr.w_eyelid * sc[2] * l_eye + self.tr.w_recon * l_rec)
-        # Code usage (the diversity loss of wav2vec 2.0 for its Gumbel quantizer): per head,
-        # 1 - perplexity / C of the batch-mean soft distribution of the reconstruction
-        # branch. A code whose probability is ~0 everywhere gets no straight-through
-        # gradient and never comes back; this term keeps the marginal spread out.
-        pm = logp[:b].exp().mean((0, 1))                       # [H, C]
-        ppl = torch.exp(-(pm * pm.clamp_min(1e-12).log()).sum(-1))
-        l_use = (1.0 - ppl / self.classes).mean()
-        if self.tr.w_usage > 0:
-            total = total + self.tr.w_usage * l_use
-        return total, torch.stack([l_rec, l_mouth, l_upper, l_eye, l_use]).detach()
-
-
-STEP1_NAMES = ["rec", "mouth", "upper", "eyelid", "usage"]
-
-
-class BaselineLoss(nn.Module):
-    def __init__(self, model: RegressionBaseline, masks, cfg: Config):
-        super().__init__()
-        self.model = model
-        self.register_buffer("w_mouth", region_weights(masks["mouth"], cfg.train.region_low))
-
-    def forward(self, mel, ends, meshes, template, hard: bool = False):
-        out = self.model.run_batch(mel, ends, template)
-        l_rec = ((out - meshes) ** 2).sum(-1).mean()
-        l_mouth = weighted_mse(out, meshes, self.w_mouth)
-        return l_rec + l_mouth, torch.stack([l_rec, l_mouth]).detach()
-
-
-class Step2Loss(nn.Module):
-    """Teacher-forced cross-entropy of the context model. In training mode, `code_noise` of
-    the input codes are replaced by uniformly drawn classes; the targets stay the true codes,
-    so the model learns to predict from a history that is not always right, as when it
-    samples its own."""
-
-    def __init__(self, context, code_noise: float = 0.0):
-        super().__init__()
-        self.context = context
-        self.code_noise = code_noise
-
-    def forward(self, codes, audio, mask):
-        inputs = codes
-        if self.training and self.code_noise > 0:
-            flip = torch.rand(codes.shape, device=codes.device) < self.code_noise
-            inputs = torch.where(flip, torch.randint_like(codes, self.context.classes), codes)
-        logits = self.context(inputs, audio)                   # [B, T, H, C]
-        ce = F.cross_entropy(logits.flatten(0, 2), codes.flatten(), reduction="none")
-        ce = ce.view(codes.shape)
-        m = mask.unsqueeze(-1).expand_as(ce)
-        loss = (ce * m).sum() / m.sum().clamp_min(1)
-        return loss, loss.detach().unsqueeze(0)
-
-
-# ---------------------------------------------------------------------------------------
-# The generic loop
-def param_groups(module: nn.Module, cfg: Config) -> List[Dict]:
-    """Adam groups: the weights of layers with V*3 inputs get lr x train.lr_wide."""
-    v3 = cfg.model.vertex_count * 3
-    wide_ids = {id(m.weight) for m in module.modules()
-                if isinstance(m, nn.Linear) and m.in_features == v3}
-    wide = [p for p in module.parameters() if p.requires_grad and id(p) in wide_ids]
-    rest = [p for p in module.parameters() if p.requires_grad and id(p) not in wide_ids]
-    groups = [{"params": rest, "lr_scale": 1.0}]
-    if wide:
-        groups.append({"params": wide, "lr_scale": cfg.train.lr_wide})
-    return groups
-
-
-def lr_at(cfg: Config, it: int, iters: int) -> float:
-    warm = min(1.0, (it + 1) / max(1, cfg.train.warmup))
-    return warm * cfg.train.lr * (0.1 if it >= int(cfg.train.lr_drop_at * iters) else 1.0)
-
-
-def run_loop(env: Env, stage: str, cfg: Config, out: Path, loss_mod: nn.Module,
-             params: List[nn.Parameter], iters: int, next_batch, val_fn, names: List[str],
-             save_extra, ck: Optional[Dict], progress: bool, sampler_rng) -> Dict:
-    """Adam with lr x0.1 at lr_drop_at; resumes from ck; returns history."""
-    wrapped = env.wrap(loss_mod)
-    opt = torch.optim.Adam(params, lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
-    start, history = 0, []
-    if ck is not None:
-        opt.load_state_dict(ck["optim"])
-        start, history = ck["iter"], ck.get("history", [])
-        torch.set_rng_state(ck["rng"]["torch"][env.rank % len(ck["rng"]["torch"])])
-        sampler_rng.bit_generator.state = ck["rng"]["numpy"][env.rank % len(ck["rng"]["numpy"])]
-    log_path = out / f"{stage}.log.jsonl"
-    bar = tqdm(range(start, iters), initial=start, total=iters, desc=stage,
-               disable=not (progress and env.main), dynamic_ncols=True)
-    t0 = time.time()
-    running = None
-    gnorm_run = None
-    skipped = ck.get("skipped", 0) if ck is not None else 0   # over every run of this stage
-    every_param = [p for g in opt.param_groups for p in g["params"]]   # params may be groups
-    clip = cfg.train.baseline_grad_clip if stage == "baseline" else cfg.train.grad_clip
-    clip = clip if clip > 0 else float("inf")
-
-    def checkpoint(it: int, done: bool):
-        torch_states = [torch.get_rng_state()]
-        np_states = [sampler_rng.bit_generator.state]
-        if env.world > 1:
-            gathered = [None] * env.world
-            dist.all_gather_object(gathered, (torch_states[0], np_states[0]))
-            torch_states = [g[0] for g in gathered]
-            np_states = [g[1] for g in gathered]
-        if env.main:
-            payload = {"kind": stage, "config": cfg.to_dict(), "iter": it, "done": done,
-                       "optim": opt.state_dict(), "history": history, "skipped": skipped,
-                       "rng": {"torch": torch_states, "numpy": np_states}}
-            payload.update(save_extra())
-            save_checkpoint(out / f"{stage}.ckpt", payload)
-        env.barrier()
-
-    for it in bar:
-        for g in opt.param_groups:
-            g["lr"] = lr_at(cfg, it, iters) * g.get("lr_scale", 1.0)
-        if hasattr(loss_mod, "set_iter"):
-            loss_mod.set_iter(it, iters)
-        batch = next_batch()
-        loss, parts = wrapped(*batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        gnorm = float(torch.nn.utils.clip_grad_norm_(every_param, clip))
-        if math.isfinite(gnorm):
-            opt.step()
-            # Running averages of good steps only: one inf would stay in them for good.
-            vals = [float(loss)] + parts.tolist()
-            running = vals if running is None else [0.9 * r + 0.1 * v
-                                                    for r, v in zip(running, vals)]
-            gnorm_run = gnorm if gnorm_run is None else 0.9 * gnorm_run + 0.1 * gnorm
-        else:   # a non-finite gradient would make every weight NaN: this batch is skipped
-            skipped += 1
-            if running is None:
-                running = [float("nan")] * (1 + len(names))
-        post = {k: f"{v:.3g}" for k, v in zip(["loss"] + names, running)}
-        post["gnorm"] = f"{gnorm_run or 0.0:.3g}"
-        usage = loss_mod.usage_stats() if hasattr(loss_mod, "usage_stats") else None
-        if usage is not None:
-            post["ppl/head"] = "/".join(f"{x:.1f}" for x in usage["code_perplexity"])
-        bar.set_postfix(post)
-        last = it + 1 == iters
-        if (it + 1) % cfg.train.val_every == 0 or last:
-            val = env.mean(val_fn())
-            rec = {"iter": it + 1, "train": running[0],
-                   **{f"train_{k}": v for k, v in zip(names, running[1:])},
-                   "val": val, "gnorm": gnorm_run, "skipped": skipped,
-                   "seconds": time.time() - t0}
-            if usage is not None:
-                rec.update(usage)
-            history.append(rec)
-            if env.main:
-                with open(log_path, "a") as f:
-                    f.write(json.dumps(rec) + "\n")
-                extra_txt = "" if usage is None else (
-                    f" codes used/head {usage['codes_used']} perplexity/head "
-                    f"{usage['code_perplexity']}")
-                bar.write(f"{stage} iter {it + 1}: train {running[0]:.4g} val {val:.4g}"
-                          + extra_txt)
-        if (it + 1) % cfg.train.ckpt_every == 0 or last:
-            checkpoint(it + 1, last)
-    bar.close()
-    if start >= iters and ck is not None:
-        history = ck.get("history", [])
-    return {"history": history, "seconds": time.time() - t0}
-
-
-def _resume(out: Path, stage: str, cfg: Config, restart: bool) -> Optional[Dict]:
-    path = out / f"{stage}.ckpt"
-    if restart or not path.exists():
-        return None
-    return load_checkpoint(path, stage, cfg)
-
-
-def data_description(ds: Dataset) -> Dict:
-    return {"root": str(ds.root), "description": ds.info.get("description", ""),
-            "seed": ds.info.get("seed"), "topology": ds.info.get("topology"),
-            "splits": {k: len(v) for k, v in ds.info.get("splits", {}).items()},
-            "identities": ds.info.get("identities")}
-
+from .model import MeshTalk, RegressionBaseline
 
 # ---------------------------------------------------------------------------------------
 # Stages
@@ -485,7 +77,7 @@ def train_segments(stage: str, cfg: Config, data: str, out: Path, facekit=None, 
     out.mkdir(parents=True, exist_ok=True)
     env = Env(device, cfg.train.threads)
     seed_everything(cfg.train.seed, env.rank)
-    ck = _resume(out, stage, cfg, restart)
+    ck = resume_checkpoint(out, stage, cfg, restart)
     if ck is not None and ck.get("done"):
         if env.main:
             print(f"{out / (stage + '.ckpt')}: already finished, skipping (--restart to redo)")
@@ -648,7 +240,7 @@ def train_step2(cfg: Config, data: str, out: Path, facekit=None, device=None, re
     out.mkdir(parents=True, exist_ok=True)
     env = Env(device, cfg.train.threads)
     seed_everything(cfg.train.seed + 1, env.rank)
-    ck = _resume(out, "step2", cfg, restart)
+    ck = resume_checkpoint(out, "step2", cfg, restart)
     if ck is not None and ck.get("done"):
         if env.main:
             keep_best_context(out / "step2.ckpt", cfg)   # a run stopped just before it

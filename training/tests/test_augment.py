@@ -380,7 +380,8 @@ def _forbid(monkeypatch):
 
 
 def test_validation_batches_are_never_augmented(dataset_dir, face, monkeypatch):
-    from training.train import _segment_val, Env
+    from training.env import Env
+    from training.train import _segment_val
     cfg = apply_overrides(tiny(), ALL_ON)
     val = Dataset(dataset_dir, "val", cfg, face)
     _forbid(monkeypatch)

@@ -11,7 +11,7 @@ import torch
 from training.config import apply_overrides, tiny
 from training.data import Dataset, SegmentSampler, vertex_stats
 from training.model import MeshTalk
-from training.train import Step1Loss
+from training.losses import Step1Loss
 
 REPO = Path(__file__).resolve().parents[2]
 GENERATOR = REPO / "build" / "bin" / "meshtalk-lab"
@@ -73,7 +73,7 @@ def test_the_recipe_trains_step2_on_more_people_it_generates(real_dataset, tmp_p
     import os
     import sys
     from training.tests.conftest import FAST
-    from training.train import load_checkpoint
+    from training.checkpoint import load_checkpoint
     out = tmp_path / "recipe"
     cmd = [sys.executable, "-m", "training.recipe", "--config", "tiny", "--data",
            str(real_dataset), "--out", str(out), "--no-progress", "--no-baseline",

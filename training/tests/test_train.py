@@ -14,9 +14,11 @@ import torch
 from training.config import apply_overrides, tiny
 from training.data import Dataset, DatasetError, SegmentSampler, vertex_stats
 from training.model import MeshTalk
-from training.train import (CheckpointError, Env, Step1Loss, Step2Loss, augmented_audio_codes,
-                            keep_best_context, load_checkpoint, run_loop, save_checkpoint,
-                            train_segments, train_step2)
+from training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from training.env import Env
+from training.losses import Step1Loss, Step2Loss
+from training.loop import run_loop
+from training.train import augmented_audio_codes, keep_best_context, train_segments, train_step2
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -318,12 +320,12 @@ def test_the_recipe_with_two_ranks_trains_every_stage_in_both(dataset_dir, tmp_p
 
 
 def test_keep_freed_memory_keeps_large_blocks_mapped_for_reuse():
-    """The allocator setting of training (train.keep_freed_memory): a freed 100 MB tensor's
+    """The allocator setting of training (env.keep_freed_memory): a freed 100 MB tensor's
     pages stay resident for the next iteration's tensors instead of going back to the kernel
     (run in a child process: the setting is process-wide)."""
     script = (
         "import sys, torch\n"
-        "from training.train import keep_freed_memory\n"
+        "from training.env import keep_freed_memory\n"
         "def rss():\n"
         "    return int(open('/proc/self/statm').read().split()[1]) * 4096 / 2**20\n"
         "if sys.argv[1] == 'keep':\n"
