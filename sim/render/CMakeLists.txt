@@ -1,8 +1,7 @@
 # mt::render: a software rasteriser for looking at face meshes (data and model output),
 # PNG output (libpng), H.264 video through an ffmpeg child process, and frame sources
-# (a folder of PLY/OBJ meshes, read with OpenMesh).
+# (a folder of PLY/OBJ meshes, read with mt::mesh).
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
-find_package(OpenMesh REQUIRED)
 
 add_library(mt_render STATIC
   src/camera.cpp
@@ -12,7 +11,4 @@ add_library(mt_render STATIC
   src/mesh_source.cpp)
 add_library(mt::render ALIAS mt_render)
 target_include_directories(mt_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_render PUBLIC mt::core PRIVATE PkgConfig::PNG OpenMeshCore mt::build_flags)
-# GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
-# vectors (see firmware-host/CMakeLists.txt); it is not in our code.
-set_source_files_properties(src/mesh_source.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+target_link_libraries(mt_render PUBLIC mt::core PRIVATE PkgConfig::PNG mt::mesh mt::build_flags)

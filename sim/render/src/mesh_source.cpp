@@ -1,20 +1,13 @@
 #include "mt/render/mesh_source.h"
 
-#include <unistd.h>
-
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 #include <algorithm>
-#include <cerrno>
 #include <filesystem>
 #include <system_error>
 
-#include "mt/core/posix.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::render {
 namespace {
-
-using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<>;
 
 bool is_mesh_file(const std::filesystem::path& p) {
   std::string ext = p.extension().string();
@@ -26,34 +19,13 @@ bool is_mesh_file(const std::filesystem::path& p) {
 }  // namespace
 
 Expected<MeshData> read_mesh_file(const std::string& path) {
-  if (::access(path.c_str(), R_OK) != 0)
-    return errno_error("access", path, errno).context("reading mesh " + path);
-  PolyMesh mesh;
-  if (!OpenMesh::IO::read_mesh(mesh, path))
-    return Error(Errc::kBadFormat, "reading mesh " + path + ": OpenMesh could not read it");
-  MeshData out;
-  out.positions.reserve(mesh.n_vertices() * 3);
-  for (const auto vh : mesh.vertices()) {
-    const auto& p = mesh.point(vh);
-    out.positions.insert(out.positions.end(), {p[0], p[1], p[2]});
-  }
-  out.triangles.reserve(mesh.n_faces() * 6);
-  for (const auto fh : mesh.faces()) {
-    // A fan from the face's first vertex (the faces of a face mesh are convex quads).
-    uint32_t first = 0, prev = 0;
-    int k = 0;
-    for (const auto vh : mesh.fv_range(fh)) {
-      const auto idx = static_cast<uint32_t>(vh.idx());
-      if (k == 0)
-        first = idx;
-      else if (k >= 2)
-        out.triangles.insert(out.triangles.end(), {first, prev, idx});
-      prev = idx;
-      ++k;
-    }
-  }
-  if (out.triangles.empty())
+  auto mesh = mesh::read_mesh(path);
+  if (!mesh) return mesh.error().context("reading mesh " + path);
+  if (mesh->triangles.empty())
     return Error(Errc::kBadFormat, "reading mesh " + path + ": it has no faces");
+  MeshData out;
+  out.positions = std::move(mesh->positions);
+  out.triangles = std::move(mesh->triangles);
   return out;
 }
 

@@ -23,9 +23,10 @@ struct MeshData {
   std::size_t vertex_count() const { return positions.size() / 3; }
 };
 
-// Reads a mesh file with OpenMesh (PLY, OBJ, OFF, STL; by the file name's extension). The
-// file's vertex order is kept; polygons are split into triangle fans. Errors name the file:
-// kNotFound, kBadFormat (OpenMesh could not read it, or it has no triangles).
+// Reads a mesh file with mt::mesh::read_mesh (PLY or OBJ, by the file name's extension, read
+// as untrusted input). The file's vertex order is kept; polygons are split into triangle fans.
+// Errors name the file: read_mesh's (kNotFound, kNotSupported, kCorrupt), kBadFormat when it
+// has no triangles.
 Expected<MeshData> read_mesh_file(const std::string& path);
 
 class FrameSource {
