@@ -4,7 +4,7 @@
 #                     AudioSource, and a GPIO chip description (gpiod:CHIP, none) into a
 #                     chip, each with the back ends a program registers besides (sim GPIO)
 #   mt::talker_source lab side: the synthetic talker as a microphone signal and its spec,
-#                     sim:talker:SEED, which the tool and the tests register (not meshtalkd:
+#                     sim:talker:SEED, which the lab tool and the tests register (not meshtalkd:
 #                     it brings the speech engines, mt::talker)
 add_library(mt_hostcommon STATIC src/audio_spec.cpp src/gpio_spec.cpp)
 add_library(mt::hostcommon ALIAS mt_hostcommon)

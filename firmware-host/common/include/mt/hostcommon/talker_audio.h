@@ -1,6 +1,6 @@
 // The synthetic talker as a microphone signal: `sim:talker:SEED` (talker_source.h) is a person
 // with a held-out voice saying held-out sentences, for the daemon's integration tests and for
-// `meshtalk feed` without a microphone (the lab's: meshtalkd does not link it).
+// `meshtalk-lab feed` without a microphone (the lab's: meshtalkd and meshtalk do not link it).
 //
 // What SEED selects, deterministically: the voice (talker::voices_for_split(kTest)[SEED % 8],
 // the test split's unseen speakers: espeak-ng variants for 0-4, flite's rms and slt and

@@ -1,7 +1,7 @@
 // The synthetic talker as an audio source spec, sim:talker:SEED[:SENTENCES] (talker_audio.h:
 // a held-out voice saying SENTENCES, default 4, 1..100, held-out sentences), for the lab's
-// programs: the `meshtalk` tool and the tests call register_talker_source() once at start;
-// meshtalkd does not link it (the device carries no speech synthesis).
+// programs: the lab tool `meshtalk-lab` and the tests call register_talker_source() once at
+// start; meshtalkd and the device tool do not link it (the device carries no speech synthesis).
 #pragma once
 
 #include <memory>

@@ -1,7 +1,7 @@
 // mt::align: forced phone alignment of speech against its transcript with pocketsphinx
 // (Debian 12's 0.8+5prealpha and its US-English acoustic model and CMU dictionary). Lab side
-// (issue 16 §3, `meshtalk-lab eval-real`): linked into the `meshtalk` tool only, never into
-// meshtalkd.
+// (issue 16 §3, `meshtalk-lab eval-real`): linked into the lab tool `meshtalk-lab` only, never
+// into meshtalkd.
 //
 // Method (chosen by trying what 5prealpha offers; the reasons are in src/align.cpp):
 //   one finite-state grammar per utterance whose arcs are PHONES: the transcript's words in
