@@ -59,10 +59,11 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc
 
 install(TARGETS meshtalk RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_cli)
 
-# The shipped model and its template, where meshtalkd.toml looks (DATADIR/meshtalk). The
+# The shipped model (its device model file) and its template, where meshtalkd.toml looks
+# (DATADIR/meshtalk). The
 # template is written by the build from the face model (sim/lab/CMakeLists.txt): a device-only
 # build installs the one a lab build left in models/, if any.
-install(FILES ${PROJECT_SOURCE_DIR}/models/model_int8.pt
+install(FILES ${PROJECT_SOURCE_DIR}/models/model_int8.mtd
   DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd)
 install(FILES ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
   DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd OPTIONAL)

@@ -1,6 +1,7 @@
 # inference/: mt::mel (log-mel front end), mt::metrics, mt::native (the int8 steps),
-# mt::model_meta (meta.json) — none of them with libtorch — and mt::runtime, the one target
-# that includes libtorch. See ../shared/DESIGN.md, "Folders and targets".
+# mt::model_meta (meta.json), mt::runtime (models and the Animator) — none of them with
+# libtorch — and mt::torchscript, the one target that includes libtorch (TorchScript files, for
+# the lab and the tests). See ../shared/DESIGN.md, "Folders and targets".
 
 # mt::mesh (mesh/): OBJ and PLY mesh files, the templates a model animates.
 add_subdirectory(mesh)
@@ -21,10 +22,10 @@ add_library(mt::metrics ALIAS mt_metrics)
 target_include_directories(mt_metrics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_metrics PRIVATE mt::build_flags)
 
-# mt::native: the native steps of the runtime (no libtorch): int8 matrices and their
-# matrix-vector products, the context model's step, the decoder's step, on weights that
-# mt::runtime reads from the model file at load. Its own target so that its tests are quick
-# (and run under the sanitizers). Headers in src/: only mt::runtime and its tests use them.
+# mt::native: the native kernels of the runtime (no libtorch): int8 matrices and their
+# matrix-vector products, the audio encoder's, context model's and decoder's steps, on weights
+# that mt::runtime reads from a device model file (or mt::torchscript from a TorchScript file). Its own target so that its tests are quick
+# (and run under the sanitizers). Headers in src/: only mt::runtime, mt::torchscript and their tests use them.
 add_library(mt_native STATIC
   src/context_heads.cpp
   src/int8_matrix.cpp
@@ -46,22 +47,41 @@ target_include_directories(mt_model_meta PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(mt_model_meta PUBLIC mt::mel mt::core
                       PRIVATE nlohmann_json::nlohmann_json mt::build_flags)
 
-# mt::runtime: the one target that includes libtorch (src/torch_*.cpp, one job each, see
-# src/torch_module.h; each compiles slowly, keep them few). Model loading with the quantized
-# engine choice, the per-frame steps (src/steps.h: TorchScript or native, chosen at load), the
-# whole-sequence path, and the streaming Animator (src/animator.cpp, without libtorch).
+# mt::runtime: Model (device model files natively; TorchScript files through the loader
+# mt::torchscript registers), the per-frame steps on the native kernels, the whole-sequence
+# loops and the streaming Animator. No libtorch: what meshtalkd links.
+add_library(mt_runtime STATIC
+  src/animator.cpp
+  src/gumbel.cpp
+  src/model.cpp
+  src/native_backend.cpp
+  src/native_file.cpp
+  src/native_steps.cpp
+  src/native_weights.cpp)
+add_library(mt::runtime ALIAS mt_runtime)
+target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_runtime PUBLIC mt::model_meta mt::mel mt::core PRIVATE mt::native
+                      mt::build_flags)
+
+# mt::torchscript: the one target that includes libtorch (src/torch_*.cpp, one job each, see
+# src/torch_module.h; each compiles slowly, keep them few): TorchScript files with the quantized
+# engine choice, their steps (TorchScript or native, chosen at load), the sequence methods, and
+# device model files made from them. Binaries that link it call enable_torchscript(). Only
+# with the lab: the device part alone needs no libtorch.
+if(NOT MT_LAB)
+  return()
+endif()
 find_package(Torch REQUIRED)
 # libtorch's headers are not warning-clean under -Wall -Wextra -Werror: mark them system.
 get_target_property(mt_torch_includes torch INTERFACE_INCLUDE_DIRECTORIES)
 set_target_properties(torch PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${mt_torch_includes}")
-add_library(mt_runtime STATIC
-  src/gumbel.cpp
+add_library(mt_torchscript STATIC
+  src/torch_device.cpp
   src/torch_load.cpp
   src/torch_weights.cpp
   src/torch_steps.cpp
-  src/torch_sequence.cpp
-  src/animator.cpp)
-add_library(mt::runtime ALIAS mt_runtime)
-target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(mt_runtime PUBLIC mt::model_meta mt::mel mt::core PRIVATE mt::native torch ${CMAKE_DL_LIBS}
+  src/torch_sequence.cpp)
+add_library(mt::torchscript ALIAS mt_torchscript)
+target_include_directories(mt_torchscript PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mt_torchscript PUBLIC mt::runtime PRIVATE mt::native torch ${CMAKE_DL_LIBS}
                       nlohmann_json::nlohmann_json mt::build_flags)

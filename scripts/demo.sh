@@ -4,8 +4,8 @@
 # reports what a renderer receives, `meshtalk record` keeps the frames and `meshtalk-lab render`
 # turns them into demo.mp4 with the sound.
 #   scripts/demo.sh
-# Model: the shipped default model, models/model_int8.pt (models/MODEL.md); in a checkout
-# without it, the tiny test model (made once by tests/runtime/make_test_models.sh, about
+# Model: the shipped default model's device model file, models/model_int8.mtd (models/MODEL.md);
+# in a checkout without it, the tiny test model's (made once by tests/runtime/make_test_models.sh, about
 # 2 minutes; it moves the face, but is far from good lips).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,14 +15,18 @@ if [ ! -f build/build.ninja ]; then
   echo "demo: configuring (first run only)..."
   cmake -S . -B build -G Ninja >/dev/null
 fi
-echo "demo: building meshtalk and meshtalkd..."
-cmake --build build --target meshtalk meshtalkd >/dev/null
+echo "demo: building meshtalkd, meshtalk and meshtalk-lab..."
+# default_template: models/template.ply, meshtalkd's template beside the model (from the face
+# model, when ../shared/facekit is there).
+targets=(meshtalkd meshtalk meshtalk-lab)
+ninja -C build -t targets all | grep -q '^default_template:' && targets+=(default_template)
+cmake --build build --target "${targets[@]}" >/dev/null
 
-model=models/model_int8.pt
+model=models/model_int8.mtd
 if [ ! -f "$model" ]; then
-  model=build-test-models/model_int8.pt
+  model=build-test-models/model_int8.mtd
   if [ ! -f "$model" ]; then
-    echo "demo: $PWD/models/model_int8.pt is missing; training the tiny test model instead (about 2 minutes)..."
+    echo "demo: $PWD/models/model_int8.mtd is missing; training the tiny test model instead (about 2 minutes)..."
     tests/runtime/make_test_models.sh "$PWD/build-test-models" "$PWD/build/bin/meshtalk-lab" >/dev/null
   fi
 fi

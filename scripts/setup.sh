@@ -14,9 +14,6 @@ DEVICE_PACKAGES=(
   libasound2-dev libgpiod-dev libsoxr-dev libsndfile1-dev
   # meshes (the template, record), JSON (meta.json)
   libopenmesh-dev nlohmann-json3-dev
-  # inference/: libtorch 1.13 (C++) for mt::runtime, with OpenBLAS (without it torch falls
-  # back to the slow reference BLAS)
-  libtorch-dev libopenblas0-pthread
   # meshtalkd: TOML configuration, systemd notifications
   libtomlplusplus-dev libsystemd-dev
 )
@@ -26,6 +23,10 @@ LAB_PACKAGES=(
   clang libclang-rt-14-dev
   # tests, benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  # inference/ mt::torchscript (TorchScript model files, for the lab and the tests; the device
+  # runs device model files without it): libtorch 1.13 (C++) with OpenBLAS (without it torch
+  # falls back to the slow reference BLAS)
+  libtorch-dev libopenblas0-pthread
   # arecord/aplay and the demo's speech recordings
   alsa-utils
   # the synthetic world: speech synthesis and its word list; the renderer's PNG and video

@@ -40,9 +40,11 @@ else
   float_baseline="$run/baseline.pt"
 fi
 cp "$run/model_int8.pt" "$out/model_int8.pt"
+# The device model file meshtalkd runs (docs/runtime.md, "Device model files").
+"$meshtalk" model device "$out/model_int8.pt" --out "$out/model_int8.mtd"
 cp "$run/recipe.json" "$out/recipe.json"
-total=$(du -cb "$out"/*.pt | tail -1 | cut -f1)
-echo "ship-model: $out/*.pt: $((total / 1000000)) MB"
+total=$(du -cb "$out"/*.pt "$out"/*.mtd | tail -1 | cut -f1)
+echo "ship-model: $out/*.pt, *.mtd: $((total / 1000000)) MB"
 if [ "$total" -gt 80000000 ]; then
   echo "ship-model: the model files take $total bytes, over the 80 MB budget" >&2
   exit 1

@@ -10,6 +10,8 @@ target_compile_options(mt_test_flags INTERFACE -Wno-conversion $<$<COMPILE_LANGU
 # mt_add_gtest(NAME SOURCES... LIBS ... LABELS ... [FIXTURES ...] [RUN_SERIAL] [TORCH])
 # RUN_SERIAL: for tests that pace themselves in real time, so that ctest -j does not starve them.
 # FIXTURES: ctest fixtures the tests need (test_models: the tiny models, tests/runtime/).
+# LIBS with mt::torchscript: the tests load TorchScript files in this process too
+# (tests/support/enable_torchscript.cpp turns it on before main).
 # TORCH: the tests run libtorch, in this process or through meshtalk/meshtalkd. Under the
 # sanitizers libtorch starts several seconds per process and runs many times slower, so there
 # these tests are labelled `slow` (instead of their LABELS): scripts/test.sh's sanitizer pass
@@ -21,6 +23,9 @@ function(mt_add_gtest name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
                         mt::build_flags mt_test_flags)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  if("mt::torchscript" IN_LIST ARG_LIBS)
+    target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support/enable_torchscript.cpp)
+  endif()
   set(serial FALSE)
   if(ARG_RUN_SERIAL)
     set(serial TRUE)

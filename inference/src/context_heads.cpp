@@ -57,6 +57,30 @@ Int8Matrix embedding_table(const Int8Matrix& past, int first_col, const float* e
   });
 }
 
+void push_history(std::vector<float>& history, std::span<const float> now, int layers, size_t row) {
+  const size_t frames = history.size() / (row * static_cast<size_t>(layers));
+  for (size_t l = 0; l < static_cast<size_t>(layers); ++l) {
+    float* layer = history.data() + l * frames * row;
+    std::memmove(layer, layer + row, sizeof(float) * row * (frames - 1));
+    std::memcpy(layer + row * (frames - 1), now.data() + l * row, sizeof(float) * row);
+  }
+}
+
+void prepare_tables(ContextWeights& w) {
+  // The past taps' parts on the code embeddings as tables, when they take at most 32 MB
+  // (H=16, C=128: 8 MB, and 4 MB fewer weights read per frame; H=64 would need 134 MB and
+  // keeps the products).
+  const int64_t hd = int64_t{w.heads} * w.hidden;
+  const int64_t table_bytes = int64_t{w.layers} * w.heads * w.classes * hd;
+  w.use_tables = table_bytes <= (int64_t{32} << 20);
+  if (!w.use_tables) return;
+  for (ContextWeights::Tap& tap : w.taps) {
+    const int first_col = tap.first ? 0 : static_cast<int>(hd);
+    if (!tap.first) tap.past_x = tap.past.columns(0, static_cast<int>(hd), true);
+    tap.table = embedding_table(tap.past, first_col, w.embedding, w.heads, w.classes, w.hidden);
+  }
+}
+
 ContextHeads::ContextHeads(std::shared_ptr<const ContextWeights> w)
     : w_(std::move(w)),
       past_codes_(static_cast<size_t>(w_->history) * w_->heads, -1),

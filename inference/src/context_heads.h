@@ -1,5 +1,5 @@
 // The context model's step, natively (no libtorch): what ContextModel.step() in
-// training/model.py does, on weights read from the exported module at load. The TorchScript
+// training/networks.py does, on weights read from the exported module at load. The TorchScript
 // loop spends ~10 interpreted operations per (head, layer) on tiny matrix-vector products;
 // here they are plain loops. See docs/runtime.md, "The native context step".
 #pragma once
@@ -14,8 +14,8 @@
 
 namespace mt::inference {
 
-// Everything the native step reads, built once at load (TorchModule) and shared by the
-// Animators of a model.
+// Everything the native step reads, built once at load (native_weights.h from a device model
+// file, or torch_weights.cpp from a TorchScript file) and shared by the Animators of a model.
 struct ContextWeights {
   int layers = 0, heads = 0, hidden = 0, classes = 0, audio = 0;
   float slope = 0.0f;  // leaky ReLU slope
@@ -29,6 +29,7 @@ struct ContextWeights {
   // D × (h+1)*D, out_q[h] C × D).
   std::vector<Int8Matrix> cur_q, out_q;
   const float* embedding = nullptr;  // [H*C, D]: head h's class c is row h*C + c (float)
+  std::shared_ptr<const void> keep;  // what the float pointers point into, when not the module
 
   // The codes-independent part (context_bases), int8 files only: each layer's dilated past
   // tap (input: its own input at t - d, then the code embeddings at t - d; the first layer
@@ -52,6 +53,14 @@ struct ContextWeights {
   bool int8() const { return !cur_q.empty(); }
   bool native_bases() const { return !taps.empty(); }
 };
+
+// Appends a frame's layer inputs `now` [layers, row] to `history` [layers, frames, row]
+// (oldest frame first), dropping each layer's oldest frame: the context step's state.
+void push_history(std::vector<float>& history, std::span<const float> now, int layers, size_t row);
+
+// Decides use_tables (at most 32 MB of tables) and builds past_x and the tables of every tap
+// when so: what the int8 weights derive at load, from whichever file they came.
+void prepare_tables(ContextWeights& w);
 
 // The table of a past tap's part on the code embeddings: row h·C + c is
 // past[:, first_col + h·D, + D) · embedding[h·C + c] (H·C × rows, int8 per row).

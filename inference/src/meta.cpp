@@ -128,12 +128,6 @@ std::string topology_sha256(std::span<const uint32_t> triangles) {
   return h.finish_hex();
 }
 
-std::string choose_engine(const std::vector<std::string>& available) {
-  for (const char* e : {"onednn", "x86", "fbgemm", "qnnpack"})
-    if (std::find(available.begin(), available.end(), e) != available.end()) return e;
-  return "";
-}
-
 Expected<ModelMeta> parse_model_meta(const std::string& text, const std::string& origin) {
   json j;
   try {

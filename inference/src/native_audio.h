@@ -1,5 +1,5 @@
 // The audio encoder's streaming step, natively (no libtorch): what AudioEncoder.step() in
-// training/model.py does for an int8 file, on the file's own qint8 weights read at load.
+// training/networks.py does for an int8 file, on the file's own qint8 weights read at load.
 // A mel frame is ~0.6 M multiply-adds; TorchScript spent ~0.3 ms (float) to ~1 ms (dynamic
 // quantization) per mel frame on splits, concatenations and per-call quantization around them.
 // See docs/runtime.md, "Native steps".

@@ -15,6 +15,24 @@ size_t DecoderWeights::template_code_size() const {
   return static_cast<size_t>(std::accumulate(sizes.begin(), sizes.end(), 0));
 }
 
+std::vector<float> DecoderWeights::encode_template(std::span<const float> positions) const {
+  std::vector<float> code(static_cast<size_t>(v3));
+  for (size_t i = 0; i < code.size(); ++i)
+    code[i] = (positions[i] - vertex_mean[i]) / vertex_std[i];
+  code.reserve(template_code_size());
+  std::vector<float> x(code), y;
+  QuantizedVector q;
+  for (const Int8Matrix& m : enc) {
+    q.quantize(x);
+    y.resize(static_cast<size_t>(m.rows));
+    m.apply_quantized(q, y.data());
+    for (float& v : y) v = v > 0.0f ? v : v * slope;
+    code.insert(code.end(), y.begin(), y.end());
+    x.swap(y);
+  }
+  return code;
+}
+
 NativeDecoder::NativeDecoder(std::shared_ptr<const DecoderWeights> w) : w_(std::move(w)) {
   const DecoderWeights& d = *w_;
   const size_t n = static_cast<size_t>(d.lstm_size());

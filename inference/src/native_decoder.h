@@ -15,8 +15,9 @@
 
 namespace mt::inference {
 
-// Everything the native step reads, built once at load (TorchModule) and shared by the
-// Animators of a model. Sizes as in Decoder (model.py): the template code is
+// Everything the native step reads, built once at load (native_weights.h from a device model
+// file, or torch_weights.cpp from a TorchScript file) and shared by the Animators of a model.
+// Sizes as in Decoder (training/networks.py): the template code is
 // [V*3 + sum(hidden)] = the normalised template, then each encoder activation.
 struct DecoderWeights {
   int heads = 0, classes = 0, v3 = 0;
@@ -29,19 +30,24 @@ struct DecoderWeights {
   std::vector<Lstm> lstm;
   bool lstm_residual = true;
   std::vector<Int8Matrix> up;     // n -> ... -> V*3; the last one with quantized activations
+  std::vector<Int8Matrix> enc;    // the template encoder: V*3 -> sizes[1] -> ... -> n
   // The mesh: template + (up(x) + bias) ⊙ expr_std + expr_mean, the template being
   // the template code's first part denormalised (⊙ vertex_std + vertex_mean); all V*3.
   std::vector<float> bias, expr_mean, expr_std, vertex_mean, vertex_std;
 
   int lstm_size() const { return lstm.empty() ? 0 : lstm.front().hh.cols; }
   size_t template_code_size() const;
+  // A template (V×3 mm) -> its code [template_code_size()]: the normalised template, then each
+  // encoder layer's output (TorchScript's encode_template, with the layers' inputs quantized to
+  // 8 bits as the file's dynamically quantized Linears do).
+  std::vector<float> encode_template(std::span<const float> positions) const;
 };
 
 class NativeDecoder {
  public:
   explicit NativeDecoder(std::shared_ptr<const DecoderWeights> w);
 
-  // The template's part of every frame, from its code (TorchScript's encode_template).
+  // The template's part of every frame, from its code (DecoderWeights::encode_template).
   // Fails (false) when the code has another size than the weights' layout.
   bool set_template(std::span<const float> template_code);
   // Zero LSTM state: a new utterance.

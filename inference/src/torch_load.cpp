@@ -1,5 +1,6 @@
-// Model::load (libtorch): meta.json from the archive, the quantized engine, the module and its
-// methods, and the choice of each per-frame step's implementation. See torch_module.h.
+// TorchScript files' loader (libtorch; backend.h): meta.json from the archive, the quantized
+// engine, the module and its methods, and the choice of each per-frame step's implementation.
+// See torch_module.h.
 #include <ATen/Context.h>
 #include <ATen/Parallel.h>
 #include <caffe2/serialize/inline_container.h>
@@ -11,6 +12,7 @@
 
 #include "mt/core/log.h"
 #include "mt/core/posix.h"
+#include "mt/inference/torchscript.h"
 #include "torch_module.h"
 
 namespace mt::inference {
@@ -104,11 +106,7 @@ std::vector<std::string> quantized_engines() {
   return out;
 }
 
-Model::~Model() = default;
-
-Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
-                                                   const LoadOptions& options) {
-  MT_RETURN_IF_ERROR(check_regular_file(path, "model file"));
+Expected<LoadedModel> load_torchscript(const std::string& path, const LoadOptions& options) {
   auto text = read_meta(path);
   if (!text) return text.error();
   auto meta = parse_model_meta(*text, path);
@@ -129,12 +127,13 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
                       << "); loading the float model " << options.float_fallback;
         LoadOptions fallback = options;
         fallback.float_fallback.clear();
-        auto m = load(options.float_fallback, fallback);
+        MT_RETURN_IF_ERROR(check_regular_file(options.float_fallback, "model file"));
+        auto m = load_torchscript(options.float_fallback, fallback);
         if (!m) return m.error();
-        if ((*m)->meta().quantized)
+        if (m->meta.quantized)
           return Error(Errc::kInvalidArgument,
                        options.float_fallback + ": the float fallback is quantized too");
-        const_cast<Model&>(**m).fell_back_ = true;
+        m->fell_back = true;
         return m;
       }
       return Error(Errc::kNotSupported,
@@ -162,35 +161,35 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   auto find = [&](const char* name, std::optional<torch::jit::Method>* dst) {
     if (auto m = impl->module.find_method(name)) *dst = *m;
   };
-  find("audio_initial_state", &impl->audio_initial_state);
-  find("audio_push", &impl->audio_push);
-  find("context_initial_state", &impl->context_initial_state);
-  find("context_step", &impl->context_step);
-  find("encode_template", &impl->encode_template);
-  find("decoder_initial_state", &impl->decoder_initial_state);
-  find("decode_step", &impl->decode_step);
-  find("audio_codes", &impl->audio_codes);
-  find("context_logits", &impl->context_logits);
-  find("encode", &impl->encode);
-  find("animate", &impl->animate);
-  find("audio_window_code", &impl->audio_window_code);
-  find("context_bases", &impl->context_bases);
+  find("audio_initial_state", &impl->m.audio_initial_state);
+  find("audio_push", &impl->m.audio_push);
+  find("context_initial_state", &impl->m.context_initial_state);
+  find("context_step", &impl->m.context_step);
+  find("encode_template", &impl->m.encode_template);
+  find("decoder_initial_state", &impl->m.decoder_initial_state);
+  find("decode_step", &impl->m.decode_step);
+  find("audio_codes", &impl->m.audio_codes);
+  find("context_logits", &impl->m.context_logits);
+  find("encode", &impl->m.encode);
+  find("animate", &impl->m.animate);
+  find("audio_window_code", &impl->m.audio_window_code);
+  find("context_bases", &impl->m.context_bases);
   std::vector<const char*> missing;
   auto need = [&](const std::optional<torch::jit::Method>& m, const char* name) {
     if (!m) missing.push_back(name);
   };
-  need(impl->audio_initial_state, "audio_initial_state");
-  need(impl->audio_push, "audio_push");
-  need(impl->encode_template, "encode_template");
-  need(impl->decoder_initial_state, "decoder_initial_state");
-  need(impl->decode_step, "decode_step");
-  if (meta->kind == ModelKind::kRegressionBaseline) need(impl->animate, "animate");
+  need(impl->m.audio_initial_state, "audio_initial_state");
+  need(impl->m.audio_push, "audio_push");
+  need(impl->m.encode_template, "encode_template");
+  need(impl->m.decoder_initial_state, "decoder_initial_state");
+  need(impl->m.decode_step, "decode_step");
+  if (meta->kind == ModelKind::kRegressionBaseline) need(impl->m.animate, "animate");
   if (meta->kind == ModelKind::kMeshTalk) {
-    need(impl->context_initial_state, "context_initial_state");
-    need(impl->context_step, "context_step");
-    need(impl->audio_codes, "audio_codes");
-    need(impl->context_logits, "context_logits");
-    need(impl->encode, "encode");
+    need(impl->m.context_initial_state, "context_initial_state");
+    need(impl->m.context_step, "context_step");
+    need(impl->m.audio_codes, "audio_codes");
+    need(impl->m.context_logits, "context_logits");
+    need(impl->m.encode, "encode");
   }
   if (!missing.empty()) {
     std::string list;
@@ -199,55 +198,38 @@ Expected<std::shared_ptr<const Model>> Model::load(const std::string& path,
   }
 
   // Each step's implementation, chosen here once (torch_steps.cpp makes the one chosen).
-  if (meta->kind == ModelKind::kMeshTalk && options.native_context && impl->context_bases) {
-    auto native = native_context_weights(*impl, *meta);
+  if (meta->kind == ModelKind::kMeshTalk && options.native_context && impl->m.context_bases) {
+    auto native = take_context_weights(*impl, *meta);
     if (!native) return native.error();
-    impl->native_context = *native;
+    impl->context_weights = *native;
   }
   if (meta->quantized && options.native_audio) {
-    auto native = native_audio_weights(*impl, *meta);
+    auto native = take_audio_weights(*impl, *meta);
     if (!native) return native.error();
-    impl->native_audio = *native;
+    impl->audio_weights = *native;
   }
   if (meta->kind == ModelKind::kMeshTalk && meta->quantized && options.native_decoder) {
-    auto native = native_decoder_weights(*impl, *meta);
+    auto native = take_decoder_weights(*impl, *meta);
     if (!native) return native.error();
-    impl->native_decoder = *native;
-    // The module's last decoder layer is a placeholder now (native_decoder_weights).
-    impl->decode_step.reset();
+    impl->decoder_weights = *native;
+    // The module's last decoder layer is a placeholder now (take_decoder_weights).
+    impl->m.decode_step.reset();
   }
 
-  auto mel = MelSpectrogram::create(meta->mel);
-  if (!mel) return mel.error().context(path);
-  std::shared_ptr<Model> model(new Model());
-  model->mel_ = std::make_shared<const MelSpectrogram>(std::move(*mel));
-  model->path_ = path;
-  model->meta_ = std::move(*meta);
-  model->engine_ = engine;
-  model->impl_ = std::move(impl);
-  return std::shared_ptr<const Model>(std::move(model));
+  LoadedModel loaded;
+  loaded.path = path;
+  loaded.meta = std::move(*meta);
+  loaded.engine = engine;
+  loaded.backend = std::move(impl);
+  return loaded;
 }
 
-bool Model::native_context() const { return impl_->native_context != nullptr; }
-bool Model::native_decoder() const { return impl_->native_decoder != nullptr; }
-bool Model::native_audio() const { return impl_->native_audio != nullptr; }
+void enable_torchscript() { set_torchscript_loader(&load_torchscript); }
 
-Status Model::check_template(std::span<const float> positions, std::span<const uint32_t> triangles,
-                             const std::string& origin) const {
-  const size_t v = positions.size() / 3;
-  if (positions.size() % 3 != 0 || v != meta_.vertex_count)
-    return Error(Errc::kInvalidArgument,
-                 origin + ": " + std::to_string(v) + " vertices, but the model " + path_ +
-                     " animates a face of " + std::to_string(meta_.vertex_count));
-  const std::string sha = topology_sha256(triangles);
-  if (sha != meta_.triangles_sha256)
-    return Error(Errc::kInvalidArgument, origin + ": another topology than the model's (" +
-                                             std::to_string(triangles.size() / 3) +
-                                             " triangles, sha256 " + sha.substr(0, 12) +
-                                             "..., the model has " +
-                                             std::to_string(meta_.triangle_count) + ", " +
-                                             meta_.triangles_sha256.substr(0, 12) + "...)");
-  return Status::Ok();
+std::string choose_engine(const std::vector<std::string>& available) {
+  for (const char* e : {"onednn", "x86", "fbgemm", "qnnpack"})
+    if (std::find(available.begin(), available.end(), e) != available.end()) return e;
+  return "";
 }
 
 }  // namespace mt::inference

@@ -1,9 +1,10 @@
-// The per-frame steps (steps.h), each in its TorchScript and its native implementation, and
-// Model::new_*_step(), which make the one load() chose (libtorch). See torch_module.h.
+// The per-frame steps (steps.h) of a TorchScript file: TorchScript's methods, or the native
+// steps (native_steps.h) where load() chose them (libtorch). See torch_module.h.
 #include <cmath>
 #include <cstring>
 #include <utility>
 
+#include "native_steps.h"
 #include "steps.h"
 #include "torch_module.h"
 
@@ -42,7 +43,7 @@ class TorchAudioStep final : public AudioStep {
   Status step(std::span<const float> mel, std::span<float> code) override {
     return guarded(impl_.path, "audio_push", [&]() -> Status {
       auto pushed =
-          impl_.call(impl_.audio_push, "audio_push", {float_view(mel, {n_mels_}), state_});
+          impl_.call(impl_.m.audio_push, "audio_push", {float_view(mel, {n_mels_}), state_});
       if (!pushed) return pushed.error();
       const auto& out = pushed->toTupleRef().elements();
       state_ = out[1].toTensor();
@@ -55,21 +56,6 @@ class TorchAudioStep final : public AudioStep {
   const TorchModule& impl_;
   int64_t n_mels_;
   torch::Tensor initial_, state_;
-};
-
-class NativeAudioStep final : public AudioStep {
- public:
-  NativeAudioStep(std::shared_ptr<const AudioWeights> w, std::span<const float> silence)
-      : audio_(w), initial_(audio_.initial_state(silence, w->window)), state_(initial_) {}
-  void reset() override { state_ = initial_; }  // same size: no allocation
-  Status step(std::span<const float> mel, std::span<float> code) override {
-    audio_.step(mel, state_, code);
-    return Status::Ok();
-  }
-
- private:
-  NativeAudio audio_;
-  std::vector<float> initial_, state_;
 };
 
 // ---------------------------------------------------------------- context model
@@ -87,7 +73,7 @@ class TorchContextStep final : public ContextStep {
   Status step(std::span<const float> audio_code, std::span<const float> gumbel,
               std::span<int64_t> codes) override {
     return guarded(impl_.path, "context_step", [&]() -> Status {
-      auto r = impl_.call(impl_.context_step, "context_step",
+      auto r = impl_.call(impl_.m.context_step, "context_step",
                           {float_view(audio_code, {a_}), float_view(gumbel, {h_, c_}), state_});
       if (!r) return r.error();
       const auto& out = r->toTupleRef().elements();
@@ -108,13 +94,14 @@ class TorchContextStep final : public ContextStep {
   torch::Tensor initial_, state_;
 };
 
-// The native head loop (context_heads.h); the codes-independent part natively (int8 files) or
-// from TorchScript's context_bases (float files, whose float products libtorch does as fast).
-class NativeContextStep final : public ContextStep {
+// Float files: the native head loop (context_heads.h) on the codes-independent part from
+// TorchScript's context_bases (whose float products libtorch does as fast). int8 files run
+// native_context_step (native_steps.h) instead.
+class FloatContextStep final : public ContextStep {
  public:
-  NativeContextStep(const TorchModule& impl, const ModelMeta& meta, const torch::Tensor& initial)
+  FloatContextStep(const TorchModule& impl, const ModelMeta& meta, const torch::Tensor& initial)
       : impl_(impl),
-        heads_(impl.native_context),
+        heads_(impl.context_weights),
         a_(meta.code_size),
         shape_(initial.sizes().vec()),
         initial_(to_vector<float>(initial)),
@@ -131,30 +118,18 @@ class NativeContextStep final : public ContextStep {
   }
   Status step(std::span<const float> audio_code, std::span<const float> gumbel,
               std::span<int64_t> codes) override {
+    const Status got = guarded(impl_.path, "context_bases", [&]() -> Status {
+      auto b = impl_.call(impl_.m.context_bases, "context_bases",
+                          {float_view(audio_code, {a_}), float_view(history_, shape_)});
+      if (!b) return b.error();
+      const auto& out = b->toTupleRef().elements();
+      MT_RETURN_IF_ERROR(copy_out(impl_.path, "context_bases", out[0].toTensor(), bases_));
+      return copy_out(impl_.path, "context_bases", out[1].toTensor(), oa_);
+    });
+    if (!got.ok()) return got;
     const ContextWeights& w = heads_.weights();
-    if (w.native_bases()) {
-      heads_.bases(audio_code, history_, bases_, oa_);
-    } else {
-      const Status got = guarded(impl_.path, "context_bases", [&]() -> Status {
-        auto b = impl_.call(impl_.context_bases, "context_bases",
-                            {float_view(audio_code, {a_}), float_view(history_, shape_)});
-        if (!b) return b.error();
-        const auto& out = b->toTupleRef().elements();
-        MT_RETURN_IF_ERROR(copy_out(impl_.path, "context_bases", out[0].toTensor(), bases_));
-        return copy_out(impl_.path, "context_bases", out[1].toTensor(), oa_);
-      });
-      if (!got.ok()) return got;
-    }
     heads_.step(bases_, oa_, gumbel, codes, logits_, now_);
-    // The history [layers, frames, H*D]: drop each layer's oldest frame, append this one.
-    const size_t row = static_cast<size_t>(w.heads) * w.hidden;
-    const size_t layers = static_cast<size_t>(w.layers);
-    const size_t frames = history_.size() / (row * layers);
-    for (size_t l = 0; l < layers; ++l) {
-      float* layer = history_.data() + l * frames * row;
-      std::memmove(layer, layer + row, sizeof(float) * row * (frames - 1));
-      std::memcpy(layer + row * (frames - 1), now_.data() + l * row, sizeof(float) * row);
-    }
+    push_history(history_, now_, w.layers, static_cast<size_t>(w.heads) * w.hidden);
     return Status::Ok();
   }
 
@@ -168,11 +143,11 @@ class NativeContextStep final : public ContextStep {
 
 // ---------------------------------------------------------------- decoder
 
-// The template's code (encode_template), which both decoder steps read.
+// The template's code (TorchScript's encode_template), which TorchDecoderStep reads.
 Expected<torch::Tensor> template_code(const TorchModule& impl, std::span<const float> positions) {
   const int64_t v = static_cast<int64_t>(positions.size() / 3);
   // clone(): the template code must not alias the caller's buffer.
-  return impl.call_tensor(impl.encode_template, "encode_template",
+  return impl.call_tensor(impl.m.encode_template, "encode_template",
                           {float_view(positions, {v, 3}).clone()});
 }
 
@@ -196,7 +171,7 @@ class TorchDecoderStep final : public DecoderStep {
               std::span<float> mesh) override {
     return guarded(impl_.path, "decode_step", [&]() -> Status {
       torch::Tensor input = baseline_ ? float_view(audio_code, {a_}) : long_view(codes, {h_});
-      auto r = impl_.call(impl_.decode_step, "decode_step", {input, template_code_, state_});
+      auto r = impl_.call(impl_.m.decode_step, "decode_step", {input, template_code_, state_});
       if (!r) return r.error();
       const auto& out = r->toTupleRef().elements();
       state_ = out[1].toTensor();
@@ -211,74 +186,44 @@ class TorchDecoderStep final : public DecoderStep {
   torch::Tensor initial_, state_, template_code_;
 };
 
-class NativeDecoderStep final : public DecoderStep {
- public:
-  explicit NativeDecoderStep(const TorchModule& impl)
-      : impl_(impl), decoder_(impl.native_decoder) {}
-  Status set_template(std::span<const float> positions) override {
-    auto code = template_code(impl_, positions);
-    if (!code) return code.error();
-    if (!decoder_.set_template(to_vector<float>(*code)))
-      return Error(Errc::kCorrupt, impl_.path +
-                                       ": encode_template gave a code of another "
-                                       "size than the decoder's layout");
-    return Status::Ok();
-  }
-  void reset() override { decoder_.reset(); }
-  Status step(std::span<const int64_t> codes, std::span<const float>,
-              std::span<float> mesh) override {
-    decoder_.step(codes, mesh);
-    return Status::Ok();
-  }
-
- private:
-  const TorchModule& impl_;
-  NativeDecoder decoder_;
-};
-
 }  // namespace
 
-Expected<std::unique_ptr<AudioStep>> Model::new_audio_step() const {
-  const TorchModule& impl = *impl_;
-  auto initial = impl.call_tensor(impl.audio_initial_state, "audio_initial_state", {});
+Expected<std::unique_ptr<AudioStep>> TorchModule::new_audio_step(const Model& model) const {
+  const ModelMeta& meta = model.meta();
+  auto initial = call_tensor(m.audio_initial_state, "audio_initial_state", {});
   if (!initial) return initial.error();
-  if (!impl.native_audio)
+  if (!audio_weights)
     return std::unique_ptr<AudioStep>(
-        std::make_unique<TorchAudioStep>(impl, meta_.mel.n_mels, *initial));
-  const AudioWeights& w = *impl.native_audio;
-  if (initial->numel() != w.state_size())
-    return Error(Errc::kCorrupt, path_ + ": audio state of " + std::to_string(initial->numel()) +
+        std::make_unique<TorchAudioStep>(*this, meta.mel.n_mels, *initial));
+  if (initial->numel() != audio_weights->state_size())
+    return Error(Errc::kCorrupt, path + ": audio state of " + std::to_string(initial->numel()) +
                                      " values, the encoder's layers need " +
-                                     std::to_string(w.state_size()));
-  const std::vector<float> silence(static_cast<size_t>(meta_.mel.n_mels),
-                                   static_cast<float>(std::log(meta_.mel.log_offset)));
-  return std::unique_ptr<AudioStep>(std::make_unique<NativeAudioStep>(impl.native_audio, silence));
+                                     std::to_string(audio_weights->state_size()));
+  return native_audio_step(audio_weights, meta);
 }
 
-Expected<std::unique_ptr<ContextStep>> Model::new_context_step() const {
-  if (meta_.kind != ModelKind::kMeshTalk)
-    return Error(Errc::kNotSupported, path_ + ": the regression baseline has no context model");
-  const TorchModule& impl = *impl_;
-  auto initial = impl.call_tensor(impl.context_initial_state, "context_initial_state", {});
+Expected<std::unique_ptr<ContextStep>> TorchModule::new_context_step(const Model& model) const {
+  const ModelMeta& meta = model.meta();
+  auto initial = call_tensor(m.context_initial_state, "context_initial_state", {});
   if (!initial) return initial.error();
-  if (!impl.native_context)
-    return std::unique_ptr<ContextStep>(std::make_unique<TorchContextStep>(impl, meta_, *initial));
-  const ContextWeights& w = *impl.native_context;
+  if (!context_weights)
+    return std::unique_ptr<ContextStep>(std::make_unique<TorchContextStep>(*this, meta, *initial));
+  const ContextWeights& w = *context_weights;
   const int64_t per_frame = int64_t{w.layers} * w.heads * w.hidden;
   const int64_t n = initial->numel();
   if (n == 0 || n % per_frame != 0 || (w.native_bases() && n != per_frame * w.history))
-    return Error(Errc::kCorrupt, path_ + ": context state of " + std::to_string(n) +
+    return Error(Errc::kCorrupt, path + ": context state of " + std::to_string(n) +
                                      " values is not a history of " + std::to_string(per_frame));
-  return std::unique_ptr<ContextStep>(std::make_unique<NativeContextStep>(impl, meta_, *initial));
+  if (w.native_bases()) return native_context_step(context_weights);
+  return std::unique_ptr<ContextStep>(std::make_unique<FloatContextStep>(*this, meta, *initial));
 }
 
-Expected<std::unique_ptr<DecoderStep>> Model::new_decoder_step() const {
-  const TorchModule& impl = *impl_;
-  if (impl.native_decoder)
-    return std::unique_ptr<DecoderStep>(std::make_unique<NativeDecoderStep>(impl));
-  auto initial = impl.call_tensor(impl.decoder_initial_state, "decoder_initial_state", {});
+Expected<std::unique_ptr<DecoderStep>> TorchModule::new_decoder_step(const Model& model) const {
+  if (decoder_weights) return native_decoder_step(path, decoder_weights);
+  auto initial = call_tensor(m.decoder_initial_state, "decoder_initial_state", {});
   if (!initial) return initial.error();
-  return std::unique_ptr<DecoderStep>(std::make_unique<TorchDecoderStep>(impl, meta_, *initial));
+  return std::unique_ptr<DecoderStep>(
+      std::make_unique<TorchDecoderStep>(*this, model.meta(), *initial));
 }
 
 }  // namespace mt::inference

@@ -68,8 +68,8 @@ std::vector<float> float_values(const c10::IValue& v) {
 // the step). int8 files: everything from the file's own qint8 Linears (the per-head `cur` and
 // `out` ones, the past taps and audio terms), so the export needs no float copies; files that
 // still carry the float attributes have them dropped (16 MB at the default size).
-Expected<std::shared_ptr<const ContextWeights>> native_context_weights(TorchModule& impl,
-                                                                       const ModelMeta& meta) {
+Expected<std::shared_ptr<const ContextWeights>> take_context_weights(TorchModule& impl,
+                                                                     const ModelMeta& meta) {
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("context"))
@@ -170,18 +170,7 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(TorchModu
     if (w->out_audio.rows != h * c || w->out_audio.cols != meta.code_size)
       return Error(Errc::kCorrupt, path + ": context out_audio has unexpected sizes");
     w->history = history;
-    // The past taps' parts on the code embeddings as tables (context_heads.h), when they take
-    // at most 32 MB (H=16, C=128: 8 MB, and 4 MB fewer weights read per frame; H=64 would
-    // need 134 MB and keeps the products).
-    const int64_t table_bytes = l * h * c * hd;
-    w->use_tables = table_bytes <= (int64_t{32} << 20);
-    if (w->use_tables)
-      for (ContextWeights::Tap& tap : w->taps) {
-        const int first_col = tap.first ? 0 : hd;
-        if (!tap.first) tap.past_x = tap.past.columns(0, hd, true);
-        tap.table = embedding_table(tap.past, first_col, w->embedding, w->heads, w->classes,
-                                    w->hidden);
-      }
+    prepare_tables(*w);
     const int64_t state = ctx.hasattr("state_size") ? ctx.attr("state_size").toInt() : -1;
     if (state != l * history * hd)
       return Error(Errc::kCorrupt, path + ": the context state has " +
@@ -204,13 +193,13 @@ Expected<std::shared_ptr<const ContextWeights>> native_context_weights(TorchModu
 // qint8 Linears and LSTM and the model's normalisation buffers. The last layer's packed
 // weights in the module (its qint8 copy and oneDNN's packed one, 20 MB for 6,706 vertices)
 // are then replaced by a 1 × 1 placeholder: from here on the decoder runs natively only.
-Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(TorchModule& impl,
-                                                                       const ModelMeta& meta) {
+Expected<std::shared_ptr<const DecoderWeights>> take_decoder_weights(TorchModule& impl,
+                                                                     const ModelMeta& meta) {
   const std::string& path = impl.path;
   try {
     torch::jit::Module dec = impl.module.attr("decoder").toModule();
     for (const char* a : {"displacement", "lstm_residual", "slope", "sizes", "bias", "bottleneck",
-                          "lstm", "up"})
+                          "lstm", "up", "enc"})
       if (!dec.hasattr(a))
         return Error(Errc::kCorrupt, path + ": the decoder lacks " + std::string(a));
     if (!dec.attr("displacement").toBool())
@@ -272,6 +261,19 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(TorchModu
     if (!skips_fit)
       return Error(Errc::kCorrupt, path + ": the decoder's up layers do not mirror its "
                                                "template encoder");
+    torch::jit::Module enc = dec.attr("enc").toModule();
+    for (int i = 0; enc.hasattr(std::to_string(i)); ++i) {
+      w->enc.push_back(int8_linear(enc.attr(std::to_string(i)).toModule(),
+                                   "decoder template encoder layer " + std::to_string(i)));
+      if (static_cast<size_t>(i) + 1 >= w->sizes.size() || w->enc.back().cols != w->sizes[i] ||
+          w->enc.back().rows != w->sizes[i + 1])
+        return Error(Errc::kCorrupt, path + ": decoder template encoder layer " +
+                                         std::to_string(i) + " has unexpected sizes");
+    }
+    if (w->enc.size() + 1 != w->sizes.size())
+      return Error(Errc::kCorrupt, path + ": the decoder's template encoder has " +
+                                       std::to_string(w->enc.size()) + " layers, its code " +
+                                       std::to_string(w->sizes.size() - 1));
     w->bias = float_values(dec.attr("bias"));
     w->expr_mean = float_values(impl.module.attr("expr_mean"));
     w->expr_std = float_values(impl.module.attr("expr_std"));
@@ -298,8 +300,8 @@ Expected<std::shared_ptr<const DecoderWeights>> native_decoder_weights(TorchModu
 // The native audio step's weights (native_audio.h), files whose audio encoder is quantized:
 // its TemporalConvs' and output layer's qint8 Linears and the mel normalisation. nullptr when
 // the audio encoder was left float (export --float-parts audio): TorchScript runs it.
-Expected<std::shared_ptr<const AudioWeights>> native_audio_weights(TorchModule& impl,
-                                                                   const ModelMeta& meta) {
+Expected<std::shared_ptr<const AudioWeights>> take_audio_weights(TorchModule& impl,
+                                                                 const ModelMeta& meta) {
   const std::string& path = impl.path;
   try {
     if (!impl.module.hasattr("audio"))

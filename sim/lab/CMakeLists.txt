@@ -1,5 +1,5 @@
 # meshtalk-lab: the lab's tool (main.cpp): the research commands (dataset, facekit, render,
-# animate, retarget, dub, eval, eval-real, quantcheck, bench --model) and the device tool's
+# animate, retarget, dub, eval, eval-real, quantcheck, model, bench --model) and the device tool's
 # commands (mt::cli, firmware-host/cli/), with the synthetic talker as a microphone.
 find_package(OpenMesh REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -11,11 +11,12 @@ add_executable(meshtalk-lab
   cmd_eval.cpp
   cmd_eval_real.cpp
   cmd_facekit.cpp
+  cmd_model.cpp
   cmd_render.cpp
   model_io.cpp
   mouth_plot.cpp)
 target_link_libraries(meshtalk-lab PRIVATE mt::cli mt::shm Meshtalk::client mt::core OpenMeshCore
-                      mt::sim mt::mesh mt::facekit mt::render mt::talker mt::runtime mt::metrics
+                      mt::sim mt::mesh mt::facekit mt::render mt::talker mt::torchscript mt::metrics
                       mt::mel nlohmann_json::nlohmann_json mt::hostcommon mt::talker_source
                       mt::align mt::build_flags)
 

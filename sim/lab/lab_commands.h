@@ -18,5 +18,6 @@ int cmd_eval(std::span<const std::string> args);
 int cmd_eval_real(std::span<const std::string> args);
 int cmd_quantcheck(std::span<const std::string> args);
 int cmd_bench_model(std::span<const std::string> args);
+int cmd_model(std::span<const std::string> args);
 
 }  // namespace mt::cli

@@ -7,10 +7,12 @@
 #include "commands.h"
 #include "lab_commands.h"
 #include "mt/hostcommon/talker_source.h"
+#include "mt/inference/torchscript.h"
 
 int main(int argc, char** argv) {
   using namespace mt::cli;
   mt::hostcommon::register_talker_source();  // sim:talker:SEED, for feed
+  mt::inference::enable_torchscript();       // the lab reads TorchScript files too
   std::vector<Command> commands = device_commands(cmd_bench_model);
   const std::vector<Command> lab = {
       {"dataset", "generate synthetic talking faces (speech, lips, blinks) for training",
@@ -33,6 +35,8 @@ int main(int argc, char** argv) {
        "them",
        cmd_eval_real},
       {"quantcheck", "how far an int8 model's meshes are from its float model's", cmd_quantcheck},
+      {"model", "model files: the device model file meshtalkd runs, from a TorchScript file",
+       cmd_model},
   };
   commands.insert(commands.end(), lab.begin(), lab.end());
   const std::vector<std::string> args(argv + 1, argv + argc);

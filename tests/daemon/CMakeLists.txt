@@ -23,14 +23,14 @@ target_compile_definitions(daemon_unit_test PRIVATE MT_SOURCE_DIR="${PROJECT_SOU
 mt_add_gtest(daemon_test
   SOURCES daemon_test.cpp daemon_faults_test.cpp daemon_gpio_test.cpp daemon_test_util.cpp
           process_util.cpp progress_test.cpp
-  LIBS mt::daemon mt::hostcommon mt::sim mt::runtime mt::facekit Meshtalk::client
+  LIBS mt::daemon mt::hostcommon mt::sim mt::torchscript mt::facekit Meshtalk::client
   LABELS sim
   FIXTURES test_models TORCH)
 target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
 mt_add_gtest(daemon_integration_test
   SOURCES daemon_integration_test.cpp daemon_test_util.cpp process_util.cpp
-  LIBS mt::daemon mt::sim mt::talker_source mt::talker mt::facekit mt::metrics mt::runtime
+  LIBS mt::daemon mt::sim mt::talker_source mt::talker mt::facekit mt::metrics mt::torchscript
        Meshtalk::client
   LABELS integration
   FIXTURES test_models

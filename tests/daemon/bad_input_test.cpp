@@ -42,8 +42,9 @@ struct File {
 struct Row {
   std::string name;
   Tool tool;
-  std::vector<std::string> args;  // {dir}: the row's folder, {model}: the float test model,
-                                  // {shm}: a segment name of its own
+  std::vector<std::string> args;  // {dir}: the row's folder, {model}: the test device model
+                                  // file, {model_pt}: its TorchScript file, {shm}: a segment
+                                  // name of its own
   std::vector<File> files;
   int exit_code;
   std::string message;  // what stderr must hold
@@ -169,14 +170,16 @@ const std::vector<Row>& rows() {
                 "model file {dir}/none.pt does not exist"),
       check_row("ModelIsADirectory", {"--model", "{dir}/m.pt"}, {{"m.pt", "<dir>"}},
                 "model file {dir}/m.pt is a directory"),
-      check_row("ModelEmpty", {"--model", "{dir}/m.pt"}, {{"m.pt", ""}},
-                "not a TorchScript model file"),
-      check_row("ModelTruncated", {"--model", "{dir}/m.pt"}, {{"m.pt", "<half-model>"}},
-                "{dir}/m.pt: not a TorchScript model file"),
-      check_row("ModelGarbage", {"--model", "{dir}/m.pt"}, {{"m.pt", "<garbage>"}},
-                "not a TorchScript model file"),
-      check_row("ModelText", {"--model", "{dir}/m.pt"}, {{"m.pt", "hello\n"}},
-                "not a TorchScript model file"),
+      check_row("ModelEmpty", {"--model", "{dir}/m.mtd"}, {{"m.mtd", ""}},
+                "{dir}/m.mtd: not a model file"),
+      check_row("ModelTruncated", {"--model", "{dir}/m.mtd"}, {{"m.mtd", "<half-model>"}},
+                "{dir}/m.mtd: the file's checksum does not match its contents"),
+      check_row("ModelGarbage", {"--model", "{dir}/m.mtd"}, {{"m.mtd", "<garbage>"}},
+                "not a model file"),
+      check_row("ModelText", {"--model", "{dir}/m.mtd"}, {{"m.mtd", "hello\n"}},
+                "not a model file"),
+      check_row("ModelTorchScript", {"--model", "{model_pt}"}, {},
+                "this program runs device model files only"),
 
       // ---- templates ----
       check_row("TemplateNan", {"--template", "{dir}/t.obj"}, {{"t.obj", "v nan 0 0\n"}},
@@ -214,6 +217,15 @@ const std::vector<Row>& rows() {
       config_row("FacekitKeyRemoved", "facekit = \"\"\n",
                  "c.toml:3: model.facekit: unknown key (removed: the default template is "
                  "template.ply beside the model"),
+      check_row("EngineFlagRemoved", {"--engine", "onednn"}, {},
+                "unknown flag --engine (removed: meshtalkd runs device model files on its native "
+                "int8 kernels",
+                2),
+      config_row(
+          "ThreadsKeyRemoved", "threads = 2\n",
+          "c.toml:3: model.threads: unknown key (removed: meshtalkd runs device model files"),
+      config_row("Int8FallbackKeyRemoved", "int8_fallback = \"m.pt\"\n",
+                 "c.toml:3: model.int8_fallback: unknown key (removed: use model.fallback"),
 
       // ---- audio ----
       audio_row("AudioFileMissing", "sim:{dir}/none.wav", {},
@@ -332,23 +344,23 @@ void write_file(const fs::path& path, const std::string& content, const std::str
   } else if (content == "<fifo>") {
     ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0) << path;
   } else if (content == "<model>") {
-    fs::create_symlink(testing::kFloatModel, path);
+    fs::create_symlink(testing::kDeviceModel, path);
   } else {
     std::string bytes;
     if (content == "<garbage>") {
       std::mt19937 rng(21);
       for (int i = 0; i < 4096; ++i) bytes += static_cast<char>(rng() & 0xff);
     } else if (content == "<half-model>") {
-      std::ifstream in(testing::kFloatModel, std::ios::binary);
+      std::ifstream in(testing::kDeviceModel, std::ios::binary);
       bytes.assign(std::istreambuf_iterator<char>(in), {});
-      ASSERT_GT(bytes.size(), 1000u) << testing::kFloatModel;
+      ASSERT_GT(bytes.size(), 1000u) << testing::kDeviceModel;
       bytes.resize(bytes.size() / 2);
     } else if (content.rfind("<wav:", 0) == 0) {
       int rate = 0, frames = 0;
       ASSERT_EQ(std::sscanf(content.c_str(), "<wav:%d:%d>", &rate, &frames), 2) << content;
       bytes = wav(rate, frames);
     } else {
-      bytes = replace_all(replace_all(content, "{dir}", dir), "{model}", testing::kFloatModel);
+      bytes = replace_all(replace_all(content, "{dir}", dir), "{model}", testing::kDeviceModel);
     }
     std::ofstream(path, std::ios::binary) << bytes;
   }
@@ -364,9 +376,10 @@ TEST_P(BadInput, IsRefusedNamingTheCause) {
   fs::create_directories(dir);
   const std::string shm = testing::unique_segment("bad");
   auto expand = [&](const std::string& s) {
-    return replace_all(
-        replace_all(replace_all(s, "{dir}", dir.string()), "{model}", testing::kFloatModel),
-        "{shm}", shm);
+    return replace_all(replace_all(replace_all(replace_all(s, "{dir}", dir.string()), "{model}",
+                                               testing::kDeviceModel),
+                                   "{model_pt}", testing::kInt8Model),
+                       "{shm}", shm);
   };
   for (const File& f : row.files) write_file(dir / f.name, f.content, dir.string());
   std::vector<std::string> args;

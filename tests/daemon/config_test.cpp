@@ -86,10 +86,10 @@ speech_threshold_dbfs = -35.5
 }
 
 TEST(Config, CommandLineOverridesTheFile) {
-  TempFile f("[audio]\nsource = \"sim:silence\"\n[model]\npath = \"a.pt\"\nthreads = 2\n");
-  auto sut = resolve_args({"--config", f.path(), "--threads", "3", "--model=b.pt", "--argmax"});
+  TempFile f("[audio]\nsource = \"sim:silence\"\n[model]\npath = \"a.mtd\"\nseed = 2\n");
+  auto sut = resolve_args({"--config", f.path(), "--seed", "3", "--model=b.pt", "--argmax"});
   ASSERT_TRUE(sut.ok()) << sut.error().message();
-  EXPECT_EQ(sut->threads, 3);
+  EXPECT_EQ(sut->seed, 3u);
   EXPECT_EQ(sut->model_path, "b.pt");
   EXPECT_TRUE(sut->argmax);
   EXPECT_EQ(sut->audio_source, "sim:silence");
@@ -228,9 +228,9 @@ TEST(Config, AMissingFileIsNotFoundNamingIt) {
 
 TEST(Config, BadFlagsAreNamed) {
   EXPECT_THAT(resolve_args({"--bogus"}).error().message(), HasSubstr("unknown flag --bogus"));
-  EXPECT_THAT(resolve_args({"--threads"}).error().message(), HasSubstr("--threads needs a value"));
-  EXPECT_THAT(resolve_args({"--threads", "two"}).error().message(),
-              HasSubstr("--threads: 'two' is not a whole number"));
+  EXPECT_THAT(resolve_args({"--seed"}).error().message(), HasSubstr("--seed needs a value"));
+  EXPECT_THAT(resolve_args({"--seed", "two"}).error().message(),
+              HasSubstr("--seed: 'two' is not a whole number"));
   EXPECT_THAT(resolve_args({"stray"}).error().message(), HasSubstr("unexpected argument 'stray'"));
   EXPECT_THAT(resolve_args({"--argmax=maybe"}).error().message(),
               HasSubstr("--argmax: 'maybe' is not true or false"));
@@ -308,7 +308,7 @@ TEST(Config, TheExampleFileHoldsTheDefaultsBesidesItsPaths) {
   ASSERT_TRUE(load_config_file(kSource + "/firmware-host/daemon/meshtalkd.toml", &sut).ok());
   const Config defaults;
   for (const std::string& k : changed_keys(defaults, sut))
-    EXPECT_THAT(k, ::testing::AnyOf("audio.source", "model.path", "model.int8_fallback")) << k;
+    EXPECT_THAT(k, ::testing::AnyOf("audio.source", "model.path")) << k;
 }
 
 TEST(Config, UsageListsEveryFlag) {

@@ -473,7 +473,8 @@ namespace {
 
 // The first held-out (test split) sequence of the models' dataset, said into the simulated
 // microphone by its own person, with the seed `meshtalk-lab eval` samples it with: the daemon's
-// lip error against the ground truth is the evaluation's (within 10%).
+// lip error against the ground truth is the evaluation's (within 10%). The daemon runs the
+// device model file, the evaluation the int8 TorchScript file it was made from.
 TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
   const std::string split = testing::kModels + "/dataset/test";
   auto seq = talker::read_sequence(split + "/seq_000000");
@@ -493,7 +494,7 @@ TEST(DaemonEval, LipErrorOfAHeldOutSequenceIsWithinTenPercentOfMeshtalkEval) {
   ASSERT_TRUE(clip.ok());
   // `meshtalk-lab eval` runs in parallel with the daemon.
   auto eval =
-      Child::spawn(MESHTALK_LAB_BIN, {"eval", "--model", testing::kFloatModel, "--data", split,
+      Child::spawn(MESHTALK_LAB_BIN, {"eval", "--model", testing::kInt8Model, "--data", split,
                                       "--seeds", "1", "--max-sequences", "1", "--json"});
   ASSERT_TRUE(eval);
 

@@ -165,14 +165,14 @@ TEST(DaemonAssets, TheSameModelFileIsNotLoadedTwice) {
 
 TEST(DaemonAssets, AMissingModelWithAFallbackRunsTheFallbackDegraded) {
   Config c = testing::base_config("fallback");
-  c.model_path = "/nonexistent/model_int8.pt";
-  c.int8_fallback = testing::kFloatModel;
+  c.model_path = "/nonexistent/model_int8.mtd";
+  c.fallback = testing::kDeviceModel;
 
   auto sut = load_assets(c);
 
   ASSERT_TRUE(sut.ok()) << sut.error().message();
   EXPECT_TRUE(sut->fell_back);
-  EXPECT_THAT(sut->fallback_reason, HasSubstr("/nonexistent/model_int8.pt"));
+  EXPECT_THAT(sut->fallback_reason, HasSubstr("/nonexistent/model_int8.mtd"));
   EXPECT_THAT(sut->describe(), HasSubstr("fallback"));
 }
 

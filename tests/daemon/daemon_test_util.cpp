@@ -38,7 +38,7 @@ uint64_t checksum(std::span<const float> positions) {
 Config base_config(const std::string& tag) {
   Config c;
   c.audio_source = "sim:test";
-  c.model_path = kFloatModel;
+  c.model_path = kDeviceModel;  // what meshtalkd runs
   c.shm_name = unique_segment(tag);
   c.gpio = "none";
   c.log_level = "warn";

@@ -72,7 +72,7 @@ std::unique_ptr<Child> start_daemon(const std::vector<std::string>& args,
 }
 
 std::vector<std::string> sim_daemon_args(const std::string& shm) {
-  return {"--audio",       "sim:babble:2",         "--model", testing::kFloatModel, "--shm", shm,
+  return {"--audio",       "sim:babble:2",         "--model", testing::kDeviceModel, "--shm", shm,
           "--json-status", "--status-interval-ms", "200"};
 }
 
@@ -93,14 +93,27 @@ TEST(Meshtalkd, AnUnknownFlagIsAUsageErrorNamingIt) {
 
 TEST(Meshtalkd, CheckConfigAcceptsAGoodConfigurationAndSaysWhatItWouldRun) {
   TempFile f("good");
-  f.write(config_text(testing::unique_segment("check"), testing::kFloatModel, 1,
+  f.write(config_text(testing::unique_segment("check"), testing::kDeviceModel, 1,
                       "[gpio]\nchip = \"sim\"\n"));
   auto sut = Child::spawn(kDaemon, {"--config", f.path(), "--check-config"});
   ASSERT_TRUE(sut);
   EXPECT_EQ(sut->wait(), 0) << sut->err();
   EXPECT_THAT(sut->out(), HasSubstr("configuration OK"));
-  EXPECT_THAT(sut->out(), HasSubstr("model.pt (float)"));
+  EXPECT_THAT(sut->out(), HasSubstr("model_int8.mtd (int8, native)"));
   EXPECT_THAT(sut->out(), HasSubstr("meshtalkd-sim"));
+}
+
+// meshtalkd links no libtorch: a TorchScript file is refused with the way to a device file.
+TEST(Meshtalkd, ATorchScriptModelFileIsRefusedNamingTheDeviceFileToMake) {
+  for (const std::string& model : {testing::kFloatModel, testing::kInt8Model}) {
+    TempFile f("torchscript");
+    f.write(config_text(testing::unique_segment("ts"), model, 1));
+    auto sut = Child::spawn(kDaemon, {"--config", f.path(), "--check-config"});
+    ASSERT_TRUE(sut);
+    EXPECT_EQ(sut->wait(), 1);
+    EXPECT_THAT(sut->err(), HasSubstr(model + ": not a device model file"));
+    EXPECT_THAT(sut->err(), HasSubstr("meshtalk-lab model device"));
+  }
 }
 
 TEST(Meshtalkd, CheckConfigNamesTheFileLineAndKeyOfABadOne) {
@@ -121,7 +134,7 @@ TEST(Meshtalkd, CheckConfigNamesTheFileLineAndKeyOfABadOne) {
 
 TEST(Meshtalkd, PrintConfigShowsTheFileWithTheFlagsOverIt) {
   TempFile f("print");
-  f.write(config_text("/mt-print", testing::kFloatModel, 4));
+  f.write(config_text("/mt-print", testing::kDeviceModel, 4));
   auto sut = Child::spawn(kDaemon, {"--config", f.path(), "--seed", "9", "--print-config"});
   ASSERT_TRUE(sut);
   EXPECT_EQ(sut->wait(), 0) << sut->err();
@@ -213,10 +226,10 @@ TEST(MeshtalkdStop, SigtermWhileMutedEndsItWithinTwoSeconds) {
 TEST(MeshtalkdStop, SigtermJustAfterASighupReloadBeganEndsItWithinTwoSeconds) {
   const std::string shm = testing::unique_segment("stop-reload");
   TempFile f("stop-reload");
-  f.write(config_text(shm, testing::kFloatModel, 1));
+  f.write(config_text(shm, testing::kDeviceModel, 1));
   auto sut = start_daemon({"--config", f.path(), "--json-status"});
   ASSERT_TRUE(sut);
-  f.write(config_text(shm, testing::kInt8Model, 1));
+  f.write(config_text(shm, testing::kDeviceModel, 1));
   sut->signal(SIGHUP);
   ASSERT_TRUE(testing::eventually(
       [&] { return sut->err().find("SIGHUP: reloading") != std::string::npos; }, 10s))
@@ -228,11 +241,11 @@ TEST(MeshtalkdStop, SigtermJustAfterASighupReloadBeganEndsItWithinTwoSeconds) {
 TEST(Meshtalkd, SighupReloadsTheFileAndABadOneKeepsTheRunningModel) {
   const std::string shm = testing::unique_segment("hup");
   TempFile f("hup");
-  f.write(config_text(shm, testing::kFloatModel, 1));
+  f.write(config_text(shm, testing::kDeviceModel, 1));
   auto sut = start_daemon({"--config", f.path(), "--json-status"});
   ASSERT_TRUE(sut);
 
-  f.write(config_text(shm, testing::kFloatModel, 2));
+  f.write(config_text(shm, testing::kDeviceModel, 2));
   sut->signal(SIGHUP);
   ASSERT_TRUE(
       testing::eventually([&] { return last_json_number(sut->out(), "reloads") == 1; }, 20s))
@@ -361,7 +374,7 @@ TEST(Meshtalkd, AFiniteFileSourceEndsTheDaemonWithExitZero) {
   // 1.4 s of a real voice (alsa-utils, which scripts/setup.sh installs).
   auto sut =
       Child::spawn(kDaemon, {"--audio", "sim:/usr/share/sounds/alsa/Front_Center.wav", "--model",
-                             testing::kFloatModel, "--shm", shm, "--json-status"});
+                             testing::kDeviceModel, "--shm", shm, "--json-status"});
   ASSERT_TRUE(sut);
 
   EXPECT_EQ(sut->wait(60s), 0) << sut->err();

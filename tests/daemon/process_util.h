@@ -27,6 +27,8 @@ inline constexpr bool kSanitized = false;
 inline const std::string kModels = MT_TEST_MODELS;
 inline const std::string kFloatModel = kModels + "/model.pt";
 inline const std::string kInt8Model = kModels + "/model_int8.pt";
+// What the meshtalkd binary runs (it reads device model files only): model_int8.pt's.
+inline const std::string kDeviceModel = kModels + "/model_int8.mtd";
 
 // "/mt-test-daemon-<tag>-<pid>-<n>": unique per test and process; the binary removes what is
 // left of this process's segments (and the writers' lock objects) at the end.

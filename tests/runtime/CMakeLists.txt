@@ -34,7 +34,7 @@ mt_add_gtest(align_test
 
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
-  LIBS mt::runtime mt::facekit mt::sim nlohmann_json::nlohmann_json
+  LIBS mt::torchscript mt::facekit mt::sim nlohmann_json::nlohmann_json
   LABELS unit
   FIXTURES test_models TORCH)
 target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
@@ -42,7 +42,7 @@ target_compile_definitions(runtime_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS
 # The model commands of the CLI (animate, retarget, dub, eval, quantcheck, bench).
 mt_add_gtest(runtime_cli_test
   SOURCES runtime_cli_test.cpp
-  LIBS mt::runtime mt::facekit mt::sim mt::talker nlohmann_json::nlohmann_json
+  LIBS mt::torchscript mt::facekit mt::sim mt::talker nlohmann_json::nlohmann_json
   LABELS integration
   FIXTURES test_models
   RUN_SERIAL TORCH)

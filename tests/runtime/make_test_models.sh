@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Makes the tiny models the runtime, CLI and daemon tests load (ctest fixture test_models):
 # the tiny training recipe (dataset -> step 1 -> step 2 -> baseline -> float/int8 export),
-# about 2 minutes on 2 cores. Skipped when OUT already holds models made by the same
+# about 2 minutes on 2 cores, and the int8 model's device model file (model_int8.mtd, what
+# meshtalkd runs), remade whenever it is older than model_int8.pt or its writer changed. Skipped when OUT already holds models made by the same
 # training code and dataset generator (OUT/stamp).
 #   tests/runtime/make_test_models.sh OUT MESHTALK_LAB_BINARY
 set -euo pipefail
@@ -13,9 +14,16 @@ stamp=$(cat "$0" "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum 
 template() {
   [ -f "$out/template.ply" ] || "$meshtalk" facekit template --out "$out/template.ply"
 }
+device() {
+  if [ ! -f "$out/model_int8.mtd" ] || [ "$out/model_int8.mtd" -ot "$out/model_int8.pt" ] ||
+     [ "$out/model_int8.mtd" -ot "$meshtalk" ]; then
+    "$meshtalk" model device "$out/model_int8.pt" --out "$out/model_int8.mtd" >/dev/null
+  fi
+}
 if [ -f "$out/stamp" ] && [ "$(cat "$out/stamp")" = "$stamp" ] &&
    [ -f "$out/model.pt" ] && [ -f "$out/model_int8.pt" ] && [ -f "$out/baseline.pt" ]; then
   template
+  device
   echo "test models in $out are up to date"
   exit 0
 fi
@@ -31,4 +39,5 @@ cd "$root"
 for f in model.pt model_int8.pt baseline.pt eval.json; do cp "$out/run/$f" "$out/$f"; done
 ln -sfn run/dataset "$out/dataset"
 template
+device
 echo "$stamp" > "$out/stamp"

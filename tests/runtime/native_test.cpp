@@ -117,7 +117,7 @@ TEST(Int8Matrix, TheQuantizedProductStaysWithinHalfAStepOfTheExactOne) {
 }
 
 // A decoder of H=2, C=3 heads and classes, 4 vertices (V*3 = 12), encoder widths 8, 4, one
-// LSTM layer of 4, written out in double as Decoder.forward (training/model.py) computes it.
+// LSTM layer of 4, written out in double as Decoder.forward (training/networks.py) computes it.
 struct TinyDecoder {
   std::shared_ptr<DecoderWeights> w = std::make_shared<DecoderWeights>();
   std::vector<float> tcode;

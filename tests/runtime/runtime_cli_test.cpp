@@ -230,6 +230,47 @@ TEST(MeshtalkAnimate, TheShippedModelOpensTheMouthInWordsAndClosesItInSilences) 
   }
 }
 
+// The device model file meshtalkd runs (models/model_int8.mtd, committed) is the shipped
+// TorchScript file's, byte for byte: a retrained .pt without a new .mtd fails here.
+TEST(MeshtalkModel, TheShippedDeviceModelIsTheShippedTorchScriptFilesOwn) {
+  const std::string pt = std::string(MT_SHIPPED_MODELS) + "/model_int8.pt";
+  const std::string mtd = std::string(MT_SHIPPED_MODELS) + "/model_int8.mtd";
+  ASSERT_TRUE(fs::exists(mtd)) << mtd << ": the shipped device model file is missing";
+  const fs::path dir = scratch("device");
+  fs::create_directories(dir);
+  const std::string out = (dir / "model_int8.mtd").string();
+  const Outcome sut = meshtalk({"model", "device", pt, "--out", out, "--json"});
+  ASSERT_EQ(sut.exit_code, 0) << sut.err;
+  const auto j = parse(sut.out);
+  EXPECT_EQ(j["vertices"], 6706);
+  auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  EXPECT_TRUE(bytes(out) == bytes(mtd))
+      << mtd << " is not " << pt << "'s: remake it with `meshtalk-lab model device " << pt
+      << " --out " << mtd << "` (scripts/ship-model.sh does)";
+  fs::remove_all(dir);
+}
+
+TEST(MeshtalkModel, DeviceRefusesAFloatFileAndAMissingOneNamingThem) {
+  const fs::path dir = scratch("device-bad");
+  fs::create_directories(dir);
+  const std::string out = (dir / "m.mtd").string();
+  const Outcome f = meshtalk({"model", "device", kFloat, "--out", out, "--json"});
+  EXPECT_EQ(f.exit_code, 1);
+  EXPECT_THAT(f.err, HasSubstr(kFloat + ": not an int8 MeshTalk model"));
+  EXPECT_EQ(parse(f.out)["code"], "not_supported");
+  const Outcome m = meshtalk({"model", "device", "/nonexistent/m.pt", "--out", out});
+  EXPECT_EQ(m.exit_code, 1);
+  EXPECT_THAT(m.err, HasSubstr("/nonexistent/m.pt"));
+  const Outcome u = meshtalk({"model", "device", kInt8});
+  EXPECT_EQ(u.exit_code, 2);
+  EXPECT_THAT(u.err, HasSubstr("--out"));
+  EXPECT_FALSE(fs::exists(out));
+  fs::remove_all(dir);
+}
+
 TEST(MeshtalkAnimate, AllSilentAudioGivesACalmFaceAndEmptyAudioAClearError) {
   const fs::path dir = scratch("silent");
   fs::create_directories(dir);

@@ -14,6 +14,7 @@
 #include "mt/inference/gumbel.h"
 #include "mt/inference/mel.h"
 #include "mt/inference/model.h"
+#include "mt/inference/torchscript.h"
 #include "mt/sim/signal.h"
 
 namespace mt::inference {
@@ -656,6 +657,97 @@ TEST(Animator, TheInt8NativeAudioStepStaysCloseToTheTorchScriptOne) {
   // Not trivially: the audio changes the codes (silence draws others).
   const Streamed quiet = stream(**a, std::vector<float>(audio.size(), 0.0f), 900);
   EXPECT_NE(quiet.codes, sut.codes);
+}
+
+// ---- device model files ----------------------------------------------------------------
+
+// The tiny int8 model as a device model file, written once per process.
+const std::string& device_file() {
+  static const std::string path = [] {
+    const std::string p = testing::TempDir() + "/runtime_test_model_int8.mtd";
+    const Status s = write_device_model(kInt8, p);
+    EXPECT_TRUE(s.ok()) << s.error().message();
+    return p;
+  }();
+  return path;
+}
+
+TEST(DeviceModel, StreamsExactlyAsTheInt8TorchScriptFileItCameFrom) {
+  const auto pt = load_or_die(kInt8);
+  const auto dev = load_or_die(device_file());
+  ASSERT_TRUE(pt && dev);
+  EXPECT_EQ(dev->engine(), "native");
+  EXPECT_TRUE(dev->native_audio() && dev->native_context() && dev->native_decoder());
+  EXPECT_EQ(dev->meta().json, pt->meta().json);
+  const auto audio = babble(2.0, 11);
+  auto a = Animator::create(pt, neutral(), {5, false});
+  auto b = Animator::create(dev, neutral(), {5, false});
+  ASSERT_TRUE(a.ok() && b.ok());
+  const Streamed want = stream(**a, audio, 700);
+  const Streamed got = stream(**b, audio, 700);
+  ASSERT_GT(want.index.size(), 30u);
+  EXPECT_EQ(got.codes, want.codes);
+  EXPECT_EQ(got.meshes, want.meshes);  // the same weights and kernels: bit for bit
+  // sample() and decode() are loops over the same steps and run on a device file too.
+  std::vector<int64_t> codes(want.codes.begin(), want.codes.begin() + 10 * pt->meta().heads);
+  auto d1 = pt->decode(codes, neutral());
+  auto d2 = dev->decode(codes, neutral());
+  ASSERT_TRUE(d1.ok() && d2.ok()) << d2.error().message();
+  EXPECT_EQ(*d1, *d2);
+}
+
+TEST(DeviceModel, OnlyAnAllInt8MeshTalkFileBecomesOne) {
+  const std::string out = testing::TempDir() + "/runtime_test_refused.mtd";
+  for (const std::string& src : {kFloat, kBaseline}) {
+    const Status s = write_device_model(src, out);
+    ASSERT_FALSE(s.ok()) << src;
+    EXPECT_EQ(s.error().code(), Errc::kNotSupported);
+    EXPECT_THAT(s.error().message(), HasSubstr(src));
+  }
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(DeviceModel, ADamagedFileIsRefusedAsAWholeNamingIt) {
+  std::ifstream in(device_file(), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 100000u);
+  const std::string path = testing::TempDir() + "/runtime_test_damaged.mtd";
+  auto write = [&](const std::string& b) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << b;
+  };
+  std::string flipped = bytes;
+  flipped[flipped.size() / 2] ^= 0x10;  // one weight
+  write(flipped);
+  auto m = Model::load(path);
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().code(), Errc::kCorrupt);
+  EXPECT_THAT(m.error().message(), HasSubstr(path));
+  EXPECT_THAT(m.error().message(), HasSubstr("checksum"));
+  for (size_t keep : {bytes.size() - 1, bytes.size() / 3, size_t{40}, size_t{9}}) {
+    write(bytes.substr(0, keep));
+    auto t = Model::load(path);
+    ASSERT_FALSE(t.ok()) << keep;
+    EXPECT_TRUE(t.error().code() == Errc::kCorrupt || t.error().code() == Errc::kBadFormat)
+        << t.error().message();
+    EXPECT_THAT(t.error().message(), HasSubstr(path));
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(DeviceModel, RefusesWhatOnlyTorchScriptHasAndAnEngine) {
+  const auto dev = load_or_die(device_file());
+  ASSERT_TRUE(dev);
+  const auto audio = babble(0.5);
+  auto codes = dev->audio_codes(audio, 10);
+  ASSERT_FALSE(codes.ok());
+  EXPECT_EQ(codes.error().code(), Errc::kNotSupported);
+  EXPECT_THAT(codes.error().message(), HasSubstr("TorchScript file it was made from"));
+  LoadOptions engine;
+  engine.engine = "onednn";
+  auto m = Model::load(device_file(), engine);
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().code(), Errc::kInvalidArgument);
+  EXPECT_THAT(m.error().message(), HasSubstr("native int8 kernels"));
 }
 
 TEST(Animator, TheRegressionBaselineStreamsToo) {

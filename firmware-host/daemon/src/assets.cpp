@@ -38,10 +38,6 @@ Expected<Template> load_template(const Config& c, const std::string& model_path)
   return t;
 }
 
-bool same_options(const inference::LoadOptions& a, const inference::LoadOptions& b) {
-  return a.threads == b.threads && a.engine == b.engine && a.float_fallback == b.float_fallback;
-}
-
 }  // namespace
 
 std::string default_template_path(const std::string& model_path) {
@@ -73,44 +69,37 @@ std::string Assets::describe() const {
 Expected<Assets> load_assets(const Config& c, const Assets* previous) {
   Assets a;
   a.configured_model = c.model_path;
-  a.load_options.threads = c.threads;
-  a.load_options.engine = c.engine;
-  a.load_options.float_fallback = c.int8_fallback;
 
-  // Reuse the previous model when the same file is configured, unchanged, with the same options.
+  // Reuse the previous model when the same file is configured, unchanged.
   auto stamp = stamp_file(c.model_path);
   if (previous != nullptr && previous->model && stamp.ok() && !previous->fell_back &&
-      previous->configured_model == c.model_path && previous->model_stamp == *stamp &&
-      same_options(previous->load_options, a.load_options)) {
+      previous->configured_model == c.model_path && previous->model_stamp == *stamp) {
     a.model = previous->model;
     a.model_stamp = *stamp;
   } else {
-    auto model = inference::Model::load(c.model_path, a.load_options);
+    auto model = inference::Model::load(c.model_path);
     if (model.ok()) {
       a.model = *model;
-      a.fell_back = (*model)->fell_back();
-      if (a.fell_back) a.fallback_reason = "no quantized engine in this libtorch";
-      auto s = stamp_file(a.fell_back ? c.int8_fallback : c.model_path);
-      if (s.ok()) a.model_stamp = *s;
-    } else if (!c.int8_fallback.empty()) {
+      if (stamp.ok()) a.model_stamp = *stamp;
+    } else if (!c.fallback.empty()) {
       const Error why = model.error();
-      auto fallback = inference::Model::load(c.int8_fallback, {c.threads, "", ""});
+      auto fallback = inference::Model::load(c.fallback);
       if (!fallback.ok())
         return fallback.error().context("model " + c.model_path + " failed (" + why.message() +
-                                        ") and so did the fallback (model.int8_fallback)");
+                                        ") and so did the fallback (model.fallback)");
       MT_LOG(kWarn) << "model " << c.model_path << " cannot be used (" << why.message()
-                    << "); running the fallback " << c.int8_fallback;
+                    << "); running the fallback " << c.fallback;
       a.model = *fallback;
       a.fell_back = true;
       a.fallback_reason = why.message();
-      auto s = stamp_file(c.int8_fallback);
+      auto s = stamp_file(c.fallback);
       if (s.ok()) a.model_stamp = *s;
     } else {
       return model.error().context("model (model.path)");
     }
   }
 
-  auto t = load_template(c, a.fell_back ? c.int8_fallback : c.model_path);
+  auto t = load_template(c, a.fell_back ? c.fallback : c.model_path);
   if (!t.ok()) return t.error();
   MT_RETURN_IF_ERROR(a.model->check_template(t->positions, t->triangles, t->origin));
   a.template_positions = std::move(t->positions);

@@ -48,16 +48,12 @@ std::vector<ConfigKey> build_keys() {
                   "inject faults into the source, e.g. 'overrun@2+0.1; loss@5+1' (testing)",
                   &Config::faults));
   // [model]
-  k.push_back(key("model", "path", "--model", "FILE", "TorchScript model file (required)",
+  k.push_back(key("model", "path", "--model", "FILE",
+                  "device model file (.mtd, `meshtalk-lab model device`; required)",
                   &Config::model_path, 0, 0, {}, kReload));
-  k.push_back(key("model", "int8_fallback", "--int8-fallback", "FILE",
-                  "float model to run when the (int8) model cannot be loaded here",
-                  &Config::int8_fallback, 0, 0, {}, kReload));
-  k.push_back(key("model", "threads", "--threads", "N", "libtorch intra-op threads",
-                  &Config::threads, 1, 64, {}, kReload));
-  k.push_back(key("model", "engine", "--engine", "NAME",
-                  "quantized engine (onednn, qnnpack, ...; default: the best this CPU has)",
-                  &Config::engine, 0, 0, {}, kReload));
+  k.push_back(key("model", "fallback", "--fallback-model", "FILE",
+                  "device model file to run when model.path cannot be loaded (missing, corrupt)",
+                  &Config::fallback, 0, 0, {}, kReload));
   k.push_back(key("model", "seed", "--seed", "N", "sampling seed (0 .. 2^63-1)", &Config::seed, 0,
                   9.2e18, {}, kReload));
   k.push_back(key("model", "argmax", "--argmax", "",
@@ -249,6 +245,12 @@ std::string removed_key_note(const std::string& key_or_flag) {
   if (key_or_flag == "model.facekit" || key_or_flag == "--facekit")
     return " (removed: the default template is template.ply beside the model, written by "
            "`meshtalk-lab facekit template`; give another with model.template / --template)";
+  if (key_or_flag == "model.threads" || key_or_flag == "--threads" ||
+      key_or_flag == "model.engine" || key_or_flag == "--engine")
+    return " (removed: meshtalkd runs device model files on its native int8 kernels, on the "
+           "inference thread, without libtorch's threads or quantized engines)";
+  if (key_or_flag == "model.int8_fallback" || key_or_flag == "--int8-fallback")
+    return " (removed: use model.fallback / --fallback-model, a device model file)";
   return "";
 }
 

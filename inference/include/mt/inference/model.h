@@ -1,10 +1,15 @@
-// mt::runtime: a MeshTalk TorchScript model file (training/export.py writes it; DESIGN.md
-// "Model file", training/README.md "Exported model file") loaded with libtorch.
+// mt::runtime: a MeshTalk model file loaded. Two kinds of file:
+//   - a device model file (`.mtd`, docs/runtime.md "Device model files"): meta.json and the int8
+//     weights of the native steps, run without libtorch. What meshtalkd reads; made from an
+//     int8 TorchScript file by `meshtalk-lab model device`.
+//   - a TorchScript file (training/export.py writes it; DESIGN.md "Model file",
+//     training/README.md "Exported model file"), float or int8, with the whole-sequence methods
+//     the lab needs: only in binaries that link mt::torchscript and call enable_torchscript()
+//     (mt/inference/torchscript.h). Elsewhere loading one is kNotSupported, saying so.
 //
-// This header does not include libtorch: only inference/src/torch_*.cpp do, so that the daemon
-// and the CLI compile quickly. Every libtorch exception (c10::Error, std::exception from a
-// TorchScript method) is caught inside mt::runtime and returned as an Error naming the file
-// and the method.
+// No libtorch here or in mt::runtime: only inference/src/torch_*.cpp (mt::torchscript) include
+// it. Every libtorch exception is caught there and returned as an Error naming the file and the
+// method.
 //
 // Threads: a loaded Model is immutable. Its methods may be called from several threads at
 // once (TorchScript methods are re-entrant); each Animator keeps its own state. libtorch's
@@ -25,7 +30,7 @@ namespace mt::inference {
 class AudioStep;
 class ContextStep;
 class DecoderStep;
-struct TorchModule;
+class ModelBackend;
 
 inline constexpr int kModelFormatVersion = 1;
 
@@ -77,14 +82,8 @@ Expected<ModelMeta> parse_model_meta(const std::string& json, const std::string&
 // "Topology fingerprint").
 std::string topology_sha256(std::span<const uint32_t> triangles);
 
-// Quantized engines this libtorch has, e.g. {"onednn", "qnnpack"} (Debian amd64) or
-// {"onednn"} (arm64). "none" is left out.
-std::vector<std::string> quantized_engines();
-
-// The best of `available` for this CPU: onednn (several times faster than qnnpack on x86,
-// the only one on Debian's arm64), then x86, fbgemm, qnnpack. "" if none.
-std::string choose_engine(const std::vector<std::string>& available);
-
+// TorchScript files' options; a device model file runs on one thread with the native kernels
+// and refuses an engine (kInvalidArgument).
 struct LoadOptions {
   int threads = 1;            // libtorch intra-op threads (process-wide); 0: leave as is
   std::string engine;         // "" chooses (choose_engine); else this one or kNotSupported
@@ -107,10 +106,11 @@ struct LoadOptions {
 
 class Model {
  public:
-  // Loads a TorchScript file. Errors name the file: kNotFound (missing), kCorrupt (not a
-  // TorchScript archive, no meta.json, a method missing), kBadFormat (meta.json unreadable
-  // or of another format_version, inconsistent sizes), kNotSupported (a quantized model and
-  // no quantized engine, or the requested engine absent).
+  // Loads a device model file, or a TorchScript file where enabled. Errors name the file:
+  // kNotFound (missing), kCorrupt (not a TorchScript archive, no meta.json, a method missing;
+  // a device file's checksum or arrays), kBadFormat (meta.json unreadable or of another
+  // format_version, inconsistent sizes), kNotSupported (a TorchScript file where TorchScript
+  // is not enabled; a quantized model and no quantized engine, or the requested engine absent).
   static Expected<std::shared_ptr<const Model>> load(const std::string& path,
                                                      const LoadOptions& options = {});
   ~Model();
@@ -119,7 +119,7 @@ class Model {
 
   const std::string& path() const { return path_; }
   const ModelMeta& meta() const { return meta_; }
-  // Quantized engine set for this model ("" for a float model).
+  // Quantized engine set for this model ("" for a float model, "native" for a device file).
   const std::string& engine() const { return engine_; }
   // True when `float_fallback` was loaded in place of the quantized file.
   bool fell_back() const { return fell_back_; }
@@ -134,6 +134,8 @@ class Model {
                         const std::string& origin) const;
 
   // ---- whole-sequence path (offline commands, evaluation, parity checks) ----------------
+  // sample() and decode() run on every file; the others need TorchScript's sequence methods
+  // and answer kNotSupported for a device model file.
   // The utterance's 16 kHz mono samples → frames×A audio codes of its first `frames` visual
   // frames. The log-mel is the model's own (meta().mel), so no caller computes it otherwise.
   Expected<std::vector<float>> audio_codes(std::span<const float> samples, int64_t frames) const;
@@ -176,8 +178,8 @@ class Model {
   ModelMeta meta_;
   std::string engine_;
   bool fell_back_ = false;
-  std::unique_ptr<TorchModule> impl_;
-  std::shared_ptr<const MelSpectrogram> mel_;  // meta_.mel's, for the whole-sequence path  // libtorch side, inference/src/torch_module.h
+  std::unique_ptr<ModelBackend> impl_;         // inference/src/backend.h
+  std::shared_ptr<const MelSpectrogram> mel_;  // meta_.mel's, for the whole-sequence path
 };
 
 }  // namespace mt::inference

@@ -1,12 +1,11 @@
 // What meshtalkd animates with: the model and the face template, loaded and checked together
 // from a Config, at start-up, by --check-config and on every SIGHUP.
 //
-// Model. Config::model_path is loaded with LoadOptions{threads, engine, float_fallback =
-// int8_fallback}. When the file itself cannot be loaded (missing, corrupt, unsupported) and an
-// int8_fallback is configured, the fallback is loaded instead and Assets::fell_back says so
+// Model. Config::model_path is loaded (meshtalkd reads device model files only, see
+// inference/model.h). When it cannot be loaded (missing, corrupt, unsupported) and a
+// Config::fallback is configured, the fallback is loaded instead and Assets::fell_back says so
 // (the daemon then flags its frames DEGRADED). A model is never loaded twice: when `previous`
-// holds the same file (same path, size, modification time and inode) with the same load
-// options, its Model is shared.
+// holds the same file (same path, size, modification time and inode), its Model is shared.
 //
 // Template. Config::template_path (OBJ or PLY), else default_template_path() of the model file
 // loaded (the fallback when it stood in): the file template.ply in the model's folder, which the
@@ -14,8 +13,7 @@
 // (`meshtalk-lab facekit template`) and ships beside the model. Checked against the model's
 // topology fingerprint with Model::check_template.
 //
-// Errors name the file and what is wrong; nothing throws. Threads: any thread (loading a model
-// sets libtorch's process-wide intra-op thread count, see inference/model.h).
+// Errors name the file and what is wrong; nothing throws. Threads: any thread.
 #pragma once
 
 #include <cstdint>
@@ -43,16 +41,15 @@ Expected<FileStamp> stamp_file(const std::string& path);
 struct Assets {
   std::shared_ptr<const inference::Model> model;
   FileStamp model_stamp;  // of the file actually loaded (the fallback, if it fell back)
-  inference::LoadOptions load_options;
   std::string configured_model;           // Config::model_path
-  bool fell_back = false;                 // running a float fallback instead of the configured file
+  bool fell_back = false;                 // running Config::fallback instead of model_path
   std::string fallback_reason;            // why, when fell_back
   std::vector<float> template_positions;  // V×3 mm
   std::vector<uint32_t> triangles;        // T×3
   std::string template_origin;            // the file, or "neutral face of DIR"
 
   uint32_t vertex_count() const { return static_cast<uint32_t>(template_positions.size() / 3); }
-  // "model.pt (int8, onednn), template neutral face of ../shared/facekit"
+  // "/usr/share/meshtalk/model_int8.mtd (int8, native), template /usr/share/meshtalk/template.ply"
   std::string describe() const;
 };
 

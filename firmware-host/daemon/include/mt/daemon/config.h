@@ -39,10 +39,8 @@ struct Config {
   bool loop = false;   // sim sources: replay from the start at the end (else: stop there)
   std::string faults;  // sim sources: fault script (sim/fault_injecting_source.h)
   // [model]
-  std::string model_path;  // required
-  std::string int8_fallback;
-  int threads = 1;
-  std::string engine;
+  std::string model_path;  // required: a device model file
+  std::string fallback;    // a device model file run when model_path cannot be loaded
   uint64_t seed = 1;
   bool argmax = false;
   std::string template_path;
