@@ -33,7 +33,6 @@ add_subdirectory(common)
 
 # The device tool and what the lab's tool (sim/lab/) builds on: the argument parser, the
 # segment reader loop, the dispatcher and the device commands.
-find_package(OpenMesh REQUIRED)  # record writes its meshes with OpenMesh
 add_library(mt_cli STATIC
   cli/args.cpp
   cli/commands.cpp
@@ -46,10 +45,7 @@ add_library(mt::cli ALIAS mt_cli)
 target_include_directories(mt_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli)
 target_link_libraries(mt_cli PUBLIC mt::core
                       PRIVATE mt::shm Meshtalk::client mt::mesh mt::hostcommon mt::sim
-                              OpenMeshCore mt::build_flags)
-# GCC 12 with -fsanitize reports a false -Wmaybe-uninitialized inside OpenMesh's property
-# vectors (std::construct_at of VectorT); it is not in our code.
-set_source_files_properties(cli/cmd_record.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+                              mt::build_flags)
 
 add_executable(meshtalk cli/main.cpp)
 target_link_libraries(meshtalk PRIVATE mt::cli mt::build_flags)

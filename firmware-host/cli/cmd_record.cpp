@@ -1,39 +1,26 @@
 // meshtalk record: write each received frame as a mesh file, with the segment's topology.
 #include <unistd.h>
 
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <cinttypes>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <limits>
 #include <system_error>
 
 #include "args.h"
 #include "commands.h"
 #include "frame_stream.h"
 #include "mt/core/json.h"
+#include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
 namespace {
 
-using Mesh = OpenMesh::TriMesh_ArrayKernelT<>;
-
-// The segment's vertices (positions filled per frame) and triangles. Returns the number of
-// triangles OpenMesh refused (non-manifold), which the files then lack.
-std::size_t build_mesh(mt_client* client, Mesh* mesh) {
-  const uint32_t v = mt_client_vertex_count(client);
+// The segment's triangles (its topology), for every file.
+std::vector<uint32_t> topology(mt_client* client) {
   std::vector<uint32_t> tri(static_cast<std::size_t>(mt_client_triangle_count(client)) * 3);
   (void)mt_client_copy_topology(client, tri.data(), tri.size());  // sized from the client
-  std::vector<Mesh::VertexHandle> handles(v);
-  for (uint32_t i = 0; i < v; ++i) handles[i] = mesh->add_vertex(Mesh::Point(0, 0, 0));
-  std::size_t refused = 0;
-  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
-    if (!mesh->add_face(handles[tri[t]], handles[tri[t + 1]], handles[tri[t + 2]]).is_valid())
-      ++refused;
-  }
-  return refused;
+  return tri;
 }
 
 }  // namespace
@@ -44,9 +31,11 @@ int cmd_record(std::span<const std::string> argv) {
   int timeout_ms = 2000;
   int wait_ms = 0;
   bool json = false;
-  Args args("meshtalk record --shm NAME --out DIR [--frames N] [--format ply|obj] [--wait-ms W] [--json]",
-            "Write every received frame as DIR/frame_<number>.<format> (OpenMesh), using the\n"
-            "segment's topology. Creates DIR. Stops after N frames or on SIGINT/SIGTERM.");
+  Args args(
+      "meshtalk record --shm NAME --out DIR [--frames N] [--format ply|obj] [--wait-ms W] [--json]",
+      "Write every received frame as DIR/frame_<number>.<format> (PLY binary, or OBJ), with\n"
+      "the segment's topology; the files hold the published floats exactly. Creates DIR.\n"
+      "Stops after N frames or on SIGINT/SIGTERM.");
   args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
       .option("--out", &out_dir, "DIR", "output folder (created if missing)", Args::kRequired)
       .option("--frames", &frames_wanted, "N", "frames to record (default 30; 0: until a signal)")
@@ -77,13 +66,10 @@ int cmd_record(std::span<const std::string> argv) {
     return 1;
   }
   FrameStream& s = **stream;
-  Mesh mesh;
-  std::size_t refused = build_mesh(s.client(), &mesh);
-  if (refused > 0)
-    std::cerr << "meshtalk record: OpenMesh refused " << refused
-              << " non-manifold triangles; the files lack them\n";
+  std::vector<uint32_t> triangles = topology(s.client());
 
   uint64_t frames = 0;
+  std::size_t vertices = 0;
   std::string failure;
   while (frames_wanted == 0 || frames < frames_wanted) {
     Status st = s.next(timeout_ms);
@@ -91,23 +77,16 @@ int cmd_record(std::span<const std::string> argv) {
       if (st.code() != Errc::kEndOfStream) failure = st.error().message();
       break;
     }
-    if (s.new_writer()) {  // another writer may have another topology
-      mesh.clear();
-      refused = build_mesh(s.client(), &mesh);
-    }
+    if (s.new_writer()) triangles = topology(s.client());  // another writer, another topology
     const auto p = s.positions();
-    for (std::size_t i = 0; i < mesh.n_vertices(); ++i) {
-      mesh.set_point(Mesh::VertexHandle(static_cast<int>(i)),
-                     Mesh::Point(p[3 * i], p[3 * i + 1], p[3 * i + 2]));
-    }
+    vertices = p.size() / 3;
     char file[64];
     std::snprintf(file, sizeof file, "frame_%06" PRIu64 ".%s", s.info().frame_number,
                   format.c_str());
     const std::string path = (std::filesystem::path(out_dir) / file).string();
-    // max_digits10: the text files hold the published floats exactly.
-    if (!OpenMesh::IO::write_mesh(mesh, path, OpenMesh::IO::Options::Default,
-                                  std::numeric_limits<float>::max_digits10)) {
-      failure = "could not write " + path;
+    const Status written = mesh::write_mesh(path, p, triangles);
+    if (!written.ok()) {
+      failure = written.error().message();
       break;
     }
     ++frames;
@@ -119,8 +98,8 @@ int cmd_record(std::span<const std::string> argv) {
         .add("out", out_dir)
         .add("format", format)
         .add("frames", frames)
-        .add("vertex_count", static_cast<uint64_t>(mesh.n_vertices()))
-        .add("triangle_count", static_cast<uint64_t>(mesh.n_faces()))
+        .add("vertex_count", static_cast<uint64_t>(vertices))
+        .add("triangle_count", static_cast<uint64_t>(triangles.size() / 3))
         .add("restarts", s.restarts())
         .add("ok", failure.empty());
     std::cout << out.str() << std::endl;

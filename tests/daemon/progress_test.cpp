@@ -109,5 +109,20 @@ TEST(LosslessSource, AStoppedBoardWaitsNoMore) {
   ASSERT_EQ(r.wait_for(2s), std::future_status::ready);
 }
 
+// What the daemon's destructor does: the callbacks into it are dropped, and a source still
+// waiting returns.
+TEST(LosslessSource, ADetachedBoardCallsNothingAndWaitsNoMore) {
+  Fixture f;
+  f.backlog = 160;
+  auto r = f.read_async();
+  EXPECT_EQ(r.wait_for(50ms), std::future_status::timeout);
+  const int wakes = f.wakes.load();
+  f.board->detach();
+  ASSERT_EQ(r.wait_for(2s), std::future_status::ready);
+  f.board->wake_inference();
+  EXPECT_EQ(f.wakes.load(), wakes);
+  EXPECT_TRUE(f.board->last().stopped);
+}
+
 }  // namespace
 }  // namespace mt::daemon

@@ -416,13 +416,16 @@ Daemon::~Daemon() {
     d.devices.gpio->close();
   }
   if (!d.inference_abandoned) d.writer.reset();     // marks the segment closed and unlinks it
+  if (d.options.progress) d.options.progress->detach();  // its callbacks refer to this daemon
   if (d.abandoned) keep_forever(std::move(impl_));  // a detached thread may still use it
 }
 
 const std::string& Daemon::segment_name() const { return impl_->segment_name; }
 
-DaemonStats Daemon::stats() const {
-  const Impl& d = *impl_;
+DaemonStats Daemon::stats() const { return impl_->snapshot(); }
+
+DaemonStats Daemon::Impl::snapshot() const {
+  const Impl& d = *this;
   DaemonStats s;
   s.state = d.state.load();
   s.frames_published = d.frames_published.load();
@@ -726,18 +729,20 @@ bool Daemon::Impl::healthy() {
 }
 
 void Daemon::Impl::send_status(bool final) {
-  const DaemonState s = final ? DaemonState::kStopped : state.load();
-  const double f = fps.load(), p50 = latency_p50_ms.load(), p99 = latency_p99_ms.load();
+  // One snapshot for the systemd line and the JSON line, the one stats() gives.
+  const DaemonStats st = snapshot();
+  const DaemonState s = final ? DaemonState::kStopped : st.state;
   char text[160];
   switch (s) {
     case DaemonState::kCapturing:
-      std::snprintf(text, sizeof text, "capturing, %.1f fps, p99 %.0f ms", f, p99);
+      std::snprintf(text, sizeof text, "capturing, %.1f fps, p99 %.0f ms", st.fps,
+                    st.latency_ms_p99);
       break;
     case DaemonState::kUnavailable:
-      std::snprintf(text, sizeof text, "microphone unavailable, %.1f fps on silence", f);
+      std::snprintf(text, sizeof text, "microphone unavailable, %.1f fps on silence", st.fps);
       break;
     case DaemonState::kMuted:
-      std::snprintf(text, sizeof text, "muted, %.1f fps", f);
+      std::snprintf(text, sizeof text, "muted, %.1f fps", st.fps);
       break;
     case DaemonState::kIdle:
       std::snprintf(text, sizeof text, "idle: headset not worn");
@@ -748,25 +753,24 @@ void Daemon::Impl::send_status(bool final) {
   }
   notify_systemd(std::string("STATUS=") + text);
   if (options.json_status != nullptr) {
-    const uint64_t dropped = samples_dropped.load();
     JsonObject o;
     o.add("event", final ? "exit" : "status")
         .add("state", daemon_state_name(s))
-        .add("frames", frames_published.load())
-        .add("fps", f)
-        .add("frames_dropped", frames_spanned(dropped))
-        .add("audio_overruns", overruns.load())
-        .add("device_losses", device_losses.load())
-        .add("frames_degraded", frames_degraded.load())
-        .add("frames_muted", frames_muted.load())
-        .add("latency_ms_p50", p50)
-        .add("latency_ms_p99", p99)
-        .add("led", led_on.load())
-        .add("muted", muted.load())
-        .add("worn", worn.load())
-        .add("reloads", reloads.load())
-        .add("reloads_refused", reloads_refused.load())
-        .add("inference_cpu_ms", static_cast<double>(inference_cpu_now()) / 1e6)
+        .add("frames", st.frames_published)
+        .add("fps", st.fps)
+        .add("frames_dropped", st.frames_dropped)
+        .add("audio_overruns", st.audio_overruns)
+        .add("device_losses", st.device_losses)
+        .add("frames_degraded", st.frames_degraded)
+        .add("frames_muted", st.frames_muted)
+        .add("latency_ms_p50", st.latency_ms_p50)
+        .add("latency_ms_p99", st.latency_ms_p99)
+        .add("led", st.led_on)
+        .add("muted", st.muted)
+        .add("worn", st.worn)
+        .add("reloads", st.reloads)
+        .add("reloads_refused", st.reloads_refused)
+        .add("inference_cpu_ms", static_cast<double>(st.inference_cpu_ns) / 1e6)
         .add("pid", static_cast<int64_t>(::getpid()));
     {
       std::lock_guard lock(fatal_mu);

@@ -199,6 +199,8 @@ struct Daemon::Impl {
   void stop_capture(bool close, int64_t ack_timeout_ns);
   void handle_signals();
   void take_gpio_events();
+  // Daemon::stats(): every counter read once, for stats() and the status lines alike.
+  DaemonStats snapshot() const;
   void send_status(bool final);
   bool healthy();
   uint64_t last_capture_beat = 0, last_inference_beat = 0;  // control thread

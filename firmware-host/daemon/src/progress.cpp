@@ -11,6 +11,16 @@ void ProgressBoard::attach(std::function<uint64_t()> backlog, std::function<void
   wake_ = std::move(wake);
 }
 
+void ProgressBoard::detach() {
+  {
+    std::lock_guard lock(mu_);
+    backlog_ = nullptr;
+    wake_ = nullptr;
+    p_.stopped = true;
+  }
+  cv_.notify_all();
+}
+
 void ProgressBoard::wake_inference() const {
   std::function<void()> wake;
   {

@@ -36,6 +36,8 @@ class ProgressBoard {
   // The daemon (Daemon::create) installs how much audio waits in its ring (read live) and how
   // to wake its inference thread; both thread-safe.
   void attach(std::function<uint64_t()> backlog, std::function<void()> wake_inference);
+  // The daemon's destructor: both forgotten (they refer to it), the board stopped.
+  void detach();
   void wake_inference() const;
   void report(const InferenceProgress& p);  // counts the passes itself
   void stop();
