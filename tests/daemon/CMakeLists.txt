@@ -23,9 +23,9 @@ target_compile_definitions(daemon_unit_test PRIVATE MT_SOURCE_DIR="${PROJECT_SOU
 mt_add_gtest(daemon_test
   SOURCES daemon_test.cpp daemon_faults_test.cpp daemon_gpio_test.cpp daemon_test_util.cpp
           process_util.cpp progress_test.cpp
-  LIBS mt::daemon mt::hostcommon mt::sim mt::torchscript mt::facekit Meshtalk::client
+  LIBS mt::daemon mt::hostcommon mt::sim mt::facekit Meshtalk::client
   LABELS sim
-  FIXTURES test_models TORCH)
+  FIXTURES test_models)
 target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
 mt_add_gtest(daemon_integration_test
@@ -40,13 +40,14 @@ target_compile_definitions(daemon_integration_test PRIVATE MT_TEST_MODELS="${MT_
 add_dependencies(daemon_integration_test meshtalk meshtalk-lab)
 
 # The meshtalkd binary from outside (signals, systemd notifications, --check-config, a second
-# daemon, `meshtalk watch` on its segment): no libtorch in the test process itself.
+# daemon, `meshtalk watch` on its segment). No libtorch anywhere (meshtalkd runs the device
+# model file), so it runs under the sanitizers too, on the models the normal build made.
 mt_add_gtest(meshtalkd_test
   SOURCES meshtalkd_cli_test.cpp process_util.cpp
   LIBS mt::core mt::shm
   LABELS integration
   FIXTURES test_models
-  RUN_SERIAL TORCH)
+  RUN_SERIAL)
 target_compile_definitions(meshtalkd_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}"
   MESHTALKD_BIN="$<TARGET_FILE:meshtalkd>" MESHTALK_BIN="$<TARGET_FILE:meshtalk>")
 add_dependencies(meshtalkd_test meshtalkd meshtalk)

@@ -208,15 +208,15 @@ TEST_F(DaemonReload, AMissingModelIsRefusedAndTheOldOneKeepsRunning) {
 }
 
 TEST_F(DaemonReload, ACorruptModelIsRefusedAndTheOldOneKeepsRunning) {
-  const std::string garbage = "/tmp/mt-daemon-corrupt-" + std::to_string(::getpid()) + ".pt";
-  std::ofstream(garbage) << "this is not a TorchScript archive";
+  const std::string garbage = "/tmp/mt-daemon-corrupt-" + std::to_string(::getpid()) + ".mtd";
+  std::ofstream(garbage) << "this is not a device model file";
   Config next = rig_->config();
   next.model_path = garbage;
 
   const Status sut = rig_->sut().reload(next);
 
   ASSERT_FALSE(sut.ok());
-  EXPECT_EQ(sut.code(), Errc::kCorrupt);
+  EXPECT_EQ(sut.code(), Errc::kBadFormat);
   EXPECT_THAT(sut.error().message(), HasSubstr(garbage));
   expect_frames_keep_coming();
   const auto frames = rig_->log().frames();
@@ -261,15 +261,24 @@ TEST_F(DaemonReload, ANewSeedTakesOverWithoutAHoleInTheFrames) {
 }
 
 TEST_F(DaemonReload, AnotherModelFileIsLoadedAndTakesOver) {
+  // Another file: a copy of the device model, with the template it ships beside it.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("mt-daemon-reload-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(testing::kDeviceModel, dir / "other.mtd",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::copy_file(testing::kModels + "/template.ply", dir / "template.ply",
+                             std::filesystem::copy_options::overwrite_existing);
   Config next = rig_->config();
-  next.model_path = testing::kInt8Model;
+  next.model_path = (dir / "other.mtd").string();
 
   const Status sut = rig_->sut().reload(next);
 
   ASSERT_TRUE(sut.ok()) << sut.error().message();
-  EXPECT_THAT(rig_->sut().stats().model, HasSubstr("model_int8.pt (int8"));
+  EXPECT_THAT(rig_->sut().stats().model, HasSubstr("other.mtd (int8, native)"));
   expect_frames_keep_coming();
   expect_contiguous(rig_->log().frames());
+  std::filesystem::remove_all(dir);
 }
 
 // ---- readers ------------------------------------------------------------------------------------
