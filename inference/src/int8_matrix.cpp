@@ -115,10 +115,14 @@ MT_VECTOR_CLONES void min_max(const float* x, size_t n, float& lo, float& hi) {
 }
 
 // u = round(x · inv + zero) within [0, 255]: + 0.5 and truncation (no nearbyint, a library
-// call per value that took 6 % of a frame).
+// call per value that took 6 % of a frame). A NaN (from a damaged model's weights) becomes 0:
+// converting it would be undefined.
 MT_VECTOR_CLONES void to_u8(const float* x, size_t n, float inv, float zero, uint8_t* u) {
   const float z = zero + 0.5f;
-  for (size_t i = 0; i < n; ++i) u[i] = static_cast<uint8_t>(std::clamp(x[i] * inv + z, 0.0f, 255.0f));
+  for (size_t i = 0; i < n; ++i) {
+    const float v = x[i] * inv + z;
+    u[i] = v >= 0.0f ? static_cast<uint8_t>(v <= 255.0f ? v : 255.0f) : uint8_t{0};
+  }
 }
 
 std::vector<int32_t> row_sums(const int8_t* q, int rows, int cols, int ld) {
@@ -140,6 +144,12 @@ bool use_int8_dot_instructions(bool on) {
 void QuantizedVector::quantize(std::span<const float> x) {
   float lo = 0.0f, hi = 0.0f;
   min_max(x.data(), x.size(), lo, hi);
+  if (!std::isfinite(hi - lo)) {  // infinite values (a damaged model's): zeros, no UB
+    scale = 1.0f;
+    zero = 0;
+    u.assign(x.size(), 0);
+    return;
+  }
   scale = hi > lo ? (hi - lo) / 255.0f : 1.0f;
   zero = static_cast<int>(std::clamp(std::nearbyint(-lo / scale), 0.0f, 255.0f));
   u.resize(x.size());

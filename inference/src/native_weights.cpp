@@ -45,9 +45,9 @@ class Reader {
   Expected<Int8Matrix> matrix(const std::string& p, int rows, int cols) const {
     auto q = f_->i8(p + ".q", {u(rows), u(cols)});
     if (!q) return q.error();
-    auto scale = f_->f32(p + ".scale", {1});
+    auto scale = finite(p + ".scale", {1});
     if (!scale) return scale.error();
-    auto bias = f_->f32(p + ".bias", {u(rows)});
+    auto bias = finite(p + ".bias", {u(rows)});
     if (!bias) return bias.error();
     if (!std::isfinite((*scale)[0]) || (*scale)[0] <= 0.0f)
       return Error(Errc::kCorrupt, f_->path() + ": array " + p + ".scale is not positive");
@@ -68,9 +68,18 @@ class Reader {
     return std::vector<int32_t>(v->begin(), v->end());
   }
   Expected<std::vector<float>> floats(const std::string& name, uint32_t n) const {
-    auto v = f_->f32(name, {n});
+    auto v = finite(name, {n});
     if (!v) return v.error();
     return std::vector<float>(v->begin(), v->end());
+  }
+  // Every float a model holds is finite: a NaN or an infinity is a damaged file.
+  Expected<std::span<const float>> finite(const std::string& name,
+                                          const std::vector<uint32_t>& dims) const {
+    auto v = f_->f32(name, dims);
+    if (!v) return v.error();
+    for (float x : *v)
+      if (!std::isfinite(x)) return bad("array " + name + " holds a value that is not finite");
+    return v;
   }
   Error bad(const std::string& what) const {
     return Error(Errc::kCorrupt, f_->path() + ": " + what);
@@ -97,8 +106,9 @@ Expected<std::shared_ptr<const AudioWeights>> read_audio(const Reader& r, const 
   w->pool = s[2];
   w->window = s[3];
   const int layers = s[4];
-  if (w->n_mels != meta.mel.n_mels || w->channels < 1 || w->pool < 1 || w->window < 1 ||
-      layers < 0 || layers > 64)
+  // window and pool bound the work at load (initial_state runs `window` steps) and the state.
+  if (w->n_mels != meta.mel.n_mels || w->channels < 1 || w->window != meta.window_frames ||
+      w->pool < 1 || w->pool > w->window || layers < 0 || layers > 64)
     return r.bad("the audio encoder's sizes do not match the meta");
   std::vector<float> slope;
   MT_ASSIGN(slope, r.floats("audio.slope", 1));
@@ -110,7 +120,8 @@ Expected<std::shared_ptr<const AudioWeights>> read_audio(const Reader& r, const 
     c.cin = shape[0];
     c.taps = shape[1];
     c.dilation = shape[2];
-    if (c.cin != cin || c.taps < 1 || c.taps > 64 || c.dilation < 1 || c.dilation > 4096)
+    if (c.cin != cin || c.taps < 1 || c.taps > 64 || c.dilation < 1 ||
+        c.dilation > meta.window_frames || c.span() >= meta.window_frames)
       return r.bad(p + " has unexpected sizes");
     MT_ASSIGN(c.lin, r.matrix(p, w->channels, c.taps * c.cin));
     return c;
@@ -124,6 +135,8 @@ Expected<std::shared_ptr<const AudioWeights>> read_audio(const Reader& r, const 
   MT_ASSIGN(w->out, r.matrix("audio.out", meta.code_size, w->channels));
   MT_ASSIGN(w->mel_mean, r.floats("audio.mel_mean", u(w->n_mels)));
   MT_ASSIGN(w->mel_std, r.floats("audio.mel_std", u(w->n_mels)));
+  for (float v : w->mel_std)
+    if (!(v > 0.0f)) return r.bad("audio.mel_std holds a value that is not positive");
   return std::shared_ptr<const AudioWeights>(std::move(w));
 }
 
@@ -143,7 +156,7 @@ Expected<std::shared_ptr<const ContextWeights>> read_context(const Reader& r,
   MT_ASSIGN(slope, r.floats("context.slope", 1));
   w->slope = slope[0];
   const int h = w->heads, d = w->hidden, hd = h * d;
-  auto emb = r.file()->f32("context.embedding", {u(h * w->classes), u(d)});
+  auto emb = r.finite("context.embedding", {u(h * w->classes), u(d)});
   if (!emb) return emb.error();
   w->embedding = emb->data();
   w->keep = r.file();
@@ -159,7 +172,7 @@ Expected<std::shared_ptr<const ContextWeights>> read_context(const Reader& r,
     ContextWeights::Tap tap;
     tap.dilation = dilations[static_cast<size_t>(l)];
     tap.first = l == 0;
-    if (tap.dilation < 1 || tap.dilation > 4096) return r.bad(p + " has a bad dilation");
+    if (tap.dilation < 1 || tap.dilation > 1024) return r.bad(p + " has a bad dilation");
     MT_ASSIGN(tap.past, r.matrix(p + ".past", hd, (tap.first ? 1 : 2) * hd));
     MT_ASSIGN(tap.audio, r.matrix(p + ".audio", hd, meta.code_size));
     w->history = std::max(w->history, tap.dilation);

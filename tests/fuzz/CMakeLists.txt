@@ -39,5 +39,7 @@ target_include_directories(fuzz_audio_spec PRIVATE ${PROJECT_SOURCE_DIR}/firmwar
 mt_add_fuzzer(signal SOURCES fuzz_signal.cpp LIBS mt::sim)
 mt_add_fuzzer(faults SOURCES fuzz_faults.cpp LIBS mt::sim)
 mt_add_fuzzer(wav SOURCES fuzz_wav.cpp fuzz_util.cpp LIBS mt::sim mt::hal)
+# Device model files (what meshtalkd reads as its model): a valid small one, patched.
+mt_add_fuzzer(device_model SOURCES fuzz_device_model.cpp fuzz_util.cpp LIBS mt::runtime mt::native)
 
 add_custom_target(fuzz_targets DEPENDS ${MT_FUZZ_TARGETS})

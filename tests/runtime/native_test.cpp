@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "context_heads.h"
@@ -62,6 +63,22 @@ TEST(QuantizedVector, RoundsWithinHalfAStepAndKeepsZeroExact) {
 
 // The integer path is exact integer arithmetic: both kernels (VNNI where the CPU has it, the
 // portable loop) must give the same numbers as the formula, for every tail length.
+// What a damaged model's weights can feed it (fuzz_device_model found the NaN): no undefined
+// conversion (UBSan runs this), a NaN becomes the zero code, infinities a vector of zeros.
+TEST(QuantizedVector, NonFiniteInputsGiveDefinedCodes) {
+  QuantizedVector q;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  q.quantize(std::vector<float>{1.0f, nan, 2.0f});
+  ASSERT_EQ(q.u.size(), 3u);
+  EXPECT_EQ(q.u[1], 0);
+  EXPECT_EQ(q.u[2], 255);
+  q.quantize(std::vector<float>{inf, 1.0f, -inf});
+  EXPECT_EQ(q.u, (std::vector<uint8_t>{0, 0, 0}));
+  EXPECT_EQ(q.zero, 0);
+  EXPECT_TRUE(std::isfinite(q.scale));
+}
+
 TEST(Int8Matrix, QuantizedProductIsTheExactIntegerFormulaOnEitherKernel) {
   std::mt19937 rng(2);
   const bool vnni = use_int8_dot_instructions(true);
