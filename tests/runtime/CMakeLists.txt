@@ -1,7 +1,8 @@
-# mt::runtime (libtorch): loading, meta validation, streaming versus whole-sequence parity,
-# quantization accuracy. The models come from the tiny training recipe, made once by the
-# test_models fixture into build-test-models/ beside the build folders (shared by the normal
-# and the sanitizer build; remade when training/ or the talker changes).
+# mt::runtime and mt::torchscript: loading (device model files and TorchScript files), meta
+# validation, streaming versus whole-sequence parity, quantization accuracy. The models come
+# from the tiny training recipe, made once by the test_models fixture into build-test-models/
+# beside the build folders (shared by the normal and the sanitizer build; remade when
+# training/ or the talker changes), with the int8 model's device model file.
 find_package(nlohmann_json 3 REQUIRED)
 set(MT_TEST_MODELS ${PROJECT_SOURCE_DIR}/build-test-models)
 add_test(NAME make_test_models

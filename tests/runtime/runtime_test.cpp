@@ -1,4 +1,5 @@
-// mt::runtime on the tiny models of the test_models fixture (tests/runtime/CMakeLists.txt).
+// mt::runtime and mt::torchscript on the tiny models of the test_models fixture
+// (tests/runtime/CMakeLists.txt): TorchScript files and the device model file made from one.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
