@@ -86,6 +86,27 @@ TEST(DaemonFaults, AnOverrunStormIsCountedAndEveryGapFilled) {
   EXPECT_EQ(st.animator_resets, 0u) << "short gaps are filled, not a new utterance";
 }
 
+// 5 ms lost, less than the capture-time jitter tolerance (15 ms): the stream positions still
+// show the gap, which is filled with exactly as much silence and flagged.
+TEST(DaemonFaults, AnOverrunShorterThanTheTimestampToleranceIsFilledFromThePositions) {
+  RigOptions o;
+  o.clip = babble_clip(3.0);
+  o.faults = "overrun@1+0.005";
+  DaemonRig rig("short-overrun", o);
+  ASSERT_TRUE(rig.start().ok());
+
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  const auto frames = rig.log().frames();
+  const DaemonStats st = rig.sut().stats();
+  expect_contiguous(frames);
+  EXPECT_EQ(st.audio_overruns, 1u);
+  EXPECT_GE(st.frames_degraded, 1u) << "the frames over the lost 5 ms are flagged";
+  EXPECT_LE(st.frames_degraded, 6u);
+  EXPECT_NEAR(static_cast<double>(frames.size()), 90.0, 3.0);
+  EXPECT_EQ(st.animator_resets, 0u);
+}
+
 TEST(DaemonFaults, AStalledDeviceIsBridgedWithSilenceAndLateAudioIsDropped) {
   RigOptions o;
   o.clip = babble_clip(5.0);

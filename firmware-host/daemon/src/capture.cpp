@@ -36,6 +36,7 @@ void Daemon::Impl::capture_main() {
   const auto period = static_cast<std::size_t>(hal::period_frames(audio_config));
   std::vector<float> block(period);
   bool open = false;
+  uint32_t run = 0;             // AudioChunk::run
   bool expect_overrun = false;  // after resuming a stopped (kStop) PCM its first overrun is ours
   uint64_t failed_opens = 0;
 
@@ -69,6 +70,7 @@ void Daemon::Impl::capture_main() {
       }
       failed_opens = 0;
       open = true;
+      ++run;
       MT_LOG(kInfo) << "capturing from " << source.description();
     } else if (!capture_active.load()) {
       expect_overrun = true;  // resumed a stopped PCM: it has overrun while nobody read it
@@ -118,6 +120,7 @@ void Daemon::Impl::capture_main() {
     }
     expect_overrun = false;
     if (source_gone.exchange(false)) {
+      ++run;  // reopened inside read(): its positions are no longer the run's before
       MT_LOG(kInfo) << "microphone back: " << source.description();
       wake_control();
       work.ring();
@@ -138,6 +141,8 @@ void Daemon::Impl::capture_main() {
       }
       slot->capture_ns =
           b.capture_ns + static_cast<int64_t>(off) * kNsPerSec / audio_config.sample_rate;
+      slot->position = b.position + off;
+      slot->run = run;
       slot->frames = static_cast<uint32_t>(n);
       std::copy_n(block.data() + off, n, slot->samples.data());
       // Counted in before the chunk becomes visible: the inference thread can pop it (and

@@ -193,7 +193,6 @@ Daemon::Impl::Impl(Config c, Assets a, Devices d, DaemonOptions o)
       assets(std::move(a)),
       devices(std::move(d)),
       clock(devices.clock != nullptr ? *devices.clock : MonotonicClock::instance()),
-      real_clock(&clock == &MonotonicClock::instance()),
       options(std::move(o)),
       ring(256) {}
 

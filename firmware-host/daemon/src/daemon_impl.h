@@ -27,6 +27,11 @@ inline constexpr std::size_t kChunkFrames = 160;
 
 struct AudioChunk {
   int64_t capture_ns = 0;  // of the first sample (Devices::clock)
+  // The source's stream position of the first sample (hal::AudioBlock::position) in capture
+  // run `run`: the capture thread starts a new run at every open and every return of a gone
+  // device, within one run positions count every sample, lost ones included.
+  uint64_t position = 0;
+  uint32_t run = 0;
   uint32_t frames = 0;
   std::array<float, kChunkFrames> samples{};
 };
@@ -90,7 +95,6 @@ struct Daemon::Impl {
   Assets assets;  // guarded by state_mu
   Devices devices;
   Clock& clock;
-  bool real_clock = true;
   DaemonOptions options;
   hal::AudioConfig audio_config;
   int model_fps = 30;                     // the model's (a reload may not change it, nor the rate)

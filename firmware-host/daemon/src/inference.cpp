@@ -17,7 +17,9 @@ namespace {
 using Kind = inference::SampleTag;
 
 // Short gaps in the captured audio (an overrun) are filled with silence; longer ones end the
-// utterance. Within the tolerance a gap or an overlap is timestamp jitter and left alone.
+// utterance. Within one capture run the stream positions give a gap exactly; across a bridge
+// (silence stood in for a gone or stalled microphone, or muted time) only the capture times
+// can, and within the tolerance a gap or an overlap there is timestamp jitter, left alone.
 constexpr int64_t kMaxGapFillNs = 500 * kNsPerMs;
 constexpr int64_t kGapToleranceNs = 15 * kNsPerMs;
 constexpr int64_t kOverlapToleranceNs = 2 * kNsPerMs;
@@ -48,7 +50,7 @@ class Pipeline {
   void process_real(const AudioChunk& c);
   bool fill_if_due(int64_t now);
   void push(std::span<const float> samples, int64_t capture_ns, Kind kind, bool record = true);
-  void push_silence(int64_t from_ns, int64_t duration_ns, Kind kind);
+  void push_silence(int64_t from_ns, int64_t samples, Kind kind);
   void on_frame(const inference::AnimatedFrame& f);
   void publish(uint64_t frame_number, int64_t capture_ns, uint32_t flags,
                std::span<const float> positions, bool counts_latency);
@@ -72,6 +74,12 @@ class Pipeline {
   // before the first audio of a new run.
   int64_t stream_ns_ = -1;
   Kind last_kind_ = Kind::kReal;
+  // Set while the audio pushed last is captured audio of capture run run_ (AudioChunk) and
+  // nothing came after it: a chunk of the same run then starts at next_position_ unless
+  // samples were lost (or repeated) in between.
+  bool positions_valid_ = false;
+  uint32_t run_ = 0;
+  uint64_t next_position_ = 0;
   // The utterance was restarted by a problem (a drop, a long gap, a model error): its first
   // frames, which have no history, are flagged degraded.
   bool cold_start_ = false;
@@ -160,21 +168,17 @@ void Pipeline::report(int64_t now) {
 
 void Pipeline::wait_for_work(uint64_t seen, int64_t deadline) {
   const int64_t now = d_.clock.now_ns();
-  if (d_.real_clock) {
-    const int64_t until_stats = next_stats_ns_ - now;
-    int64_t t = std::min<int64_t>(100 * kNsPerMs, until_stats);
-    if (deadline != INT64_MAX) t = std::min(t, deadline - now);
-    d_.work.wait(seen, std::max<int64_t>(t, 0));
-    return;
-  }
-  // Simulated time. When nobody else reads the clock forward (muted, the PCM closed or
-  // stopped), this thread paces the silence itself; otherwise it waits for the capture thread.
-  const bool i_pace = mode_ == InferenceMode::kMuted && !d_.capture_active.load();
-  if (i_pace && deadline != INT64_MAX) {
+  // Muted with the PCM closed or stopped, nothing else moves the clock on (a simulated one
+  // stands still until someone sleeps on it): this thread paces the silence itself, sleeping
+  // until the next chunk falls due, at most one chunk (10 ms) away, within which an unmute or
+  // a stop is seen.
+  if (mode_ == InferenceMode::kMuted && !d_.capture_active.load() && deadline != INT64_MAX) {
     if (d_.work.seq() == seen) d_.clock.sleep_until(deadline);
     return;
   }
-  d_.work.wait(seen, 20 * kNsPerMs);
+  int64_t t = std::min<int64_t>(100 * kNsPerMs, next_stats_ns_ - now);
+  if (deadline != INT64_MAX) t = std::min(t, deadline - now);
+  d_.work.wait(seen, std::max<int64_t>(t, 0));
 }
 
 void Pipeline::apply_pending() {
@@ -216,6 +220,7 @@ void Pipeline::enter_mode(InferenceMode m) {
     publish_rest_frame();
   } else if (mode_ == InferenceMode::kIdle) {
     stream_ns_ = -1;  // a new run: its timeline starts with its first audio
+    positions_valid_ = false;
   }
   mode_ = m;
   d_.inference_stalled = false;
@@ -306,6 +311,7 @@ void Pipeline::end_utterance(bool flush, const char* why) {
   }
   history_.clear();
   suppress_until_ns_ = INT64_MIN;
+  positions_valid_ = false;
   cold_start_ = why != nullptr;
   if (why != nullptr) d_.animator_resets.fetch_add(1);
 }
@@ -313,8 +319,24 @@ void Pipeline::end_utterance(bool flush, const char* why) {
 void Pipeline::process_real(const AudioChunk& c) {
   std::span<const float> samples(c.samples.data(), c.frames);
   int64_t t0 = c.capture_ns;
-  const int64_t dur = static_cast<int64_t>(c.frames) * kNsPerSec / rate_;
-  if (stream_ns_ >= 0) {
+  if (positions_valid_ && c.run == run_) {
+    // One continuous capture: the positions say how many samples were lost in between.
+    if (c.position < next_position_) {  // repeated (never from a HAL source): drop them
+      const auto skip =
+          static_cast<std::size_t>(std::min<uint64_t>(next_position_ - c.position, samples.size()));
+      dropped_samples_ += skip;
+      samples = samples.subspan(skip);
+      t0 += static_cast<int64_t>(skip) * kNsPerSec / rate_;
+    } else if (const uint64_t lost = c.position - next_position_; lost > 0) {
+      if (static_cast<int64_t>(lost) * kNsPerSec / rate_ <= kMaxGapFillNs) {
+        push_silence(stream_ns_, static_cast<int64_t>(lost), Kind::kGap);
+      } else {
+        end_utterance(true, "a long gap in the audio");
+      }
+    }
+  } else if (stream_ns_ >= 0) {
+    // After a bridge of silence, or in another run: the capture times.
+    const int64_t dur = static_cast<int64_t>(c.frames) * kNsPerSec / rate_;
     if (t0 + dur <= stream_ns_ + kOverlapToleranceNs) {
       dropped_samples_ += c.frames;  // covered by silence already (a stall that ended)
       return;
@@ -328,7 +350,8 @@ void Pipeline::process_real(const AudioChunk& c) {
     const int64_t gap = t0 - stream_ns_;
     if (gap > kGapToleranceNs) {
       if (gap <= kMaxGapFillNs) {
-        push_silence(stream_ns_, gap, last_kind_ == Kind::kMuted ? Kind::kMuted : Kind::kGap);
+        push_silence(stream_ns_, gap * rate_ / kNsPerSec,
+                     last_kind_ == Kind::kMuted ? Kind::kMuted : Kind::kGap);
       } else {
         end_utterance(true, "a long gap in the audio");
       }
@@ -336,10 +359,12 @@ void Pipeline::process_real(const AudioChunk& c) {
   }
   if (d_.inference_stalled.exchange(false)) MT_LOG(kInfo) << "audio flows again";
   push(samples, t0, Kind::kReal);
+  positions_valid_ = true;
+  run_ = c.run;
+  next_position_ = c.position + c.frames;
 }
 
-void Pipeline::push_silence(int64_t from_ns, int64_t duration_ns, Kind kind) {
-  const int64_t n = duration_ns * rate_ / kNsPerSec;
+void Pipeline::push_silence(int64_t from_ns, int64_t n, Kind kind) {
   int64_t t = from_ns;
   for (int64_t done = 0; done < n;) {
     const int64_t k = std::min<int64_t>(n - done, static_cast<int64_t>(kChunkFrames));
@@ -365,6 +390,7 @@ void Pipeline::push(std::span<const float> samples, int64_t capture_ns, Kind kin
   }
   stream_ns_ = capture_ns + static_cast<int64_t>(samples.size()) * kNsPerSec / rate_;
   last_kind_ = kind;
+  if (kind != Kind::kReal) positions_valid_ = false;  // silence came after the captured audio
   if (d_.options.before_model_push) d_.options.before_model_push();
   Status s = animator_->push(samples, capture_ns, kind, callback_);
   if (!s.ok()) {

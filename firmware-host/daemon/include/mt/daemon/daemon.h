@@ -33,14 +33,14 @@
 //   Config::max_latency_ms, the oldest is dropped (counted in frames_dropped), the Animator is
 //   reset and the first frames after it are flagged DEGRADED. A microphone that is gone, or
 //   stalled for Config::stall_ms, is replaced by silence (frames flagged DEGRADED) so that the
-//   face never freezes; short gaps (overruns) are filled with silence, long ones end the
-//   utterance.
+//   face never freezes; short gaps (overruns: a jump in the stream positions within one
+//   capture run) are filled with exactly as much silence, long ones end the utterance.
 // Frame flags: from the Animator's summary of each frame alone (animator.h, "Frame
 //   summaries"; the daemon does no sample-to-frame arithmetic): MUTED when most of its samples
 //   were muted silence; SPEECH when most were captured audio and their level is above
 //   Config::speech_threshold_dbfs, else SILENCE; DEGRADED when some were a gap, its look-ahead
 //   held a gap, it is one of the first frames of an utterance restarted by a problem (a drop, a
-//   long gap, a model error), or the float fallback model runs.
+//   long gap, a model error), or the fallback model (Config::fallback) runs.
 //
 // Clock: Devices::clock times capture, pacing, statistics and latency (publish time − capture
 //   time of the frame's audio). Use MonotonicClock on a device; in tests a SimulatedClock in
