@@ -86,7 +86,8 @@ std::string topology_sha256(std::span<const uint32_t> triangles);
 // and refuses an engine (kInvalidArgument).
 struct LoadOptions {
   int threads = 1;            // libtorch intra-op threads (process-wide); 0: leave as is
-  std::string engine;         // "" chooses (choose_engine); else this one or kNotSupported
+  std::string engine;         // "" chooses (torchscript.h choose_engine); else this one or
+                              // kNotSupported
   // A quantized model on a libtorch without any quantized engine: load `float_fallback`
   // instead (a float export of the same model) when set, else fail.
   std::string float_fallback;
@@ -108,9 +109,11 @@ class Model {
  public:
   // Loads a device model file, or a TorchScript file where enabled. Errors name the file:
   // kNotFound (missing), kCorrupt (not a TorchScript archive, no meta.json, a method missing;
-  // a device file's checksum or arrays), kBadFormat (meta.json unreadable or of another
-  // format_version, inconsistent sizes), kNotSupported (a TorchScript file where TorchScript
-  // is not enabled; a quantized model and no quantized engine, or the requested engine absent).
+  // a device file's checksum or arrays), kBadFormat (neither kind of model file, a device file
+  // of another version, meta.json unreadable or of another format_version, inconsistent
+  // sizes), kNotSupported (a TorchScript file where TorchScript is not enabled; a quantized
+  // model and no quantized engine, or the requested engine absent), kInvalidArgument (an
+  // engine asked of a device file).
   static Expected<std::shared_ptr<const Model>> load(const std::string& path,
                                                      const LoadOptions& options = {});
   ~Model();
