@@ -328,7 +328,7 @@ void Pipeline::process_real(const AudioChunk& c) {
       samples = samples.subspan(skip);
       t0 += static_cast<int64_t>(skip) * kNsPerSec / rate_;
     } else if (const uint64_t lost = c.position - next_position_; lost > 0) {
-      if (static_cast<int64_t>(lost) * kNsPerSec / rate_ <= kMaxGapFillNs) {
+      if (lost <= static_cast<uint64_t>(kMaxGapFillNs * rate_ / kNsPerSec)) {  // no overflow
         push_silence(stream_ns_, static_cast<int64_t>(lost), Kind::kGap);
       } else {
         end_utterance(true, "a long gap in the audio");
