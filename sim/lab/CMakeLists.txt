@@ -13,6 +13,7 @@ add_executable(meshtalk-lab
   cmd_facekit.cpp
   cmd_model.cpp
   cmd_render.cpp
+  lab_commands.cpp
   model_io.cpp
   mouth_plot.cpp)
 target_link_libraries(meshtalk-lab PRIVATE mt::cli mt::shm Meshtalk::client mt::core OpenMeshCore

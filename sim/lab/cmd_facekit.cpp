@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "args.h"
+#include "lab_commands.h"
 #include "mt/core/json.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/import.h"
@@ -59,13 +60,7 @@ Expected<std::vector<std::string>> read_names(const std::string& path) {
 }
 
 int fail(const std::string& what, const Error& error, bool json) {
-  std::cerr << "meshtalk-lab facekit " << what << ": " << error.message() << "\n";
-  if (json) {
-    JsonObject out;
-    out.add("ok", false).add("error", error.message()).add("code", errc_name(error.code()));
-    std::cout << out.str() << std::endl;
-  }
-  return 1;
+  return fail_command("facekit " + what, error, json);
 }
 
 int cmd_info(std::span<const std::string> argv) {

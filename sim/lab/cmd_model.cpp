@@ -8,28 +8,14 @@
 #include <string>
 
 #include "args.h"
+#include "commands.h"
+#include "lab_commands.h"
 #include "mt/core/json.h"
 #include "mt/inference/model.h"
 #include "mt/inference/torchscript.h"
 
 namespace mt::cli {
 namespace {
-
-constexpr const char* kUsage =
-    "usage: meshtalk-lab model SUBCOMMAND [options]   (meshtalk-lab model SUBCOMMAND --help)\n\n"
-    "subcommands:\n"
-    "  device MODEL.pt --out FILE.mtd   the device model file meshtalkd runs, from an int8\n"
-    "                                   TorchScript file\n";
-
-int fail(const std::string& what, const Error& error, bool json) {
-  std::cerr << "meshtalk-lab model " << what << ": " << error.message() << "\n";
-  if (json) {
-    JsonObject out;
-    out.add("ok", false).add("error", error.message()).add("code", errc_name(error.code()));
-    std::cout << out.str() << std::endl;
-  }
-  return 1;
-}
 
 int cmd_device(std::span<const std::string> argv) {
   std::string in, out;
@@ -48,10 +34,11 @@ int cmd_device(std::span<const std::string> argv) {
     return kExitUsage;
   }
   const Status written = inference::write_device_model(in, out);
-  if (!written.ok()) return fail("device", written.error(), json);
+  if (!written.ok()) return fail_command("model device", written.error(), json);
   // Read back as meshtalkd will: a file that does not load is not left claimed as written.
   auto loaded = inference::Model::load(out);
-  if (!loaded) return fail("device", loaded.error().context("reading back " + out), json);
+  if (!loaded)
+    return fail_command("model device", loaded.error().context("reading back " + out), json);
   struct stat st {};
   ::stat(out.c_str(), &st);
   const inference::ModelMeta& meta = (*loaded)->meta();
@@ -77,17 +64,10 @@ int cmd_device(std::span<const std::string> argv) {
 
 // `args` are the arguments after "model". Returns 0 ok, 1 failure, 2 usage error.
 int cmd_model(std::span<const std::string> args) {
-  if (args.empty()) {
-    std::cerr << kUsage;
-    return kExitUsage;
-  }
-  if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (args[0] == "device") return cmd_device(args.subspan(1));
-  std::cerr << "meshtalk-lab model: unknown subcommand '" << args[0] << "'\n" << kUsage;
-  return kExitUsage;
+  return run_tool("meshtalk-lab model",
+                  {{"device", "the device model file meshtalkd runs, from an int8 TorchScript file",
+                    cmd_device}},
+                  args);
 }
 
 }  // namespace mt::cli

@@ -5,6 +5,9 @@
 
 #include <span>
 #include <string>
+#include <string_view>
+
+#include "mt/core/error.h"
 
 namespace mt::cli {
 
@@ -19,5 +22,9 @@ int cmd_eval_real(std::span<const std::string> args);
 int cmd_quantcheck(std::span<const std::string> args);
 int cmd_bench_model(std::span<const std::string> args);
 int cmd_model(std::span<const std::string> args);
+
+// "meshtalk-lab COMMAND: message" on stderr and, with --json, {"ok":false,"error","code"} on
+// stdout; returns 1. For the commands with subcommands (facekit, model).
+int fail_command(std::string_view command, const Error& error, bool json);
 
 }  // namespace mt::cli

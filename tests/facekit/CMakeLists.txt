@@ -19,6 +19,7 @@ mt_add_gtest(facekit_cli_test
     facekit_test_util.cpp
     cmd_facekit_test.cpp
     ${MT_LAB_DIR}/cmd_facekit.cpp
+    ${MT_LAB_DIR}/lab_commands.cpp
     ${MT_CLI_DIR}/args.cpp
   LIBS mt::facekit
   LABELS unit)
