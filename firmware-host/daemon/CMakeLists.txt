@@ -16,8 +16,10 @@ add_library(mt_daemon STATIC
   src/assets.cpp
   src/notify.cpp
   src/daemon.cpp
-  src/capture.cpp
-  src/inference.cpp
+  src/shared.cpp
+  src/capture_loop.cpp
+  src/inference_loop.cpp
+  src/controller.cpp
   src/progress.cpp)
 add_library(mt::daemon ALIAS mt_daemon)
 target_include_directories(mt_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

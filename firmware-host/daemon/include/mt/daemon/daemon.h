@@ -3,7 +3,8 @@
 // `meshtalkd` (main.cpp) is a thin command line around this class; the tests build a Daemon
 // with simulated devices in their own process.
 //
-// Threads (all started by start(), joined by wait()):
+// Threads (all started by start(), joined by wait(); each one loop class in src/, meeting the
+// others only in src/shared.h: docs/daemon.md):
 //   capture    the only caller of the AudioSource: open/read/close. Splits each block into
 //              AudioChunks pushed into an SpscRing; never waits for the inference thread (a
 //              LosslessSource around a simulated source does, progress.h) and never calls the
@@ -206,7 +207,7 @@ class Daemon {
   DaemonStats stats() const;  // any thread
   const std::string& segment_name() const;
 
-  struct Impl;  // src/daemon_impl.h
+  struct Impl;  // src/daemon.cpp: the loops of src/shared.h around one Shared
 
  private:
   explicit Daemon(std::unique_ptr<Impl> impl);

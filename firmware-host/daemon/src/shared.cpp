@@ -1,0 +1,118 @@
+#include "shared.h"
+
+#include <pthread.h>
+#include <unistd.h>
+
+#include "mt/core/log.h"
+
+namespace mt::daemon {
+namespace {
+
+int64_t cpu_ns(clockid_t id) {
+  timespec ts{};
+  if (clock_gettime(id, &ts) != 0) return 0;
+  return static_cast<int64_t>(ts.tv_sec) * kNsPerSec + ts.tv_nsec;
+}
+
+std::size_t index_of(DaemonThread t) { return static_cast<std::size_t>(t); }
+
+}  // namespace
+
+void ThreadCpu::start() {
+  clockid_t cid{};
+  if (pthread_getcpuclockid(pthread_self(), &cid) == 0) {
+    id = cid;
+    known = true;
+  }
+}
+
+void ThreadCpu::finish() {
+  if (known.load()) final_ns = cpu_ns(id.load());
+}
+
+int64_t ThreadCpu::now_ns() const {
+  if (known.load()) {
+    const int64_t ns = cpu_ns(id.load());
+    if (ns > 0) return ns;  // else the thread has ended
+  }
+  return final_ns.load();
+}
+
+void ThreadExits::done(DaemonThread t) {
+  {
+    std::lock_guard lock(mu_);
+    done_[index_of(t)] = true;
+  }
+  cv_.notify_all();
+}
+
+void ThreadExits::reset(DaemonThread t) {
+  std::lock_guard lock(mu_);
+  done_[index_of(t)] = false;
+}
+
+bool ThreadExits::wait(DaemonThread t, int64_t deadline_ns) {
+  std::unique_lock lock(mu_);
+  while (!done_[index_of(t)]) {
+    const int64_t left = deadline_ns - monotonic_now_ns();
+    if (left <= 0) return false;
+    cv_.wait_for(lock, std::chrono::nanoseconds(left));
+  }
+  return true;
+}
+
+void ThreadExits::wait_for(DaemonThread t, const std::function<bool()>& until) {
+  std::unique_lock lock(mu_);
+  cv_.wait(lock, [&] { return done_[index_of(t)] || until(); });
+}
+
+bool ThreadExits::join_by(std::thread& thread, DaemonThread t, int64_t deadline_ns,
+                          const char* name) {
+  if (!thread.joinable()) return true;
+  if (wait(t, deadline_ns)) {
+    thread.join();
+    return true;
+  }
+  MT_LOG(kError) << "the " << name << " thread did not finish in time after the stop request; "
+                 << "abandoning it (what it uses is kept, never freed)";
+  thread.detach();
+  abandoned_ = true;
+  return false;
+}
+
+void ThreadExits::notify() {
+  { std::lock_guard lock(mu_); }  // a wait between its check and its sleep sees this
+  cv_.notify_all();
+}
+
+void Shared::wake_control() {
+  const uint64_t one = 1;
+  if (control_fd.valid()) (void)!::write(control_fd.get(), &one, sizeof one);
+}
+
+void Shared::wake_all() {
+  if (stop_requested.load()) options.progress->stop();  // a LosslessSource waits no more
+  work.ring();
+  capture_bell.ring();
+  wake_control();
+  exits.notify();
+}
+
+void Shared::fail(Error e) {
+  {
+    std::lock_guard lock(fatal_mu_);
+    if (!fatal_) {
+      MT_LOG(kError) << "fatal: " << e.message();
+      fatal_ = std::move(e);
+    }
+  }
+  stop_requested = true;
+  wake_all();
+}
+
+std::optional<Error> Shared::fatal_error() const {
+  std::lock_guard lock(fatal_mu_);
+  return fatal_;
+}
+
+}  // namespace mt::daemon
