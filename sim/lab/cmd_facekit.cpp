@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "args.h"
+#include "commands.h"
 #include "lab_commands.h"
 #include "mt/core/json.h"
 #include "mt/facekit/face_model.h"
@@ -26,15 +27,6 @@
 
 namespace mt::cli {
 namespace {
-
-constexpr const char* kUsage =
-    "usage: meshtalk-lab facekit SUBCOMMAND [options]   (meshtalk-lab facekit SUBCOMMAND "
-    "--help)\n\n"
-    "subcommands:\n"
-    "  import CHECKOUT --out DIR   build a face-model folder from an ICT-FaceKit checkout\n"
-    "  info                        load and validate a face-model folder, print its counts\n"
-    "  template --out FILE         write the neutral face as the template meshtalkd reads\n"
-    "                              beside its model (template.ply)\n";
 
 std::string json_array(std::span<const float> values) {
   std::ostringstream out;
@@ -284,19 +276,14 @@ int cmd_import(std::span<const std::string> argv) {
 
 // `args` are the arguments after "facekit". Returns 0 ok, 1 failure, 2 usage error.
 int cmd_facekit(std::span<const std::string> args) {
-  if (args.empty()) {
-    std::cerr << kUsage;
-    return kExitUsage;
-  }
-  if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
-    std::cout << kUsage;
-    return 0;
-  }
-  if (args[0] == "import") return cmd_import(args.subspan(1));
-  if (args[0] == "info") return cmd_info(args.subspan(1));
-  if (args[0] == "template") return cmd_template(args.subspan(1));
-  std::cerr << "meshtalk-lab facekit: unknown subcommand '" << args[0] << "'\n" << kUsage;
-  return kExitUsage;
+  return run_tool("meshtalk-lab facekit",
+                  {{"import", "build a face-model folder from an ICT-FaceKit checkout", cmd_import},
+                   {"info", "load and validate a face-model folder, print its counts", cmd_info},
+                   {"template",
+                    "write the neutral face as the template meshtalkd reads beside its model "
+                    "(template.ply)",
+                    cmd_template}},
+                  args);
 }
 
 }  // namespace mt::cli

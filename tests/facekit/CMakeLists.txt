@@ -11,8 +11,7 @@ mt_add_gtest(facekit_test
   LIBS mt::facekit
   LABELS unit)
 
-# The `meshtalk-lab facekit` command, compiled in-process with the CLI's argument parser.
-set(MT_CLI_DIR ${PROJECT_SOURCE_DIR}/firmware-host/cli)
+# The `meshtalk-lab facekit` command, compiled in-process with the CLI's parser and dispatcher.
 set(MT_LAB_DIR ${PROJECT_SOURCE_DIR}/sim/lab)
 mt_add_gtest(facekit_cli_test
   SOURCES
@@ -20,7 +19,5 @@ mt_add_gtest(facekit_cli_test
     cmd_facekit_test.cpp
     ${MT_LAB_DIR}/cmd_facekit.cpp
     ${MT_LAB_DIR}/lab_commands.cpp
-    ${MT_CLI_DIR}/args.cpp
-  LIBS mt::facekit
+  LIBS mt::facekit mt::cli
   LABELS unit)
-target_include_directories(facekit_cli_test PRIVATE ${MT_CLI_DIR})
