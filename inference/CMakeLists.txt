@@ -49,9 +49,12 @@ target_link_libraries(mt_model_meta PUBLIC mt::mel mt::core
 
 # mt::runtime: Model (device model files natively; TorchScript files through the loader
 # mt::torchscript registers), the per-frame steps on the native kernels, the whole-sequence
-# loops and the streaming Animator. No libtorch: what meshtalkd links.
+# loops, the streaming Animator, and blendshape weights solved from its meshes (blendshapes.h,
+# arkit.h). No libtorch: what meshtalkd links.
 add_library(mt_runtime STATIC
   src/animator.cpp
+  src/arkit.cpp
+  src/blendshapes.cpp
   src/gumbel.cpp
   src/model.cpp
   src/native_backend.cpp
@@ -61,7 +64,9 @@ add_library(mt_runtime STATIC
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_runtime PUBLIC mt::model_meta mt::mel mt::core PRIVATE mt::native
-                      mt::build_flags)
+                      nlohmann_json::nlohmann_json mt::build_flags)
+# The solver's per-frame loops want the vectoriser at full strength, like mt::native's.
+set_source_files_properties(src/blendshapes.cpp PROPERTIES COMPILE_OPTIONS -O3)
 
 # mt::torchscript: the one target that includes libtorch (src/torch_*.cpp, one job each, see
 # src/torch_module.h; each compiles slowly, keep them few): TorchScript files with the quantized

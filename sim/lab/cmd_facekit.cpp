@@ -23,6 +23,7 @@
 #include "mt/core/json.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/import.h"
+#include "mt/inference/blendshapes.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
@@ -122,10 +123,12 @@ int cmd_template(std::span<const std::string> argv) {
   std::string out, dir_flag;
   bool json = false;
   Args args("meshtalk-lab facekit template --out FILE [--facekit DIR] [--json]",
-            "Write the face model's neutral face (the narrow topology the models animate) as a\n"
-            "mesh file, PLY (binary) or OBJ by its extension: the default template meshtalkd\n"
-            "reads beside its model, as template.ply. The face model's license goes beside it\n"
-            "(LICENSE.facekit in FILE's folder): the mesh is ICT FaceKit's data (MIT).\n"
+            "Write the face data meshtalkd reads beside its model, from the face model's narrow\n"
+            "topology (the one the models animate): its neutral face as a mesh file, PLY\n"
+            "(binary) or OBJ by FILE's extension (the default template, template.ply), and its\n"
+            "expression shapes as expressions.bin in FILE's folder (what the blendshape solver\n"
+            "fits: mt/inference/blendshapes.h). The face model's license goes beside them\n"
+            "(LICENSE.facekit): they are ICT FaceKit's data (MIT).\n"
             "DIR defaults to MT_FACEKIT, then ../shared/facekit.");
   args.option("--out", &out, "FILE", "the mesh file to write", Args::kRequired)
       .option("--facekit", &dir_flag, "DIR", "face-model folder")
@@ -139,8 +142,19 @@ int cmd_template(std::span<const std::string> argv) {
   const Status written = mesh::write_mesh(out, model->neutral(), model->triangles());
   if (!written.ok()) return fail("template", written.error(), json);
   const std::size_t slash = out.rfind('/');
-  const std::string license_out =
-      (slash == std::string::npos ? std::string() : out.substr(0, slash + 1)) + "LICENSE.facekit";
+  const std::string folder = slash == std::string::npos ? std::string() : out.substr(0, slash + 1);
+  const std::string license_out = folder + "LICENSE.facekit";
+  const std::string expressions_out = folder + "expressions.bin";
+  inference::ExpressionBasis basis;
+  basis.names = model->expression_names();
+  basis.vertex_count = model->vertex_count();
+  for (uint32_t j = 0; j < model->expression_count(); ++j) {
+    const std::span<const float> e = model->expression_basis(j);
+    basis.offsets.insert(basis.offsets.end(), e.begin(), e.end());
+  }
+  const Status shapes =
+      inference::write_expression_basis(expressions_out, basis, "ICT FaceKit at " + *dir);
+  if (!shapes.ok()) return fail("template", shapes.error(), json);
   std::ifstream license_in(*dir + "/LICENSE");
   if (!license_in)
     return fail("template",
@@ -149,8 +163,8 @@ int cmd_template(std::span<const std::string> argv) {
                 json);
   std::ofstream license_file(license_out, std::ios::trunc);
   license_file << out.substr(slash == std::string::npos ? 0 : slash + 1)
-               << " is the neutral face of the ICT FaceKit face model (USC Institute for "
-                  "Creative Technologies), from "
+               << " (the neutral face) and expressions.bin (the expression shapes) are data of "
+                  "the ICT FaceKit face model (USC Institute for Creative Technologies), from "
                << *dir << ", under its license:\n\n"
                << license_in.rdbuf();
   license_file.close();
@@ -160,14 +174,16 @@ int cmd_template(std::span<const std::string> argv) {
     JsonObject o;
     o.add("ok", true)
         .add("out", out)
+        .add("expressions", expressions_out)
         .add("license", license_out)
         .add("facekit", *dir)
         .add("vertices", model->vertex_count())
         .add("triangles", model->triangle_count());
     std::cout << o.str() << std::endl;
   } else {
-    std::printf("wrote %s (%u vertices, %u triangles, from %s) and %s\n", out.c_str(),
-                model->vertex_count(), model->triangle_count(), dir->c_str(), license_out.c_str());
+    std::printf("wrote %s (%u vertices, %u triangles, from %s), %s (%u shapes) and %s\n",
+                out.c_str(), model->vertex_count(), model->triangle_count(), dir->c_str(),
+                expressions_out.c_str(), model->expression_count(), license_out.c_str());
   }
   return 0;
 }

@@ -37,6 +37,9 @@ int main(int argc, char** argv) {
       {"quantcheck", "how far an int8 model's meshes are from its float model's", cmd_quantcheck},
       {"model", "model files: the device model file meshtalkd runs, from a TorchScript file",
        cmd_model},
+      {"blendshapes",
+       "blendshape weights solved from a split's meshes (and a model's): their errors and speed",
+       cmd_blendshapes},
   };
   commands.insert(commands.end(), lab.begin(), lab.end());
   const std::vector<std::string> args(argv + 1, argv + argc);

@@ -19,5 +19,5 @@ mt_add_gtest(facekit_cli_test
     cmd_facekit_test.cpp
     ${MT_LAB_DIR}/cmd_facekit.cpp
     ${MT_LAB_DIR}/lab_commands.cpp
-  LIBS mt::facekit mt::cli
+  LIBS mt::facekit mt::cli mt::runtime
   LABELS unit)

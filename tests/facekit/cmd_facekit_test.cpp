@@ -10,6 +10,7 @@
 #include "facekit_test_util.h"
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/import.h"
+#include "mt/inference/blendshapes.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::cli {
@@ -115,7 +116,7 @@ TEST(CmdFacekit, InfoOnAMissingFolderFailsAndSaysWhy) {
   EXPECT_NE(err.find("/nonexistent/facekit"), std::string::npos) << err;
 }
 
-TEST(CmdFacekit, TemplateWritesTheNeutralFaceAndTheFaceModelsLicenseBesideIt) {
+TEST(CmdFacekit, TemplateWritesTheNeutralFaceItsExpressionShapesAndTheLicenseBesideThem) {
   if (testing::shared_dir().empty()) GTEST_SKIP() << "../shared/facekit is absent";
   TempDir out;
   ::testing::internal::CaptureStdout();
@@ -134,8 +135,18 @@ TEST(CmdFacekit, TemplateWritesTheNeutralFaceAndTheFaceModelsLicenseBesideIt) {
       << "the neutral face, bit for bit";
   EXPECT_TRUE(std::equal(mesh->triangles.begin(), mesh->triangles.end(), face->triangles().begin(),
                          face->triangles().end()));
+  auto shapes = inference::read_expression_basis(out.file("expressions.bin"));
+  ASSERT_TRUE(shapes.ok()) << shapes.error().message();
+  EXPECT_EQ(shapes->names, face->expression_names());
+  ASSERT_EQ(shapes->vertex_count, face->vertex_count());
+  for (uint32_t j = 0; j < face->expression_count(); ++j) {
+    const auto e = face->expression_basis(j);
+    EXPECT_TRUE(std::equal(e.begin(), e.end(), shapes->shape(j).begin())) << shapes->names[j];
+  }
   const std::string license = testing::read_text(out.file("LICENSE.facekit"));
-  EXPECT_NE(license.find("template.ply is the neutral face of the ICT FaceKit"), std::string::npos)
+  EXPECT_NE(license.find("template.ply (the neutral face) and expressions.bin (the expression "
+                         "shapes) are data of the ICT FaceKit"),
+            std::string::npos)
       << license;
   EXPECT_NE(license.find("MIT License"), std::string::npos) << license;
 }

@@ -33,6 +33,15 @@ mt_add_gtest(align_test
   LIBS mt::align
   LABELS unit)
 
+# Blendshape weights from meshes (mt::runtime, no libtorch): the talker's test split of the
+# tiny dataset on the face model.
+mt_add_gtest(blendshapes_test
+  SOURCES blendshapes_test.cpp
+  LIBS mt::runtime mt::facekit nlohmann_json::nlohmann_json
+  LABELS unit
+  FIXTURES test_models)
+target_compile_definitions(blendshapes_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::torchscript mt::facekit mt::sim nlohmann_json::nlohmann_json
