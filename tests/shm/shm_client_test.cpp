@@ -212,11 +212,17 @@ TEST(ShmClientApi, StrerrorCoversEveryCode) {
 
 // The bytes of a valid segment, taken from a real writer, to be damaged and served under
 // another name without a writer.
+// The weights valid_image() carries (ABI 2).
+const std::vector<std::string> kWeightNames = {"jawOpen", "eyeBlinkLeft"};
+const std::vector<float> kWeights = {0.25f, 0.75f};
+
 std::vector<unsigned char> valid_image() {
   const std::string name = unique_name("image");
-  auto w = Writer::create(grid_options(name));
+  auto options = grid_options(name);
+  options.weight_names = kWeightNames;
+  auto w = Writer::create(options);
   EXPECT_TRUE(w.ok());
-  EXPECT_TRUE((*w)->publish({0, 0, 0}, frame_positions(0, kV)).ok());
+  EXPECT_TRUE((*w)->publish({0, 0, 0}, frame_positions(0, kV), kWeights).ok());
   UniqueFd fd(::shm_open(name.c_str(), O_RDONLY, 0));
   std::vector<unsigned char> bytes((*w)->segment_size());
   EXPECT_EQ(::pread(fd.get(), bytes.data(), bytes.size(), 0), static_cast<ssize_t>(bytes.size()));
@@ -299,8 +305,32 @@ INSTANTIATE_TEST_SUITE_P(
         Damage{"bad_magic", [](Bytes&, H& h) { h.magic = 0x1234; }, MT_CLIENT_E_CORRUPT, "bad magic"},
         Damage{"magic_not_yet_written", [](Bytes&, H& h) { h.magic = 0; }, MT_CLIENT_E_NOT_READY,
                "not ready"},
-        Damage{"other_abi", [](Bytes&, H& h) { h.abi_version = 2; }, MT_CLIENT_E_VERSION,
-               "ABI version 2"},
+        // A later ABI than this library reads: what an ABI 1 reader says of an ABI 2 segment.
+        Damage{"later_abi", [](Bytes&, H& h) { h.abi_version = MT_SHM_ABI_VERSION + 1; },
+               MT_CLIENT_E_VERSION, "ABI version 3, this library reads versions 1 to 2"},
+        Damage{"abi_zero", [](Bytes&, H& h) { h.abi_version = 0; }, MT_CLIENT_E_VERSION,
+               "ABI version 0"},
+        Damage{"too_many_weights", [](Bytes&, H& h) { h.weight_count = MT_SHM_MAX_WEIGHTS + 1; },
+               MT_CLIENT_E_CORRUPT, "weights (at most 1024)"},
+        Damage{"weight_names_past_the_file",
+               [](Bytes&, H& h) { h.weight_names_offset = UINT64_MAX - 4; }, MT_CLIENT_E_CORRUPT,
+               "weight names at"},
+        Damage{"weight_names_inside_the_topology",
+               [](Bytes&, H& h) { h.weight_names_offset = h.topology_offset; },
+               MT_CLIENT_E_CORRUPT, "overlap the topology"},
+        Damage{"weight_names_table_too_small", [](Bytes&, H& h) { h.weight_names_size = 3; },
+               MT_CLIENT_E_CORRUPT, "weight names at"},
+        Damage{"weight_name_not_terminated",
+               [](Bytes& b, H& h) { b[h.weight_names_offset + h.weight_names_size - 1] = 'x'; },
+               MT_CLIENT_E_CORRUPT, "weight name 1 is empty, too long or not terminated"},
+        Damage{"weight_name_not_printable",
+               [](Bytes& b, H& h) { b[h.weight_names_offset + 2] = '\n'; }, MT_CLIENT_E_CORRUPT,
+               "weight name 0 holds a character that is not printable"},
+        Damage{"fewer_weights_than_names", [](Bytes&, H& h) { h.weight_count = 1; },
+               MT_CLIENT_E_CORRUPT, "holds more than its 1 weight names"},
+        Damage{"slot_too_small_for_the_weights",
+               [](Bytes&, H& h) { h.slot_size = mt_shm_slot_size_for(h.vertex_count, 0); },
+               MT_CLIENT_E_CORRUPT, "too small for 64 vertices and 2 weights"},
         Damage{"empty_file", [](Bytes& b, H&) { b.clear(); }, MT_CLIENT_E_NOT_READY, "empty"},
         Damage{"shorter_than_header", [](Bytes& b, H&) { b.resize(100); }, MT_CLIENT_E_CORRUPT,
                "less than the 256-byte header"},
@@ -363,6 +393,56 @@ TEST(ShmClientForged, UndamagedImageOpens) {
   mt_frame_info info{};
   ASSERT_EQ(mt_client_read_latest(sut.get(), p.data(), p.size(), &info), MT_CLIENT_OK);
   EXPECT_EQ(testing::first_mismatch(0, p), -1);
+}
+
+TEST(ShmClientForged, TheWeightsAndTheirNamesComeWithTheFrame) {
+  const std::string name = unique_name("forged-weights");
+  ForgedSegment forged(name, valid_image());
+  ClientPtr sut = open_client(name);
+  ASSERT_NE(sut, nullptr);
+  ASSERT_EQ(mt_client_weight_count(sut.get()), 2u);
+  EXPECT_STREQ(mt_client_weight_name(sut.get(), 0), "jawOpen");
+  EXPECT_STREQ(mt_client_weight_name(sut.get(), 1), "eyeBlinkLeft");
+  EXPECT_EQ(mt_client_weight_name(sut.get(), 2), nullptr);
+  std::vector<float> p(kV * 3), w(2, -1.0f);
+  mt_frame_info info{};
+  ASSERT_EQ(mt_client_read_frame(sut.get(), p.data(), p.size(), w.data(), w.size(), &info),
+            MT_CLIENT_OK);
+  EXPECT_EQ(w, kWeights);
+  EXPECT_EQ(testing::first_mismatch(0, p), -1);
+  std::vector<float> only(2, -1.0f);  // the weights alone
+  ASSERT_EQ(mt_client_read_frame(sut.get(), nullptr, 0, only.data(), only.size(), nullptr),
+            MT_CLIENT_OK);
+  EXPECT_EQ(only, kWeights);
+  EXPECT_EQ(mt_client_read_frame(sut.get(), nullptr, 0, only.data(), 1, nullptr),
+            MT_CLIENT_E_CAPACITY);
+  EXPECT_EQ(mt_client_read_frame(sut.get(), nullptr, 0, nullptr, 0, nullptr), MT_CLIENT_E_INVALID);
+  ASSERT_EQ(mt_client_wait_frame(sut.get(), MT_CLIENT_ANY_FRAME, 0, nullptr, 0, only.data(),
+                                 only.size(), &info),
+            MT_CLIENT_OK);
+  EXPECT_EQ(only, kWeights);
+}
+
+// The version rule (shm_layout.h, "Versions"): an ABI 1 segment, whose weight fields were
+// reserved, reads as one without weights.
+TEST(ShmClientForged, AnAbi1SegmentReadsAsOneWithoutWeights) {
+  std::vector<unsigned char> bytes = valid_image();
+  mt_shm_header h;
+  std::memcpy(&h, bytes.data(), sizeof h);
+  h.abi_version = 1;  // what an ABI 1 writer made, with whatever in the reserved words
+  std::memcpy(bytes.data(), &h, sizeof h);
+  const std::string name = unique_name("forged-abi1");
+  ForgedSegment forged(name, bytes);
+  int rc = -99;
+  std::string err;
+  ClientPtr sut = open_client(name, &rc, &err);
+  ASSERT_NE(sut, nullptr) << err;
+  EXPECT_EQ(mt_client_weight_count(sut.get()), 0u);
+  std::vector<float> p(kV * 3), w(2, -1.0f);
+  ASSERT_EQ(mt_client_read_frame(sut.get(), p.data(), p.size(), w.data(), w.size(), nullptr),
+            MT_CLIENT_OK);
+  EXPECT_EQ(testing::first_mismatch(0, p), -1);
+  EXPECT_EQ(w, std::vector<float>(2, -1.0f)) << "no weights written";
 }
 
 TEST(ShmClientForged, UndamagedImagePassesTheInMemoryCheck) {

@@ -1,4 +1,4 @@
-// Pins the segment layout of ABI version 1: any change here must bump MT_SHM_ABI_VERSION.
+// Pins the segment layout of ABI version 2: any change here must bump MT_SHM_ABI_VERSION.
 #include "meshtalk/shm_layout.h"
 
 #include <gtest/gtest.h>
@@ -12,7 +12,8 @@ extern "C" size_t mt_test_c_layout(int which);
 namespace {
 
 TEST(ShmLayout, HeaderFieldsSitAtTheirAbiOffsets) {
-  EXPECT_EQ(MT_SHM_ABI_VERSION, 1u);
+  EXPECT_EQ(MT_SHM_ABI_VERSION, 2u);
+  EXPECT_EQ(MT_SHM_MIN_READ_ABI_VERSION, 1u);
   EXPECT_EQ(sizeof(mt_shm_header), 256u);
   EXPECT_EQ(offsetof(mt_shm_header, magic), 0u);
   EXPECT_EQ(offsetof(mt_shm_header, abi_version), 8u);
@@ -36,7 +37,10 @@ TEST(ShmLayout, HeaderFieldsSitAtTheirAbiOffsets) {
   EXPECT_EQ(offsetof(mt_shm_header, audio_overruns), 112u);
   EXPECT_EQ(offsetof(mt_shm_header, latency_p50_us), 120u);
   EXPECT_EQ(offsetof(mt_shm_header, latency_p99_us), 124u);
-  EXPECT_EQ(offsetof(mt_shm_header, reserved), 128u);
+  EXPECT_EQ(offsetof(mt_shm_header, weight_count), 128u);  // ABI 2; reserved (zero) in ABI 1
+  EXPECT_EQ(offsetof(mt_shm_header, weight_names_size), 132u);
+  EXPECT_EQ(offsetof(mt_shm_header, weight_names_offset), 136u);
+  EXPECT_EQ(offsetof(mt_shm_header, reserved), 144u);
 }
 
 TEST(ShmLayout, SlotHeaderIsOneCacheLine) {
@@ -60,9 +64,10 @@ TEST(ShmLayout, ConstantsAreFixed) {
 }
 
 TEST(ShmLayout, SlotSizeIsPaddedTo64Bytes) {
-  EXPECT_EQ(mt_shm_slot_size_for(1), 128u);       // 64 + 12 → 128
-  EXPECT_EQ(mt_shm_slot_size_for(6706), 80576u);  // 64 + 80472 → 80536 → 80576
-  EXPECT_EQ(mt_shm_slot_size_for(6706) % 64, 0u);
+  EXPECT_EQ(mt_shm_slot_size_for(1, 0), 128u);        // 64 + 12 → 128
+  EXPECT_EQ(mt_shm_slot_size_for(6706, 0), 80576u);   // 64 + 80472 → 80536 → 80576
+  EXPECT_EQ(mt_shm_slot_size_for(6706, 52), 80768u);  // 64 + 80472 + 208 → 80744 → 80768
+  EXPECT_EQ(mt_shm_slot_size_for(6706, 52) % 64, 0u);
 }
 
 TEST(ShmLayout, CAndCppAgree) {

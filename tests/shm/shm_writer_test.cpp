@@ -415,7 +415,16 @@ TEST(ShmWriter, BadOptionsAreRefusedAndLeaveNothing) {
   few_slots.slot_count = 2;
   auto no_rate = grid_options(name);
   no_rate.fps_den = 0;
-  for (const auto& options : {no_vertices, bad_index, ragged, few_slots, no_rate}) {
+  auto empty_weight_name = grid_options(name);
+  empty_weight_name.weight_names = {"jawOpen", ""};
+  auto spaced_weight_name = grid_options(name);
+  spaced_weight_name.weight_names = {"jaw open"};
+  auto long_weight_name = grid_options(name);
+  long_weight_name.weight_names = {std::string(MT_SHM_WEIGHT_NAME_MAX + 1, 'a')};
+  auto too_many_weights = grid_options(name);
+  too_many_weights.weight_names.assign(MT_SHM_MAX_WEIGHTS + 1, "w");
+  for (const auto& options : {no_vertices, bad_index, ragged, few_slots, no_rate, empty_weight_name,
+                              spaced_weight_name, long_weight_name, too_many_weights}) {
     auto sut = Writer::create(options);
     ASSERT_FALSE(sut.ok());
     EXPECT_EQ(sut.error().code(), Errc::kInvalidArgument) << sut.error().message();
@@ -431,6 +440,20 @@ TEST(ShmWriter, PublishRefusesWrongSize) {
   ASSERT_FALSE(st.ok());
   EXPECT_EQ(st.code(), Errc::kInvalidArgument);
   EXPECT_THAT(st.error().message(), HasSubstr("191 floats"));
+}
+
+TEST(ShmWriter, PublishRefusesWeightsThatDoNotMatchTheNames) {
+  auto options = grid_options(unique_name("weights"));
+  options.weight_names = {"jawOpen", "mouthClose", "eyeBlinkLeft"};
+  auto sut = Writer::create(options);
+  ASSERT_TRUE(sut.ok()) << sut.error().message();
+  EXPECT_EQ((*sut)->weight_count(), 3u);
+  const auto p = testing::frame_positions(0, 64);
+  Status none = (*sut)->publish({0, 0, 0}, p);
+  ASSERT_FALSE(none.ok());
+  EXPECT_THAT(none.error().message(), HasSubstr("got 0 weights, the segment carries 3"));
+  EXPECT_FALSE((*sut)->publish({0, 0, 0}, p, std::vector<float>(4)).ok());
+  EXPECT_TRUE((*sut)->publish({0, 0, 0}, p, std::vector<float>(3, 0.5f)).ok());
 }
 
 TEST(ShmWriter, PublishRefusesFrameNumbersThatDoNotIncrease) {

@@ -144,6 +144,12 @@ MT_CLIENT_API uint32_t mt_client_slot_count(const mt_client* client);
 MT_CLIENT_API void mt_client_fps(const mt_client* client, uint32_t* num, uint32_t* den);
 MT_CLIENT_API uint64_t mt_client_generation(const mt_client* client);
 MT_CLIENT_API int32_t mt_client_writer_pid(const mt_client* client);
+/* The weights each frame carries beside its positions (blendshape weights, docs/avatars.md;
+ * 0 for a segment without: an ABI 1 writer, or a daemon without expression shapes), and the
+ * name of weight `index` ("jawOpen", ...; NULL out of range), valid until mt_client_reopen()
+ * or mt_client_close(). */
+MT_CLIENT_API uint32_t mt_client_weight_count(const mt_client* client);
+MT_CLIENT_API const char* mt_client_weight_name(const mt_client* client, uint32_t index);
 
 /* Copies the 3 x triangle_count vertex indices (already checked < vertex_count) into
  * `indices`, which holds `capacity` uint32 values. */
@@ -167,6 +173,18 @@ MT_CLIENT_API int mt_client_read_latest(mt_client* client, float* positions, siz
 MT_CLIENT_API int mt_client_wait_newer(mt_client* client, uint64_t after_frame, int timeout_ms,
                                        float* positions, size_t capacity_floats,
                                        mt_frame_info* info);
+
+/* mt_client_read_latest() and mt_client_wait_newer() with the frame's weights too, from the
+ * same consistent copy: `weights` receives mt_client_weight_count() floats (capacity_weights
+ * at least that). Either `positions` or `weights` may be NULL (not read; its capacity is then
+ * ignored), not both (MT_CLIENT_E_INVALID): an avatar that only wants the weights copies 53
+ * floats, not the mesh. */
+MT_CLIENT_API int mt_client_read_frame(mt_client* client, float* positions, size_t capacity_floats,
+                                       float* weights, size_t capacity_weights,
+                                       mt_frame_info* info);
+MT_CLIENT_API int mt_client_wait_frame(mt_client* client, uint64_t after_frame, int timeout_ms,
+                                       float* positions, size_t capacity_floats, float* weights,
+                                       size_t capacity_weights, mt_frame_info* info);
 
 /* Torn or lapped reads retried since open (kept across mt_client_reopen()). */
 MT_CLIENT_API uint64_t mt_client_torn_retries(const mt_client* client);

@@ -1,12 +1,26 @@
-/* meshtalk shared-memory segment layout, ABI version 1 (../shared/DESIGN.md, "Shared-memory
+/* meshtalk shared-memory segment layout, ABI version 2 (../shared/DESIGN.md, "Shared-memory
  * segment"). Shared by the writer (mt::shm::Writer, C++) and the reader (libmeshtalk-client,
- * C). Plain C, fixed-width fields, explicit padding; any change to a size or an offset below
- * must bump MT_SHM_ABI_VERSION (the static asserts and tests/shm/shm_layout_test.cpp pin it).
+ * C). Plain C, fixed-width fields, explicit padding.
  *
- *   offset 0                  mt_shm_header (header_size bytes, 256 in ABI 1)
+ *   offset 0                  mt_shm_header (header_size bytes, 256)
  *   topology_offset           triangle_count x 3 uint32 vertex indices, written once
+ *   weight_names_offset       (ABI 2, when weight_count > 0) weight_names_size bytes: the
+ *                             weight_count names, each NUL-terminated, back to back, written
+ *                             once (1..MT_SHM_WEIGHT_NAME_MAX printable ASCII characters each)
  *   slots_offset (64-aligned) slot_count slots of slot_size bytes (64-aligned), each an
  *                             mt_shm_slot followed by vertex_count x 3 float32 positions (mm)
+ *                             and then (ABI 2) weight_count float32 weights, in the names'
+ *                             order (blendshape weights in [0, 1]: docs/avatars.md)
+ *
+ * Versions. Any change to a size, an offset or the meaning of a field bumps MT_SHM_ABI_VERSION
+ * (the static asserts and tests/shm/shm_layout_test.cpp pin the layout). A reader reads the
+ * versions it was built for, MT_SHM_MIN_READ_ABI_VERSION..MT_SHM_ABI_VERSION, and refuses any
+ * other (MT_CLIENT_E_VERSION, naming both): a reader of ABI 1 refuses an ABI 2 segment, an ABI
+ * 2 reader reads an ABI 1 segment as one without weights. A version only ever adds fields in
+ * space that was reserved (zero) before, so that a newer reader can read older segments.
+ *   ABI 1  positions only.
+ *   ABI 2  weight_count, weight_names_size, weight_names_offset in the header (reserved in
+ *          ABI 1); weights after the positions in every slot.
  *
  * Concurrency. One writer; any number of readers, which map the segment read-only and never
  * block the writer. All fields are written before `magic`, which is stored last with release
@@ -39,7 +53,8 @@ extern "C" {
 
 /* "MTALKSHM" read as a little-endian uint64. */
 #define MT_SHM_MAGIC UINT64_C(0x4D48534B4C41544D)
-#define MT_SHM_ABI_VERSION 1u
+#define MT_SHM_ABI_VERSION 2u
+#define MT_SHM_MIN_READ_ABI_VERSION 1u
 #define MT_SHM_DEFAULT_NAME "/meshtalk"
 /* The name without its leading '/' is at most this long, so that the writer's lock file
  * "<name>.lock" (in its runtime directory) fits NAME_MAX. */
@@ -51,6 +66,8 @@ extern "C" {
 /* Limits both sides enforce, so that every size below fits comfortably in 64 bits. */
 #define MT_SHM_MAX_VERTICES (1u << 24)
 #define MT_SHM_MAX_TRIANGLES (1u << 26)
+#define MT_SHM_MAX_WEIGHTS 1024u
+#define MT_SHM_WEIGHT_NAME_MAX 63u
 /* latest_frame before the first publish; never a valid frame number. */
 #define MT_SHM_NO_FRAME UINT64_MAX
 
@@ -90,7 +107,11 @@ typedef struct mt_shm_header {
   uint64_t audio_overruns;   /* set by the daemon: capture overruns since start */
   uint32_t latency_p50_us;   /* set by the daemon: sound-to-publish latency */
   uint32_t latency_p99_us;
-  uint64_t reserved[16]; /* zero; for later fields of the same ABI */
+  /* ABI 2 (zero in ABI 1): the weights every slot carries after its positions. */
+  uint32_t weight_count;        /* immutable: W, 0..MT_SHM_MAX_WEIGHTS */
+  uint32_t weight_names_size;   /* immutable: bytes of the names table */
+  uint64_t weight_names_offset; /* immutable: the names table, after the topology */
+  uint64_t reserved[14];        /* zero; for later fields */
 } mt_shm_header;
 
 typedef struct mt_shm_slot {
@@ -115,7 +136,10 @@ MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, latest_frame) == 80, "ABI");
 MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, futex_seq) == 88, "ABI");
 MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, frames_published) == 96, "ABI");
 MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, latency_p50_us) == 120, "ABI");
-MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, reserved) == 128, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, weight_count) == 128, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, weight_names_size) == 132, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, weight_names_offset) == 136, "ABI");
+MT_SHM_STATIC_ASSERT(offsetof(mt_shm_header, reserved) == 144, "ABI");
 MT_SHM_STATIC_ASSERT(sizeof(mt_shm_slot) == 64, "mt_shm_slot size is ABI");
 MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, frame_number) == 8, "ABI");
 MT_SHM_STATIC_ASSERT(offsetof(mt_shm_slot, capture_ns) == 16, "ABI");
@@ -126,9 +150,11 @@ static inline uint64_t mt_shm_align_up(uint64_t n) {
   return (n + (MT_SHM_ALIGN - 1u)) & ~(uint64_t)(MT_SHM_ALIGN - 1u);
 }
 
-/* Bytes the writer uses for one slot of V vertices (V <= MT_SHM_MAX_VERTICES). */
-static inline uint64_t mt_shm_slot_size_for(uint32_t vertex_count) {
-  return mt_shm_align_up(sizeof(mt_shm_slot) + (uint64_t)vertex_count * 3u * sizeof(float));
+/* Bytes the writer uses for one slot of V vertices and W weights (V <= MT_SHM_MAX_VERTICES,
+ * W <= MT_SHM_MAX_WEIGHTS). */
+static inline uint64_t mt_shm_slot_size_for(uint32_t vertex_count, uint32_t weight_count) {
+  return mt_shm_align_up(sizeof(mt_shm_slot) +
+                         ((uint64_t)vertex_count * 3u + weight_count) * sizeof(float));
 }
 
 /* NULL when `name` is a usable segment name ("/meshtalk": a leading '/', no other '/', 1 to

@@ -45,6 +45,9 @@ typedef struct segment {
   uint64_t slot_size, slots_offset, generation;
   int32_t writer_pid;
   uint32_t* topology; /* owned copy, indices checked < vertex_count */
+  uint32_t weight_count;
+  char* weight_names;       /* owned copy of the names table (NUL-terminated names) */
+  const char** weight_name; /* weight_count pointers into weight_names */
 } segment;
 
 struct mt_client {
@@ -102,6 +105,8 @@ static int fail_call(char* buf, size_t len, const char* segment_name, const char
 static void segment_release(segment* s) {
   if (s->base != NULL) munmap((void*)s->base, s->map_size);
   free(s->topology);
+  free(s->weight_names);
+  free((void*)s->weight_name);
   memset(s, 0, sizeof *s);
 }
 
@@ -128,6 +133,50 @@ static void load_header(const mt_shm_header* shared, mt_shm_header* h) {
   h->writer_generation = __atomic_load_n(&shared->writer_generation, __ATOMIC_RELAXED);
   h->writer_pid = __atomic_load_n(&shared->writer_pid, __ATOMIC_RELAXED);
   h->state = __atomic_load_n(&shared->state, __ATOMIC_ACQUIRE);
+  if (h->abi_version >= 2u) { /* reserved (zero) in ABI 1 */
+    h->weight_count = __atomic_load_n(&shared->weight_count, __ATOMIC_RELAXED);
+    h->weight_names_size = __atomic_load_n(&shared->weight_names_size, __ATOMIC_RELAXED);
+    h->weight_names_offset = __atomic_load_n(&shared->weight_names_offset, __ATOMIC_RELAXED);
+  }
+}
+
+/* Copies and checks the names table of `h` (validated sizes only): exactly weight_count
+ * NUL-terminated names of 1..MT_SHM_WEIGHT_NAME_MAX printable characters filling it. */
+static int copy_weight_names(const mt_shm_header* h, const unsigned char* base, const char* name,
+                             segment* s, char* err, size_t errlen) {
+  const uint32_t w = h->weight_count;
+  s->weight_names = malloc((size_t)h->weight_names_size + 1u);
+  s->weight_name = malloc((size_t)w * sizeof(char*) + 1u);
+  if (s->weight_names == NULL || s->weight_name == NULL)
+    return fail(err, errlen, MT_CLIENT_E_NOMEM, "segment %s: no memory for the weight names", name);
+  memcpy(s->weight_names, base + h->weight_names_offset, h->weight_names_size);
+  s->weight_names[h->weight_names_size] = '\0';
+  size_t at = 0;
+  for (uint32_t i = 0; i < w; ++i) {
+    size_t len = 0;
+    while (at + len < h->weight_names_size && s->weight_names[at + len] != '\0') {
+      const unsigned char c = (unsigned char)s->weight_names[at + len];
+      if (c <= 0x20 || c >= 0x7f)
+        return fail(err, errlen, MT_CLIENT_E_CORRUPT,
+                    "segment %s: weight name %" PRIu32 " holds a character that is not printable",
+                    name, i);
+      ++len;
+    }
+    if (at + len >= h->weight_names_size || len == 0 || len > MT_SHM_WEIGHT_NAME_MAX)
+      return fail(err, errlen, MT_CLIENT_E_CORRUPT,
+                  "segment %s: weight name %" PRIu32
+                  " is empty, too long or not terminated within "
+                  "the %" PRIu32 "-byte names table",
+                  name, i, h->weight_names_size);
+    s->weight_name[i] = s->weight_names + at;
+    at += len + 1u;
+  }
+  if (at != h->weight_names_size)
+    return fail(err, errlen, MT_CLIENT_E_CORRUPT,
+                "segment %s: the names table holds more than its %" PRIu32 " weight names", name,
+                w);
+  s->weight_count = w;
+  return MT_CLIENT_OK;
 }
 
 /* Checks every size and offset of the header copy `h` (load_header() of the segment at
@@ -142,10 +191,10 @@ static int validate(const mt_shm_header* h, const unsigned char* base, uint64_t 
   if (magic != MT_SHM_MAGIC)
     return fail(err, errlen, MT_CLIENT_E_CORRUPT,
                 "segment %s: bad magic 0x%016" PRIx64 " (not a meshtalk segment)", name, magic);
-  if (h->abi_version != MT_SHM_ABI_VERSION)
+  if (h->abi_version < MT_SHM_MIN_READ_ABI_VERSION || h->abi_version > MT_SHM_ABI_VERSION)
     return fail(err, errlen, MT_CLIENT_E_VERSION,
-                "segment %s has ABI version %" PRIu32 ", this library reads version %u", name,
-                h->abi_version, MT_SHM_ABI_VERSION);
+                "segment %s has ABI version %" PRIu32 ", this library reads versions %u to %u",
+                name, h->abi_version, MT_SHM_MIN_READ_ABI_VERSION, MT_SHM_ABI_VERSION);
   if (h->header_size < sizeof(mt_shm_header) || h->header_size > file_size)
     return fail(err, errlen, MT_CLIENT_E_CORRUPT,
                 "segment %s: header size %" PRIu32 " out of range (%zu..%" PRIu64 ")", name,
@@ -166,12 +215,16 @@ static int validate(const mt_shm_header* h, const unsigned char* base, uint64_t 
   if (h->fps_num == 0 || h->fps_den == 0)
     return fail(err, errlen, MT_CLIENT_E_CORRUPT, "segment %s: frame rate %" PRIu32 "/%" PRIu32,
                 name, h->fps_num, h->fps_den);
-  const uint64_t min_slot = sizeof(mt_shm_slot) + (uint64_t)v * 3u * sizeof(float);
+  const uint32_t w = h->weight_count;
+  if (w > MT_SHM_MAX_WEIGHTS)
+    return fail(err, errlen, MT_CLIENT_E_CORRUPT, "segment %s: %" PRIu32 " weights (at most %u)",
+                name, w, MT_SHM_MAX_WEIGHTS);
+  const uint64_t min_slot = sizeof(mt_shm_slot) + ((uint64_t)v * 3u + w) * sizeof(float);
   if (h->slot_size < min_slot || h->slot_size % MT_SHM_ALIGN != 0)
     return fail(err, errlen, MT_CLIENT_E_CORRUPT,
-                "segment %s: slot size %" PRIu32 " too small for %" PRIu32
-                " vertices or not 64-aligned (needs >= %" PRIu64 ")",
-                name, h->slot_size, v, min_slot);
+                "segment %s: slot size %" PRIu32 " too small for %" PRIu32 " vertices and %" PRIu32
+                " weights or not 64-aligned (needs >= %" PRIu64 ")",
+                name, h->slot_size, v, w, min_slot);
   const uint64_t topo_bytes = (uint64_t)t * 3u * sizeof(uint32_t);
   if (h->topology_offset < h->header_size || h->topology_offset % sizeof(uint32_t) != 0 ||
       !fits(h->topology_offset, topo_bytes, file_size))
@@ -179,13 +232,23 @@ static int validate(const mt_shm_header* h, const unsigned char* base, uint64_t 
                 "segment %s: topology at %" PRIu64 " (+%" PRIu64 " bytes) outside the %" PRIu64
                 "-byte file",
                 name, h->topology_offset, topo_bytes, file_size);
+  uint64_t data_end = h->topology_offset + topo_bytes; /* the topology, then the names */
+  if (w > 0) {
+    if (h->weight_names_offset < data_end || h->weight_names_size < 2u * w ||
+        !fits(h->weight_names_offset, h->weight_names_size, file_size))
+      return fail(err, errlen, MT_CLIENT_E_CORRUPT,
+                  "segment %s: %" PRIu32 " weight names at %" PRIu64 " (+%" PRIu32
+                  " bytes) overlap the topology or run past the %" PRIu64 "-byte file",
+                  name, w, h->weight_names_offset, h->weight_names_size, file_size);
+    data_end = h->weight_names_offset + h->weight_names_size;
+  }
   uint64_t slots_bytes = 0;
   if (__builtin_mul_overflow((uint64_t)k, (uint64_t)h->slot_size, &slots_bytes) ||
-      h->slots_offset % MT_SHM_ALIGN != 0 || h->slots_offset < h->topology_offset + topo_bytes ||
+      h->slots_offset % MT_SHM_ALIGN != 0 || h->slots_offset < data_end ||
       !fits(h->slots_offset, slots_bytes, file_size))
     return fail(err, errlen, MT_CLIENT_E_CORRUPT,
                 "segment %s: %" PRIu32 " slots of %" PRIu32 " bytes at %" PRIu64
-                " overlap the topology or run past the %" PRIu64 "-byte file",
+                " overlap the topology or the names or run past the %" PRIu64 "-byte file",
                 name, k, h->slot_size, h->slots_offset, file_size);
 
   uint32_t* topo = malloc(topo_bytes > 0 ? (size_t)topo_bytes : 1u);
@@ -199,6 +262,10 @@ static int validate(const mt_shm_header* h, const unsigned char* base, uint64_t 
                   "segment %s: triangle %" PRIu64 " uses vertex %" PRIu32 " of %" PRIu32, name,
                   i / 3u, topo[i], v);
     }
+  }
+  if (w > 0) {
+    const int rc = copy_weight_names(h, base, name, s, err, errlen);
+    if (rc != MT_CLIENT_OK) return rc;
   }
   s->vertex_count = v;
   s->triangle_count = t;
@@ -540,6 +607,10 @@ void mt_client_fps(const mt_client* c, uint32_t* num, uint32_t* den) {
 }
 uint64_t mt_client_generation(const mt_client* c) { return c != NULL ? c->seg.generation : 0; }
 int32_t mt_client_writer_pid(const mt_client* c) { return c != NULL ? c->seg.writer_pid : 0; }
+uint32_t mt_client_weight_count(const mt_client* c) { return c != NULL ? c->seg.weight_count : 0; }
+const char* mt_client_weight_name(const mt_client* c, uint32_t index) {
+  return c != NULL && index < c->seg.weight_count ? c->seg.weight_name[index] : NULL;
+}
 uint64_t mt_client_torn_retries(const mt_client* c) { return c != NULL ? c->torn_retries : 0; }
 
 int mt_client_copy_topology(mt_client* c, uint32_t* indices, size_t capacity) {
@@ -573,10 +644,28 @@ static int check_buffer(mt_client* c, const float* positions, size_t capacity) {
   return MT_CLIENT_OK;
 }
 
-/* The seqlock read of shm_layout.h, retried while torn or lapped. */
-static int read_latest(mt_client* c, float* positions, mt_frame_info* info) {
+/* mt_client_read_frame()'s buffers: each may be NULL (not read), not both. */
+static int check_frame_buffers(mt_client* c, const float* positions, size_t capacity,
+                               const float* weights, size_t weight_capacity) {
+  if (positions == NULL && weights == NULL)
+    return fail(c->error, kErrorLen, MT_CLIENT_E_INVALID,
+                "segment %s: neither positions nor weights asked for", c->name);
+  if (positions != NULL) {
+    const int rc = check_buffer(c, positions, capacity);
+    if (rc != MT_CLIENT_OK) return rc;
+  }
+  if (weights != NULL && weight_capacity < c->seg.weight_count)
+    return fail(c->error, kErrorLen, MT_CLIENT_E_CAPACITY,
+                "segment %s: a frame has %" PRIu32 " weights, buffer holds %zu", c->name,
+                c->seg.weight_count, weight_capacity);
+  return MT_CLIENT_OK;
+}
+
+/* The seqlock read of shm_layout.h, retried while torn or lapped. Either buffer may be NULL. */
+static int read_latest(mt_client* c, float* positions, float* weights, mt_frame_info* info) {
   const mt_shm_header* h = header(c);
   const size_t bytes = (size_t)c->seg.vertex_count * 3u * sizeof(float);
+  const size_t weight_bytes = (size_t)c->seg.weight_count * sizeof(float);
   for (int attempt = 0; attempt < kMaxReadAttempts; ++attempt) {
     const uint64_t f = __atomic_load_n(&h->latest_frame, __ATOMIC_ACQUIRE);
     if (f == MT_SHM_NO_FRAME)
@@ -593,7 +682,9 @@ static int read_latest(mt_client* c, float* positions, mt_frame_info* info) {
       got.publish_ns = __atomic_load_n(&s->publish_ns, __ATOMIC_RELAXED);
       got.flags = __atomic_load_n(&s->flags, __ATOMIC_RELAXED);
       got.reserved = 0;
-      memcpy(positions, slot + sizeof(mt_shm_slot), bytes);
+      if (positions != NULL) memcpy(positions, slot + sizeof(mt_shm_slot), bytes);
+      if (weights != NULL && weight_bytes > 0)
+        memcpy(weights, slot + sizeof(mt_shm_slot) + bytes, weight_bytes);
       __atomic_thread_fence(__ATOMIC_ACQUIRE);
       const uint64_t s2 = __atomic_load_n(&s->seq, __ATOMIC_RELAXED);
       if (s1 == s2 && got.frame_number == f) {
@@ -613,15 +704,42 @@ int mt_client_read_latest(mt_client* c, float* positions, size_t capacity_floats
   if (c == NULL) return MT_CLIENT_E_INVALID;
   int rc = check_buffer(c, positions, capacity_floats);
   if (rc == MT_CLIENT_OK) rc = check_alive(c);
-  if (rc == MT_CLIENT_OK) rc = read_latest(c, positions, info);
+  if (rc == MT_CLIENT_OK) rc = read_latest(c, positions, NULL, info);
   return rc;
 }
+
+int mt_client_read_frame(mt_client* c, float* positions, size_t capacity_floats, float* weights,
+                         size_t capacity_weights, mt_frame_info* info) {
+  if (c == NULL) return MT_CLIENT_E_INVALID;
+  int rc = check_frame_buffers(c, positions, capacity_floats, weights, capacity_weights);
+  if (rc == MT_CLIENT_OK) rc = check_alive(c);
+  if (rc == MT_CLIENT_OK) rc = read_latest(c, positions, weights, info);
+  return rc;
+}
+
+static int wait_newer(mt_client* c, uint64_t after_frame, int timeout_ms, float* positions,
+                      float* weights, mt_frame_info* info);
 
 int mt_client_wait_newer(mt_client* c, uint64_t after_frame, int timeout_ms, float* positions,
                          size_t capacity_floats, mt_frame_info* info) {
   if (c == NULL) return MT_CLIENT_E_INVALID;
-  int rc = check_buffer(c, positions, capacity_floats);
+  const int rc = check_buffer(c, positions, capacity_floats);
   if (rc != MT_CLIENT_OK) return rc;
+  return wait_newer(c, after_frame, timeout_ms, positions, NULL, info);
+}
+
+int mt_client_wait_frame(mt_client* c, uint64_t after_frame, int timeout_ms, float* positions,
+                         size_t capacity_floats, float* weights, size_t capacity_weights,
+                         mt_frame_info* info) {
+  if (c == NULL) return MT_CLIENT_E_INVALID;
+  const int rc = check_frame_buffers(c, positions, capacity_floats, weights, capacity_weights);
+  if (rc != MT_CLIENT_OK) return rc;
+  return wait_newer(c, after_frame, timeout_ms, positions, weights, info);
+}
+
+static int wait_newer(mt_client* c, uint64_t after_frame, int timeout_ms, float* positions,
+                      float* weights, mt_frame_info* info) {
+  int rc = MT_CLIENT_OK;
   const mt_shm_header* h = header(c);
   const int64_t start = monotonic_ns();
   const int64_t deadline = timeout_ms < 0 ? INT64_MAX : start + (int64_t)timeout_ms * 1000000;
@@ -631,7 +749,7 @@ int mt_client_wait_newer(mt_client* c, uint64_t after_frame, int timeout_ms, flo
     const uint32_t word = __atomic_load_n(&h->futex_seq, __ATOMIC_ACQUIRE);
     const uint64_t f = __atomic_load_n(&h->latest_frame, __ATOMIC_ACQUIRE);
     if (f != MT_SHM_NO_FRAME && (after_frame == MT_CLIENT_ANY_FRAME || f > after_frame))
-      return read_latest(c, positions, info);
+      return read_latest(c, positions, weights, info);
     rc = check_alive(c);
     if (rc != MT_CLIENT_OK) return rc;
     const int64_t now = monotonic_ns();

@@ -13,6 +13,7 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <charconv>
 #include <chrono>
@@ -270,6 +271,18 @@ Status validate(const WriterOptions& o) {
     return Error(Errc::kInvalidArgument, "slot count " + std::to_string(o.slot_count) +
                                              " out of range (" + std::to_string(MT_SHM_MIN_SLOTS) +
                                              ".." + std::to_string(MT_SHM_MAX_SLOTS) + ")");
+  if (o.weight_names.size() > MT_SHM_MAX_WEIGHTS)
+    return Error(Errc::kInvalidArgument, std::to_string(o.weight_names.size()) +
+                                             " weights: at most " +
+                                             std::to_string(MT_SHM_MAX_WEIGHTS));
+  for (const std::string& n : o.weight_names) {
+    const bool printable =
+        std::all_of(n.begin(), n.end(), [](char c) { return c > 0x20 && c < 0x7f; });
+    if (n.empty() || n.size() > MT_SHM_WEIGHT_NAME_MAX || !printable)
+      return Error(Errc::kInvalidArgument, "weight name \"" + n + "\": 1 to " +
+                                               std::to_string(MT_SHM_WEIGHT_NAME_MAX) +
+                                               " printable ASCII characters, no space");
+  }
   return Status::Ok();
 }
 
@@ -386,8 +399,12 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
 
   const uint64_t topology_offset = sizeof(mt_shm_header);
   const uint64_t topology_bytes = o.triangles.size() * sizeof(uint32_t);
-  const uint64_t slots_offset = mt_shm_align_up(topology_offset + topology_bytes);
-  const uint64_t slot_size = mt_shm_slot_size_for(o.vertex_count);
+  std::string names;
+  for (const std::string& n : o.weight_names) names += n + '\0';
+  const uint64_t names_offset = topology_offset + topology_bytes;
+  const uint64_t slots_offset = mt_shm_align_up(names_offset + names.size());
+  const auto weight_count = static_cast<uint32_t>(o.weight_names.size());
+  const uint64_t slot_size = mt_shm_slot_size_for(o.vertex_count, weight_count);
   const uint64_t size = slots_offset + o.slot_count * slot_size;
   MT_RETURN_IF_ERROR(sys_ftruncate(fd->get(), size, o.name));  // zero-filled
   auto base = sys_mmap_rw(fd->get(), size, o.name);
@@ -398,6 +415,7 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   w->name_ = o.name;
   w->size_ = size;
   w->vertex_count_ = o.vertex_count;
+  w->weight_count_ = weight_count;
   w->slot_count_ = o.slot_count;
   w->slot_size_ = slot_size;
   w->slots_offset_ = slots_offset;
@@ -418,7 +436,11 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   h->writer_generation = w->generation_;
   h->writer_pid = static_cast<int32_t>(::getpid());
   h->latest_frame = MT_SHM_NO_FRAME;
+  h->weight_count = weight_count;
+  h->weight_names_size = static_cast<uint32_t>(names.size());
+  h->weight_names_offset = weight_count > 0 ? names_offset : 0;
   if (topology_bytes > 0) std::memcpy(*base + topology_offset, o.triangles.data(), topology_bytes);
+  if (!names.empty()) std::memcpy(*base + names_offset, names.data(), names.size());
   atomic(h->state).store(MT_SHM_STATE_LIVE, std::memory_order_relaxed);
   atomic(h->magic).store(MT_SHM_MAGIC, std::memory_order_release);  // last: now readers trust it
 
@@ -427,8 +449,9 @@ Expected<std::unique_ptr<Writer>> Writer::create(const WriterOptions& o) {
   w->lock_path_ = lock_path;
   w->segment_fd_ = std::move(*fd);
   MT_LOG(kInfo) << "publishing " << o.name << ": " << o.vertex_count << " vertices, "
-                << h->triangle_count << " triangles, " << o.slot_count << " slots, " << size
-                << " bytes, mode " << (o.group.empty() ? "0600" : "0640 group " + o.group);
+                << h->triangle_count << " triangles, " << weight_count << " weights, "
+                << o.slot_count << " slots, " << size << " bytes, mode "
+                << (o.group.empty() ? "0600" : "0640 group " + o.group);
   return w;
 }
 
@@ -452,12 +475,17 @@ Writer::~Writer() {
   }
 }
 
-Status Writer::publish(const FrameMeta& meta, std::span<const float> positions) {
+Status Writer::publish(const FrameMeta& meta, std::span<const float> positions,
+                       std::span<const float> weights) {
   const std::size_t need = static_cast<std::size_t>(vertex_count_) * 3;
   if (positions.size() != need)
     return Error(Errc::kInvalidArgument, "publish to " + name_ + ": got " +
                                              std::to_string(positions.size()) +
                                              " floats, a frame needs " + std::to_string(need));
+  if (weights.size() != weight_count_)
+    return Error(Errc::kInvalidArgument,
+                 "publish to " + name_ + ": got " + std::to_string(weights.size()) +
+                     " weights, the segment carries " + std::to_string(weight_count_));
   if (meta.frame_number == MT_SHM_NO_FRAME ||
       (last_frame_ != MT_SHM_NO_FRAME && meta.frame_number <= last_frame_))
     return Error(Errc::kInvalidArgument,
@@ -475,6 +503,9 @@ Status Writer::publish(const FrameMeta& meta, std::span<const float> positions) 
   atomic(s->publish_ns).store(monotonic_now_ns(), std::memory_order_relaxed);
   atomic(s->flags).store(meta.flags, std::memory_order_relaxed);
   std::memcpy(slot + sizeof(mt_shm_slot), positions.data(), need * sizeof(float));
+  if (!weights.empty())
+    std::memcpy(slot + sizeof(mt_shm_slot) + need * sizeof(float), weights.data(),
+                weights.size() * sizeof(float));
   seq.store(before + 2, std::memory_order_release);  // even: complete
 
   auto* h = reinterpret_cast<mt_shm_header*>(map_.get());

@@ -58,6 +58,9 @@ struct WriterOptions {
   uint32_t fps_num = 30;                   // frame rate fps_num / fps_den, both > 0
   uint32_t fps_den = 1;
   uint32_t slot_count = MT_SHM_DEFAULT_SLOTS;  // MT_SHM_MIN_SLOTS..MT_SHM_MAX_SLOTS
+  // The weights every frame carries beside its positions (ABI 2), by name: at most
+  // MT_SHM_MAX_WEIGHTS, each 1..MT_SHM_WEIGHT_NAME_MAX printable ASCII characters. Empty: none.
+  std::vector<std::string> weight_names;
   // Empty: mode 0600, the writer's user only. A group name or numeric gid: mode 0640 and the
   // segment's group set to it, so that members of that group may read.
   std::string group;
@@ -108,11 +111,12 @@ class Writer {
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
-  // Copies `positions` (exactly 3 x vertex_count floats) into slot frame_number % slot_count
-  // under the slot's seqlock, makes it the latest frame and wakes waiting readers.
-  // kInvalidArgument for a wrong size or a frame number that does not increase; nothing is
-  // published then.
-  Status publish(const FrameMeta& meta, std::span<const float> positions);
+  // Copies `positions` (exactly 3 x vertex_count floats) and `weights` (exactly one per
+  // WriterOptions::weight_names) into slot frame_number % slot_count under the slot's seqlock,
+  // makes it the latest frame and wakes waiting readers. kInvalidArgument for a wrong size or a
+  // frame number that does not increase; nothing is published then.
+  Status publish(const FrameMeta& meta, std::span<const float> positions,
+                 std::span<const float> weights = {});
 
   // Stores the daemon's statistics in the header (each field on its own, relaxed).
   void set_stats(const WriterStats& stats);
@@ -120,6 +124,7 @@ class Writer {
   uint64_t generation() const { return generation_; }
   const std::string& name() const { return name_; }
   uint32_t vertex_count() const { return vertex_count_; }
+  uint32_t weight_count() const { return weight_count_; }
   uint64_t segment_size() const { return size_; }
   const std::string& lock_path() const { return lock_path_; }
 
@@ -133,6 +138,7 @@ class Writer {
   std::unique_ptr<unsigned char, detail::Unmap> map_;
   uint64_t size_ = 0;
   uint32_t vertex_count_ = 0;
+  uint32_t weight_count_ = 0;
   uint32_t slot_count_ = 0;
   uint64_t slot_size_ = 0;
   uint64_t slots_offset_ = 0;
