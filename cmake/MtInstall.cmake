@@ -59,13 +59,14 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalk-client.pc
 
 install(TARGETS meshtalk RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_cli)
 
-# The shipped model (its device model file) and its template, where meshtalkd.toml looks
-# (DATADIR/meshtalk). The
-# template is written by the build from the face model (sim/lab/CMakeLists.txt): a device-only
-# build installs the one a lab build left in models/, if any.
+# The shipped model (its device model file), its template and its expression shapes, where
+# meshtalkd.toml looks (DATADIR/meshtalk). The face data is written by the build from the face
+# model (sim/lab/CMakeLists.txt): a device-only build installs what a lab build left in models/,
+# if anything.
 install(FILES ${PROJECT_SOURCE_DIR}/models/model_int8.mtd
   DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd)
-install(FILES ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
+install(FILES ${PROJECT_SOURCE_DIR}/models/template.ply ${PROJECT_SOURCE_DIR}/models/expressions.bin
+              ${PROJECT_SOURCE_DIR}/models/LICENSE.facekit
   DESTINATION ${CMAKE_INSTALL_DATADIR}/meshtalk COMPONENT meshtalkd OPTIONAL)
 if(MT_LAB)
   install(TARGETS meshtalk-lab RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT meshtalk_lab)

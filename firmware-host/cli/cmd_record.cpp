@@ -34,8 +34,10 @@ int cmd_record(std::span<const std::string> argv) {
   Args args(
       "meshtalk record --shm NAME --out DIR [--frames N] [--format ply|obj] [--wait-ms W] [--json]",
       "Write every received frame as DIR/frame_<number>.<format> (PLY binary, or OBJ), with\n"
-      "the segment's topology; the files hold the published floats exactly. Creates DIR.\n"
-      "Stops after N frames or on SIGINT/SIGTERM.");
+      "the segment's topology; the files hold the published floats exactly. When the segment\n"
+      "carries blendshape weights, DIR/weights.csv gets one row per frame: frame number,\n"
+      "capture time (CLOCK_MONOTONIC ns) and each weight, under a header of their names.\n"
+      "Creates DIR. Stops after N frames or on SIGINT/SIGTERM.");
   args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
       .option("--out", &out_dir, "DIR", "output folder (created if missing)", Args::kRequired)
       .option("--frames", &frames_wanted, "N", "frames to record (default 30; 0: until a signal)")
@@ -71,13 +73,35 @@ int cmd_record(std::span<const std::string> argv) {
   uint64_t frames = 0;
   std::size_t vertices = 0;
   std::string failure;
-  while (frames_wanted == 0 || frames < frames_wanted) {
+  const std::string csv_path = (std::filesystem::path(out_dir) / "weights.csv").string();
+  std::FILE* csv = nullptr;
+  auto csv_header = [&] {  // at the start, and again when a new writer brings other names
+    if (csv == nullptr) csv = std::fopen(csv_path.c_str(), "w");
+    if (csv == nullptr) return false;
+    std::fputs("frame,capture_ns", csv);
+    for (const std::string& n : s.weight_names()) std::fprintf(csv, ",%s", n.c_str());
+    std::fputc('\n', csv);
+    return true;
+  };
+  if (!s.weight_names().empty() && !csv_header()) failure = csv_path + ": cannot write";
+  while (failure.empty() && (frames_wanted == 0 || frames < frames_wanted)) {
     Status st = s.next(timeout_ms);
     if (!st.ok()) {
       if (st.code() != Errc::kEndOfStream) failure = st.error().message();
       break;
     }
-    if (s.new_writer()) triangles = topology(s.client());  // another writer, another topology
+    if (s.new_writer()) {  // another writer, another topology and weights
+      triangles = topology(s.client());
+      if (!s.weight_names().empty() && !csv_header()) {
+        failure = csv_path + ": cannot write";
+        break;
+      }
+    }
+    if (csv != nullptr && !s.weights().empty()) {
+      std::fprintf(csv, "%" PRIu64 ",%" PRId64, s.info().frame_number, s.info().capture_ns);
+      for (float w : s.weights()) std::fprintf(csv, ",%.9g", static_cast<double>(w));
+      std::fputc('\n', csv);
+    }
     const auto p = s.positions();
     vertices = p.size() / 3;
     char file[64];
@@ -91,6 +115,8 @@ int cmd_record(std::span<const std::string> argv) {
     }
     ++frames;
   }
+  const bool wrote_csv = csv != nullptr;
+  if (wrote_csv && std::fclose(csv) != 0 && failure.empty()) failure = csv_path + ": cannot write";
   if (!failure.empty()) std::cerr << "meshtalk record: " << failure << "\n";
   if (json) {
     JsonObject out;
@@ -100,11 +126,14 @@ int cmd_record(std::span<const std::string> argv) {
         .add("frames", frames)
         .add("vertex_count", static_cast<uint64_t>(vertices))
         .add("triangle_count", static_cast<uint64_t>(triangles.size() / 3))
+        .add("weight_count", static_cast<uint64_t>(s.weights().size()))
+        .add("weights_csv", wrote_csv ? csv_path : std::string())
         .add("restarts", s.restarts())
         .add("ok", failure.empty());
     std::cout << out.str() << std::endl;
   } else {
-    std::cout << "wrote " << frames << " " << format << " files to " << out_dir << "\n";
+    std::cout << "wrote " << frames << " " << format << " files to " << out_dir
+              << (wrote_csv ? " and their weights to " + csv_path : std::string()) << "\n";
   }
   return failure.empty() ? 0 : 1;
 }

@@ -1,6 +1,7 @@
 // meshtalk watch: attach to a segment and report what a renderer would see.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cinttypes>
 #include <cstdio>
 #include <iostream>
@@ -19,19 +20,23 @@ int cmd_watch(std::span<const std::string> argv) {
   uint64_t frames_wanted = 0;
   int timeout_ms = 2000;
   int wait_ms = 0;
-  bool json = false;
-  Args args("meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--wait-ms W] [--json]",
-            "Attach to a mesh segment through libmeshtalk-client and report frame rate, frame\n"
-            "age (now minus capture time), torn-read retries, missed frames and writer\n"
-            "restarts (re-attaching automatically), then the writer's statistics from the\n"
-            "segment header (frames published and dropped, audio overruns, sound-to-mesh\n"
-            "latency p50/p99). Stops after N frames or on SIGINT/SIGTERM.");
+  bool json = false, show_weights = false;
+  Args args(
+      "meshtalk watch --shm NAME [--frames N] [--timeout-ms T] [--wait-ms W] [--weights] [--json]",
+      "Attach to a mesh segment through libmeshtalk-client and report frame rate, frame\n"
+      "age (now minus capture time), torn-read retries, missed frames and writer\n"
+      "restarts (re-attaching automatically), then the writer's statistics from the\n"
+      "segment header (frames published and dropped, audio overruns, sound-to-mesh\n"
+      "latency p50/p99). --weights: the frames' blendshape weights too (the largest in each\n"
+      "report line; mean and largest of each at the end). Stops after N frames or on\n"
+      "SIGINT/SIGTERM.");
   args.option("--shm", &name, "NAME", "segment name, e.g. /meshtalk", Args::kRequired)
       .option("--frames", &frames_wanted, "N", "stop after N frames (default 0: until a signal)")
       .option("--timeout-ms", &timeout_ms, "T",
               "fail when no frame arrives for T ms (default 2000; < 0: wait forever)")
       .option("--wait-ms", &wait_ms, "W",
               "wait up to W ms for the segment to appear (default 0: fail at once)")
+      .flag("--weights", &show_weights, "show the blendshape weights the frames carry")
       .flag("--json", &json, "print one JSON summary line on stdout at the end");
   if (auto code = args.parse(argv)) return *code;
 
@@ -50,6 +55,14 @@ int cmd_watch(std::span<const std::string> argv) {
   int64_t first_ns = 0, last_ns = 0, next_report_ns = monotonic_now_ns() + kNsPerSec;
   std::vector<double> ages_ms;
   std::string failure;
+  std::vector<std::string> names = s.weight_names();
+  std::vector<double> weight_sum(names.size(), 0.0), weight_max(names.size(), 0.0);
+  uint64_t weighted_frames = 0;
+  if (show_weights && names.empty())
+    std::fprintf(stderr,
+                 "meshtalk watch: %s carries no weights (an ABI 1 writer, or a daemon "
+                 "without expression shapes)\n",
+                 name.c_str());
   while (frames_wanted == 0 || frames < frames_wanted) {
     Status st = s.next(timeout_ms);
     if (!st.ok()) {
@@ -69,13 +82,42 @@ int cmd_watch(std::span<const std::string> argv) {
     silence += (info.flags & MT_SHM_FLAG_SILENCE) != 0;
     muted += (info.flags & MT_SHM_FLAG_MUTED) != 0;
     degraded += (info.flags & MT_SHM_FLAG_DEGRADED) != 0;
+    if (s.new_writer()) {  // another writer may carry other weights
+      names = s.weight_names();
+      weight_sum.assign(names.size(), 0.0);
+      weight_max.assign(names.size(), 0.0);
+      weighted_frames = 0;
+    }
+    const auto w = s.weights();
+    if (w.size() == names.size() && !w.empty()) {
+      ++weighted_frames;
+      for (std::size_t j = 0; j < w.size(); ++j) {
+        weight_sum[j] += w[j];
+        weight_max[j] = std::max<double>(weight_max[j], w[j]);
+      }
+    }
     if (progress && now >= next_report_ns) {
       next_report_ns = now + kNsPerSec;
+      std::string top;
+      if (show_weights && !w.empty()) {  // this frame's five largest
+        std::vector<std::size_t> order(w.size());
+        for (std::size_t j = 0; j < order.size(); ++j) order[j] = j;
+        const std::size_t n = std::min<std::size_t>(5, order.size());
+        std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(n),
+                          order.end(), [&](std::size_t a, std::size_t b) { return w[a] > w[b]; });
+        for (std::size_t t = 0; t < n; ++t) {
+          char item[96];
+          std::snprintf(item, sizeof item, "  %s %.2f", names[order[t]].c_str(),
+                        static_cast<double>(w[order[t]]));
+          top += item;
+        }
+      }
       std::fprintf(stderr,
                    "%s%s frame %" PRIu64 "  age %.1f ms  missed %" PRIu64 "  torn %" PRIu64
-                   "  restarts %u%s",
+                   "  restarts %u%s%s",
                    tty ? "\r" : "", name.c_str(), info.frame_number, ages_ms.back(), missed,
-                   mt_client_torn_retries(s.client()), s.restarts(), tty ? "   " : "\n");
+                   mt_client_torn_retries(s.client()), s.restarts(), top.c_str(),
+                   tty ? "\033[K" : "\n");
     }
   }
   if (tty && progress) std::fprintf(stderr, "\n");
@@ -108,6 +150,15 @@ int cmd_watch(std::span<const std::string> argv) {
         .add("triangle_count", mt_client_triangle_count(s.client()))
         .add("writer_fps", static_cast<double>(fps_num) / static_cast<double>(fps_den))
         .add("generation", mt_client_generation(s.client()));
+    out.add("weight_count", static_cast<uint64_t>(names.size()));
+    if (show_weights && weighted_frames > 0) {
+      JsonObject mean, largest;
+      for (std::size_t j = 0; j < names.size(); ++j) {
+        mean.add(names[j], weight_sum[j] / static_cast<double>(weighted_frames));
+        largest.add(names[j], weight_max[j]);
+      }
+      out.add_raw("weights_mean", mean.str()).add_raw("weights_max", largest.str());
+    }
     if (have_header) {
       out.add("frames_published", header.frames_published)
           .add("frames_dropped", header.frames_dropped)
@@ -127,6 +178,12 @@ int cmd_watch(std::span<const std::string> argv) {
                   " audio overruns, latency p50 %.1f ms p99 %.1f ms\n",
                   header.frames_published, header.frames_dropped, header.audio_overruns,
                   header_p50_ms, header_p99_ms);
+    if (show_weights && weighted_frames > 0) {
+      std::printf("weights over %" PRIu64 " frames (mean / largest):\n", weighted_frames);
+      for (std::size_t j = 0; j < names.size(); ++j)
+        std::printf("  %-22s %.3f / %.3f\n", names[j].c_str(),
+                    weight_sum[j] / static_cast<double>(weighted_frames), weight_max[j]);
+    }
   }
   return failure.empty() ? 0 : 1;
 }

@@ -59,7 +59,15 @@ bool stop_requested() { return g_stop != 0; }
 FrameStream::FrameStream(ClientPtr client)
     : client_(std::move(client)),
       positions_(static_cast<std::size_t>(mt_client_vertex_count(client_.get())) * 3),
+      weights_(mt_client_weight_count(client_.get())),
       generation_(mt_client_generation(client_.get())) {}
+
+std::vector<std::string> FrameStream::weight_names() const {
+  std::vector<std::string> names;
+  for (uint32_t i = 0; i < mt_client_weight_count(client_.get()); ++i)
+    names.emplace_back(mt_client_weight_name(client_.get(), i));
+  return names;
+}
 
 Expected<std::unique_ptr<FrameStream>> FrameStream::open(const std::string& name, int wait_ms) {
   char err[512];
@@ -104,6 +112,7 @@ Status FrameStream::reattach(int64_t deadline_ns) {
     last_frame_ = MT_CLIENT_ANY_FRAME;
     new_writer_ = true;
     positions_.assign(static_cast<std::size_t>(mt_client_vertex_count(client_.get())) * 3, 0.0f);
+    weights_.assign(mt_client_weight_count(client_.get()), 0.0f);
   }
   return Status::Ok();
 }
@@ -116,8 +125,9 @@ Status FrameStream::next(int timeout_ms) {
     if (stop_requested()) return Error(Errc::kEndOfStream, "stopped by a signal");
     const int64_t left_ms = (deadline - monotonic_now_ns()) / kNsPerMs;
     const int slice = static_cast<int>(std::clamp<int64_t>(left_ms, 0, kSliceMs));
-    const int rc = mt_client_wait_newer(client_.get(), last_frame_, slice, positions_.data(),
-                                        positions_.size(), &info_);
+    const int rc =
+        mt_client_wait_frame(client_.get(), last_frame_, slice, positions_.data(),
+                             positions_.size(), weights_.data(), weights_.size(), &info_);
     if (rc == MT_CLIENT_OK) {
       last_frame_ = info_.frame_number;
       return Status::Ok();

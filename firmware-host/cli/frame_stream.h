@@ -37,6 +37,10 @@ class FrameStream {
   Status next(int timeout_ms);
 
   std::span<const float> positions() const { return positions_; }
+  // The frame's weights (blendshape weights, ARKit's names; none from a segment without) and
+  // their names, from the same consistent copy as the positions.
+  std::span<const float> weights() const { return weights_; }
+  std::vector<std::string> weight_names() const;
   const mt_frame_info& info() const { return info_; }
   // True when the last frame came from a writer other than the previous frame's.
   bool new_writer() const { return new_writer_; }
@@ -49,6 +53,7 @@ class FrameStream {
 
   ClientPtr client_;
   std::vector<float> positions_;
+  std::vector<float> weights_;
   mt_frame_info info_{};
   uint64_t last_frame_ = MT_CLIENT_ANY_FRAME;
   uint64_t generation_ = 0;

@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <mutex>
 
 #include "daemon_test_util.h"
 #include "mt/hostcommon/gpio_spec.h"
 #include "mt/inference/animator.h"
+#include "mt/inference/arkit.h"
+#include "mt/inference/blendshapes.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
@@ -134,6 +137,88 @@ TEST(DaemonPipeline, AReaderSeesEveryFrameWholeInOrderAndTheStatistics) {
   EXPECT_EQ(st.audio_overruns, 0u);
   EXPECT_GT(st.latency_p50_us, 100'000u);  // the model's look-ahead alone is 125 ms
   EXPECT_GE(st.latency_p99_us, st.latency_p50_us);
+}
+
+// Issue 20: every frame carries ARKit's 52 blendshape weights, solved from its own mesh.
+TEST(DaemonPipeline, EveryFrameCarriesItsBlendshapeWeightsInTheSegment) {
+  RigOptions o;
+  o.clip = babble_clip(3.0, 4);
+  o.keep_positions = true;
+  DaemonRig rig("weights", o);
+  std::mutex mu;
+  std::vector<std::vector<float>> weights;
+  rig.log().set_tap([&](const PublishedFrame& f) {
+    std::lock_guard lock(mu);
+    weights.emplace_back(f.weights.begin(), f.weights.end());
+  });
+  SegmentReader reader(rig.segment());
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(DaemonRig::eventually([&] { return reader.attached(); }));
+  const std::vector<std::string> names = reader.weight_names();
+  ASSERT_EQ(names.size(), 52u);
+  EXPECT_EQ(names[0], "eyeBlinkLeft");
+  EXPECT_EQ(names[17], "jawOpen");
+  EXPECT_EQ(names[51], "tongueOut");
+  ASSERT_TRUE(rig.sut().wait().ok());
+  reader.stop();
+  for (const SegmentReader::Seen& seen : reader.seen()) {  // what a reader got is what was sent
+    std::lock_guard lock(mu);
+    ASSERT_LT(seen.number, weights.size());
+    EXPECT_EQ(seen.weights, weights[seen.number]) << "frame " << seen.number;
+  }
+
+  const auto frames = rig.log().frames();
+  const auto positions = rig.log().positions();
+  ASSERT_EQ(weights.size(), frames.size());
+  // The same weights from a solver of our own on the published meshes.
+  const Assets& assets = testing::shared_assets();
+  ASSERT_TRUE(assets.expressions) << "expressions.bin beside the test model";
+  auto solver = inference::BlendshapeSolver::create(*assets.expressions, assets.template_positions);
+  ASSERT_TRUE(solver.ok());
+  auto arkit = inference::ArkitMapping::create(assets.expressions->names);
+  ASSERT_TRUE(arkit.ok());
+  float largest = 0;
+  std::vector<float> solved(assets.expressions->count()), expected(52);
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    ASSERT_EQ(weights[f].size(), 52u);
+    ASSERT_TRUE(solver->solve(positions[f], solved).ok());
+    arkit->map(solved, expected);
+    for (int j = 0; j < 52; ++j) {
+      EXPECT_GE(weights[f][j], 0.0f);
+      EXPECT_LE(weights[f][j], 1.0f);
+      EXPECT_NEAR(weights[f][j], expected[j], 1e-6) << "frame " << f << " weight " << j;
+      largest = std::max(largest, weights[f][j]);
+    }
+  }
+  EXPECT_GT(largest, 0.1f) << "a talking face moves some shape";
+}
+
+TEST(DaemonPipeline, WithoutExpressionShapesTheSegmentCarriesNoWeights) {
+  RigOptions o;
+  o.clip = babble_clip(1.0);
+  o.configure = [](Config& c) { c.expressions = "none"; };
+  DaemonRig rig("noweights", o);
+  SegmentReader reader(rig.segment());
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(DaemonRig::eventually([&] { return reader.attached(); }));
+  EXPECT_TRUE(reader.weight_names().empty());
+  ASSERT_TRUE(rig.sut().wait().ok());
+  reader.stop();
+  EXPECT_EQ(rig.sut().stats().model.find("blendshapes"), std::string::npos);
+}
+
+TEST(DaemonAssets, ExpressionShapesThatCannotBeReadAreRefusedNamingTheFile) {
+  Config c = testing::base_config("badexpr");
+  c.expressions = "/nonexistent/expressions.bin";
+  auto a = load_assets(c);
+  ASSERT_FALSE(a.ok());
+  EXPECT_THAT(a.error().message(), HasSubstr("/nonexistent/expressions.bin"));
+  EXPECT_THAT(a.error().message(), HasSubstr("model.expressions"));
+  c.expressions = "";
+  auto beside = load_assets(c);
+  ASSERT_TRUE(beside.ok()) << beside.error().message();
+  EXPECT_THAT(beside->describe(), HasSubstr("blendshapes "));
+  EXPECT_THAT(beside->expressions_origin, HasSubstr("expressions.bin"));
 }
 
 TEST(DaemonAssets, ATemplateOfAnotherTopologyIsRefusedNamingIt) {

@@ -190,6 +190,11 @@ bool SegmentReader::wait_seen(uint64_t number, std::chrono::milliseconds timeout
   return true;
 }
 
+std::vector<std::string> SegmentReader::weight_names() const {
+  std::lock_guard lock(mu_);
+  return weight_names_;
+}
+
 mt_client_stats SegmentReader::last_stats() const {
   std::lock_guard lock(mu_);
   return stats_;
@@ -203,17 +208,24 @@ void SegmentReader::run() {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   if (c == nullptr) return;
+  {
+    std::lock_guard lock(mu_);
+    for (uint32_t i = 0; i < mt_client_weight_count(c); ++i)
+      weight_names_.emplace_back(mt_client_weight_name(c, i));
+  }
   attached_ = true;
   std::vector<float> positions(std::size_t{mt_client_vertex_count(c)} * 3);
+  std::vector<float> weights(mt_client_weight_count(c));
   uint64_t last = MT_CLIENT_ANY_FRAME;
   while (!stop_) {
     mt_frame_info info{};
-    const int rc = mt_client_wait_newer(c, last, 50, positions.data(), positions.size(), &info);
+    const int rc = mt_client_wait_frame(c, last, 50, positions.data(), positions.size(),
+                                        weights.data(), weights.size(), &info);
     if (rc == MT_CLIENT_OK) {
       last = info.frame_number;
       last_.store(static_cast<int64_t>(last));
       std::lock_guard lock(mu_);
-      seen_.push_back({info.frame_number, checksum(positions), info.flags});
+      seen_.push_back({info.frame_number, checksum(positions), info.flags, weights});
       (void)mt_client_stats_read(c, &stats_);
     } else if (rc != MT_CLIENT_E_TIMEOUT && rc != MT_CLIENT_E_NO_FRAME) {
       break;  // closed: the daemon is gone

@@ -140,6 +140,7 @@ class SegmentReader {
     uint64_t number = 0;
     uint64_t checksum = 0;
     uint32_t flags = 0;
+    std::vector<float> weights;  // the frame's weights (mt_client_wait_frame)
   };
   // Waits up to 5 s for the segment to exist, then reads until stop().
   explicit SegmentReader(std::string name);
@@ -151,6 +152,7 @@ class SegmentReader {
   bool wait_seen(uint64_t number, std::chrono::milliseconds timeout) const;
   uint64_t torn_retries() const { return torn_.load(); }
   bool attached() const { return attached_.load(); }
+  std::vector<std::string> weight_names() const;  // the segment's, once attached
   mt_client_stats last_stats() const;
 
  private:
@@ -161,6 +163,7 @@ class SegmentReader {
   std::atomic<int64_t> last_{-1};
   mutable std::mutex mu_;
   std::vector<Seen> seen_;
+  std::vector<std::string> weight_names_;
   mt_client_stats stats_{};
   std::thread thread_;
 };

@@ -10,9 +10,11 @@ out=$1
 meshtalk=$2
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 stamp=$(cat "$0" "$root"/training/*.py "$root"/sim/talker/src/*.cpp | sha256sum | cut -c1-16)
-# The template the models ship with (meshtalkd's default: template.ply beside the model).
+# The face data the models ship with (meshtalkd's defaults beside the model: template.ply and
+# the expression shapes of the blendshape weights, expressions.bin).
 template() {
-  [ -f "$out/template.ply" ] || "$meshtalk" facekit template --out "$out/template.ply"
+  [ -f "$out/template.ply" ] && [ -f "$out/expressions.bin" ] ||
+    "$meshtalk" facekit template --out "$out/template.ply"
 }
 device() {
   if [ ! -f "$out/model_int8.mtd" ] || [ "$out/model_int8.mtd" -ot "$out/model_int8.pt" ] ||

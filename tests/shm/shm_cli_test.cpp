@@ -10,13 +10,15 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <future>
 #include <optional>
 #include <regex>
+#include <sstream>
 #include <thread>
 
-#include "mt/core/clock.h"
 #include "../support/subprocess.h"
+#include "mt/core/clock.h"
 #include "shm_test_util.h"
 
 namespace mt::shm {
@@ -50,6 +52,14 @@ double json_number(const std::string& json, const std::string& key) {
 // frame start it with --wait-ms and create the segment after this.
 constexpr std::chrono::milliseconds kWatchStartup{4000};
 
+// The weights Publisher sends with frame f: weight j is (f % 100) / 100 for j = 0, else j / 10.
+std::vector<float> frame_weights(uint64_t f, uint32_t count) {
+  std::vector<float> w(count);
+  for (uint32_t j = 0; j < count; ++j)
+    w[j] = j == 0 ? static_cast<float>(f % 100) / 100.0f : static_cast<float>(j) / 10.0f;
+  return w;
+}
+
 class Publisher {
  public:
   Publisher(Writer& w, std::chrono::milliseconds period, uint64_t skip_from = 0,
@@ -58,7 +68,8 @@ class Publisher {
           for (uint64_t f = 0; !stop_.load(); ++f) {
             if (f >= skip_from && f < skip_to) continue;
             const uint32_t flags = f % 2 == 0 ? MT_SHM_FLAG_SPEECH : MT_SHM_FLAG_SILENCE;
-            (void)w.publish({f, monotonic_now_ns(), flags}, frame_positions(f, w.vertex_count()));
+            (void)w.publish({f, monotonic_now_ns(), flags}, frame_positions(f, w.vertex_count()),
+                            frame_weights(f, w.weight_count()));
             std::this_thread::sleep_for(period);
           }
         }) {}
@@ -304,6 +315,81 @@ TEST(MeshtalkCli, RecordWritesReadablePlyFilesWithTheSegmentsMesh) {
     EXPECT_EQ(p[2], testing::expected_coordinate(frame, 23));
   }
   std::filesystem::remove_all(dir);
+}
+
+TEST(MeshtalkCli, RecordWritesTheWeightsBesideTheMeshesAsCsv) {
+  const std::string name = unique_name("cli-record-weights");
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("mt-record-w-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  auto options = grid_options(name);
+  options.weight_names = {"jawOpen", "mouthClose", "eyeBlinkLeft"};
+  auto writer = Writer::create(options);
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+
+  const Outcome sut =
+      meshtalk({"record", "--shm", name, "--out", dir.string(), "--frames", "4", "--json"});
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "weight_count"), 3);
+  std::ifstream csv(dir / "weights.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(csv, line));
+  EXPECT_EQ(line, "frame,capture_ns,jawOpen,mouthClose,eyeBlinkLeft");
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    std::stringstream fields(line);
+    std::string frame, capture, w0, w1, w2;
+    ASSERT_TRUE(std::getline(fields, frame, ',') && std::getline(fields, capture, ',') &&
+                std::getline(fields, w0, ',') && std::getline(fields, w1, ',') &&
+                std::getline(fields, w2, ','))
+        << line;
+    const auto w = frame_weights(std::stoull(frame), 3);
+    EXPECT_EQ(std::stof(w0), w[0]) << line;
+    EXPECT_EQ(std::stof(w1), w[1]) << line;
+    EXPECT_EQ(std::stof(w2), w[2]) << line;
+    EXPECT_GT(std::stoll(capture), 0);
+    EXPECT_TRUE(std::filesystem::exists(
+        dir / ("frame_" + std::string(6 - frame.size(), '0') + frame + ".ply")))
+        << frame;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 4);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(MeshtalkCli, WatchWeightsShowsTheFramesWeightsByName) {
+  const std::string name = unique_name("cli-watch-weights");
+  auto options = grid_options(name);
+  options.weight_names = {"jawOpen", "mouthClose"};
+  auto writer = Writer::create(options);
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+
+  const Outcome sut = meshtalk(
+      {"watch", "--shm", name, "--frames", "5", "--weights", "--json", "--timeout-ms", "5000"});
+
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_EQ(json_number(sut.out, "weight_count"), 2);
+  EXPECT_THAT(sut.out, HasSubstr("\"weights_mean\":{\"jawOpen\":"));
+  EXPECT_THAT(sut.out, HasSubstr("\"mouthClose\":0.1"));
+  const Outcome human =
+      meshtalk({"watch", "--shm", name, "--frames", "3", "--weights", "--timeout-ms", "5000"});
+  EXPECT_EQ(human.exit_code, 0) << human.err;
+  EXPECT_THAT(human.out, HasSubstr("weights over 3 frames (mean / largest):"));
+  EXPECT_THAT(human.out, HasSubstr("  mouthClose             0.100 / 0.100\n"));
+}
+
+TEST(MeshtalkCli, WatchWeightsOfASegmentWithoutSaysSo) {
+  const std::string name = unique_name("cli-watch-noweights");
+  auto writer = Writer::create(grid_options(name));
+  ASSERT_TRUE(writer.ok());
+  Publisher publisher(**writer, std::chrono::milliseconds(10));
+  const Outcome sut =
+      meshtalk({"watch", "--shm", name, "--frames", "2", "--weights", "--timeout-ms", "5000"});
+  EXPECT_EQ(sut.exit_code, 0) << sut.err;
+  EXPECT_THAT(sut.err, HasSubstr("carries no weights"));
 }
 
 TEST(MeshtalkCli, RecordWritesObjOnRequest) {

@@ -40,10 +40,19 @@ Expected<Template> load_template(const Config& c, const std::string& model_path)
 
 }  // namespace
 
-std::string default_template_path(const std::string& model_path) {
+namespace {
+std::string beside(const std::string& model_path, const char* file) {
   const std::size_t slash = model_path.rfind('/');
-  return (slash == std::string::npos ? std::string() : model_path.substr(0, slash + 1)) +
-         "template.ply";
+  return (slash == std::string::npos ? std::string() : model_path.substr(0, slash + 1)) + file;
+}
+}  // namespace
+
+std::string default_template_path(const std::string& model_path) {
+  return beside(model_path, "template.ply");
+}
+
+std::string default_expressions_path(const std::string& model_path) {
+  return beside(model_path, "expressions.bin");
 }
 
 Expected<FileStamp> stamp_file(const std::string& path) {
@@ -63,7 +72,8 @@ std::string Assets::describe() const {
     d += model->meta().quantized ? " (int8, " + model->engine() + ")" : " (float)";
     if (fell_back) d += " [fallback for " + configured_model + "]";
   }
-  return d + ", template " + template_origin;
+  d += ", template " + template_origin;
+  return expressions ? d + ", blendshapes " + expressions_origin : d;
 }
 
 Expected<Assets> load_assets(const Config& c, const Assets* previous) {
@@ -105,6 +115,34 @@ Expected<Assets> load_assets(const Config& c, const Assets* previous) {
   a.template_positions = std::move(t->positions);
   a.triangles = std::move(t->triangles);
   a.template_origin = std::move(t->origin);
+
+  if (c.expressions != "none") {
+    const bool configured = !c.expressions.empty();
+    const std::string path =
+        configured ? c.expressions
+                   : default_expressions_path(a.fell_back ? c.fallback : c.model_path);
+    auto shapes_stamp = stamp_file(path);
+    if (previous != nullptr && previous->expressions && shapes_stamp.ok() &&
+        previous->expressions_stamp == *shapes_stamp) {
+      a.expressions = previous->expressions;  // the same file, unchanged: not read twice
+      a.expressions_stamp = *shapes_stamp;
+    } else if (configured || shapes_stamp.ok()) {
+      auto basis = inference::read_expression_basis(path);
+      if (!basis.ok())
+        return basis.error().context(configured ? "expression shapes (model.expressions)"
+                                                : "expression shapes (beside the model)");
+      a.expressions = std::make_shared<const inference::ExpressionBasis>(std::move(*basis));
+      if (shapes_stamp.ok()) a.expressions_stamp = *shapes_stamp;
+    }
+    if (a.expressions) {
+      a.expressions_origin = path;
+      if (a.expressions->vertex_count != a.vertex_count())
+        return Error(Errc::kInvalidArgument, path + ": expression shapes of " +
+                                                 std::to_string(a.expressions->vertex_count) +
+                                                 " vertices, the template " + a.template_origin +
+                                                 " has " + std::to_string(a.vertex_count()));
+    }
+  }
   return a;
 }
 

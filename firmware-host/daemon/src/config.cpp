@@ -63,6 +63,10 @@ std::vector<ConfigKey> build_keys() {
                   "neutral face to animate, OBJ or PLY of the model's topology (default: "
                   "template.ply beside the model file)",
                   &Config::template_path, 0, 0, {}, kReload));
+  k.push_back(key("model", "expressions", "--expressions", "FILE",
+                  "expression shapes whose blendshape weights every frame carries (default: "
+                  "expressions.bin beside the model file, when it is there; none: no weights)",
+                  &Config::expressions, 0, 0, {}, kReload));
   // [gpio]
   k.push_back(key("gpio", "chip", "--gpio", "SPEC",
                   "gpiod:CHIP (a libgpiod chip name, path, number or label), sim, or none",

@@ -240,16 +240,33 @@ Status Controller::reload(const Config& next) {
                         "the new model wants " + std::to_string(loaded->model->meta().sample_rate) +
                             " Hz audio; restart meshtalkd to change it"));
   auto swap = std::make_unique<PendingSwap>();
+  const bool same_expressions = loaded->expressions == previous.expressions ||
+                                (loaded->expressions && previous.expressions &&
+                                 *loaded->expressions == *previous.expressions);
   const bool new_animator = loaded->model != previous.model ||
                             loaded->template_positions != previous.template_positions ||
-                            merged.seed != current.seed || merged.argmax != current.argmax;
+                            !same_expressions || merged.seed != current.seed ||
+                            merged.argmax != current.argmax;
   if (new_animator) {
     auto animator = inference::Animator::create(loaded->model, loaded->template_positions,
                                                 {merged.seed, merged.argmax});
     if (!animator.ok()) return refuse(animator.error().context("model"));
     swap->animator = std::move(*animator);
     swap->template_positions = loaded->template_positions;
+    if (loaded->expressions) {
+      auto w = FrameWeights::create(*loaded->expressions, loaded->template_positions);
+      if (!w.ok())
+        return refuse(w.error().context("blendshape weights (" + loaded->expressions_origin + ")"));
+      swap->weights = std::move(*w);
+    }
   }
+  const bool segment_weights = s_.writer && s_.writer->weight_count() > 0;
+  if (segment_weights && !loaded->expressions)
+    MT_LOG(kWarn) << "reload: no expression shapes now; the segment's weights stay zero until a "
+                     "restart drops them";
+  if (!segment_weights && loaded->expressions)
+    MT_LOG(kWarn) << "reload: expression shapes now; the segment carries weights from the next "
+                     "start";
   swap->settings = settings(merged, loaded->fell_back);
   apply_log_level(merged);
   const std::string described = loaded->describe();

@@ -153,6 +153,7 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   wo.fps_num = static_cast<uint32_t>(meta.fps);
   wo.slot_count = static_cast<uint32_t>(c.slots);
   wo.group = c.group;
+  if (assets.expressions) wo.weight_names = FrameWeights::names();
   auto writer = shm::Writer::create(wo);
   if (!writer.ok()) return writer.error();
   s.writer = std::move(*writer);
@@ -163,13 +164,20 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
       inference::Animator::create(assets.model, assets.template_positions, {c.seed, c.argmax});
   if (!animator.ok()) return animator.error().context("model");
   const int64_t model_delay_ns = (*animator)->latency_samples() * kNsPerSec / meta.sample_rate;
+  std::unique_ptr<FrameWeights> weights;
+  if (assets.expressions) {
+    auto w = FrameWeights::create(*assets.expressions, assets.template_positions);
+    if (!w.ok()) return w.error().context("blendshape weights (" + assets.expressions_origin + ")");
+    weights = std::move(*w);
+  }
   std::vector<float> template_positions = assets.template_positions;
   const std::string described = assets.describe();
   d.controller = std::make_unique<Controller>(s, config, std::move(assets), d.devices.gpio.get(),
                                               *lines, c.shm_name, wo.vertex_count, model_delay_ns);
   d.capture = std::make_unique<CaptureLoop>(s, *d.devices.audio);
-  d.inference = std::make_unique<InferenceLoop>(
-      s, std::move(*animator), std::move(template_positions), d.controller->initial_settings());
+  d.inference =
+      std::make_unique<InferenceLoop>(s, std::move(*animator), std::move(template_positions),
+                                      std::move(weights), d.controller->initial_settings());
 
   const int efd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (efd < 0) return errno_error("eventfd", "0", errno);

@@ -25,12 +25,15 @@ constexpr int kMaxChunksPerPass = 32;
 }  // namespace
 
 InferenceLoop::InferenceLoop(Shared& shared, std::unique_ptr<inference::Animator> animator,
-                             std::vector<float> template_positions, InferenceSettings settings)
+                             std::vector<float> template_positions,
+                             std::unique_ptr<FrameWeights> weights, InferenceSettings settings)
     : s_(shared),
       rate_(shared.audio_config.sample_rate),
       chunk_ns_(static_cast<int64_t>(kChunkFrames) * kNsPerSec / rate_),
       animator_(std::move(animator)),
       template_(std::move(template_positions)),
+      weights_(std::move(weights)),
+      no_weights_(shared.writer->weight_count(), 0.0f),
       settings_(settings),
       latency_(kLatencyWindow),
       silence_(kChunkFrames, 0.0f) {
@@ -130,6 +133,7 @@ void InferenceLoop::apply_pending() {
   if (!p->animator) return;
   animator_ = std::move(p->animator);
   template_ = std::move(p->template_positions);
+  weights_ = std::move(p->weights);
   // Warm the new model up on the recent audio, publishing only what is newer than the last
   // frame out, so that the face continues without a hole.
   cold_start_ = false;
@@ -356,7 +360,9 @@ void InferenceLoop::on_frame(const inference::AnimatedFrame& f) {
 
 void InferenceLoop::publish(uint64_t frame_number, int64_t capture_ns, uint32_t flags,
                             std::span<const float> positions, bool counts_latency) {
-  Status s = s_.writer->publish({frame_number, capture_ns, flags}, positions);
+  std::span<const float> weights;
+  if (s_.writer->weight_count() > 0) weights = weights_ ? weights_->of(positions) : no_weights_;
+  Status s = s_.writer->publish({frame_number, capture_ns, flags}, positions, weights);
   if (!s.ok()) {
     Error e = s.error();
     s_.fail(e.context("publishing frame " + std::to_string(frame_number)));
@@ -373,7 +379,7 @@ void InferenceLoop::publish(uint64_t frame_number, int64_t capture_ns, uint32_t 
   if (flags & MT_SHM_FLAG_DEGRADED)
     s_.status.frames_degraded.fetch_add(1, std::memory_order_relaxed);
   if (s_.options.on_publish)
-    s_.options.on_publish({frame_number, capture_ns, now, flags, positions});
+    s_.options.on_publish({frame_number, capture_ns, now, flags, positions, weights});
 }
 
 void InferenceLoop::publish_rest_frame() {

@@ -14,9 +14,11 @@ namespace mt::daemon {
 
 class InferenceLoop {
  public:
-  // The Animator and its template as Daemon::create() made them, the settings of the config.
+  // The Animator and its template as Daemon::create() made them, the blendshape weights of the
+  // frames on that template (null: none; the segment's weights are then zeros), the settings.
   InferenceLoop(Shared& shared, std::unique_ptr<inference::Animator> animator,
-                std::vector<float> template_positions, InferenceSettings settings);
+                std::vector<float> template_positions, std::unique_ptr<FrameWeights> weights,
+                InferenceSettings settings);
   void run();  // the inference thread, until a stop is requested or a finite source ended
 
  private:
@@ -49,6 +51,8 @@ class InferenceLoop {
   const int64_t chunk_ns_;
   std::unique_ptr<inference::Animator> animator_;
   std::vector<float> template_;
+  std::unique_ptr<FrameWeights> weights_;
+  std::vector<float> no_weights_;  // zeros: the segment's weights without expression shapes
   InferenceSettings settings_;
   InferenceMode mode_ = InferenceMode::kLive;
   inference::FrameCallback callback_;

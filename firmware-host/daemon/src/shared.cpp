@@ -85,6 +85,28 @@ void ThreadExits::notify() {
   cv_.notify_all();
 }
 
+Expected<std::unique_ptr<FrameWeights>> FrameWeights::create(
+    const inference::ExpressionBasis& basis, std::span<const float> template_positions) {
+  auto solver = inference::BlendshapeSolver::create(basis, template_positions);
+  if (!solver.ok()) return solver.error();
+  auto arkit = inference::ArkitMapping::create(basis.names);
+  if (!arkit.ok()) return arkit.error();
+  std::unique_ptr<FrameWeights> w(new FrameWeights(std::move(*solver), *arkit));
+  w->solved_.assign(basis.count(), 0.0f);
+  w->out_.assign(inference::kArkitShapeNames.size(), 0.0f);
+  return w;
+}
+
+std::vector<std::string> FrameWeights::names() {
+  return {inference::kArkitShapeNames.begin(), inference::kArkitShapeNames.end()};
+}
+
+std::span<const float> FrameWeights::of(std::span<const float> mesh) {
+  (void)solver_.solve(mesh, solved_);  // on a non-finite mesh: the previous frame's weights
+  arkit_.map(solved_, out_);
+  return out_;
+}
+
 void Shared::wake_control() {
   const uint64_t one = 1;
   if (control_fd.valid()) (void)!::write(control_fd.get(), &one, sizeof one);

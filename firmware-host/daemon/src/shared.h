@@ -26,6 +26,8 @@
 #include "mt/daemon/spsc_ring.h"
 #include "mt/hal/audio_source.h"
 #include "mt/inference/animator.h"
+#include "mt/inference/arkit.h"
+#include "mt/inference/blendshapes.h"
 #include "mt/shm/writer.h"
 
 namespace mt::daemon {
@@ -88,10 +90,31 @@ struct InferenceSettings {
   bool fell_back = false;  // running a fallback model: every frame DEGRADED
 };
 
+// The blendshape weights every published frame carries (docs/avatars.md): the solver on the
+// running template, mapped to ARKit's 52 (mt/inference/arkit.h), in kArkitShapeNames' order,
+// which are the segment's weight names.
+class FrameWeights {
+ public:
+  static Expected<std::unique_ptr<FrameWeights>> create(const inference::ExpressionBasis& basis,
+                                                        std::span<const float> template_positions);
+  static std::vector<std::string> names();  // ARKit's 52
+  // The weights of `mesh` (its previous frame's when the mesh is not finite). Valid until the
+  // next call.
+  std::span<const float> of(std::span<const float> mesh);
+
+ private:
+  FrameWeights(inference::BlendshapeSolver s, inference::ArkitMapping m)
+      : solver_(std::move(s)), arkit_(m) {}
+  inference::BlendshapeSolver solver_;
+  inference::ArkitMapping arkit_;
+  std::vector<float> solved_, out_;
+};
+
 // A reload handed from the controller to the inference loop.
 struct PendingSwap {
   std::unique_ptr<inference::Animator> animator;  // null: keep the running one
   std::vector<float> template_positions;          // with a new animator: its template
+  std::unique_ptr<FrameWeights> weights;          // with a new animator: null when none
   InferenceSettings settings;
 };
 

@@ -36,6 +36,7 @@ struct ExpressionBasis {
   std::vector<std::string> names;  // K names, in the file's order (ICT FaceKit's: ARKit style)
   uint32_t vertex_count = 0;       // V
   std::vector<float> offsets;      // K × V × 3, millimetres at weight 1
+  bool operator==(const ExpressionBasis&) const = default;
   uint32_t count() const { return static_cast<uint32_t>(names.size()); }
   std::span<const float> shape(uint32_t k) const {
     return std::span<const float>(offsets).subspan(std::size_t{k} * vertex_count * 3,

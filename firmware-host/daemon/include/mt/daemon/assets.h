@@ -13,6 +13,11 @@
 // (`meshtalk-lab facekit template`) and ships beside the model. Checked against the model's
 // topology fingerprint with Model::check_template.
 //
+// Expression shapes (the blendshape weights of every frame, docs/avatars.md).
+// Config::expressions, else default_expressions_path() of the model file loaded, when that file
+// exists (a model folder without one gives frames without weights); "none": none. Their vertex
+// count must be the template's. Read once, like the model, while the file is unchanged.
+//
 // Errors name the file and what is wrong; nothing throws. Threads: any thread.
 #pragma once
 
@@ -23,6 +28,7 @@
 
 #include "mt/core/error.h"
 #include "mt/daemon/config.h"
+#include "mt/inference/blendshapes.h"
 #include "mt/inference/model.h"
 
 namespace mt::daemon {
@@ -47,14 +53,18 @@ struct Assets {
   std::vector<float> template_positions;  // V×3 mm
   std::vector<uint32_t> triangles;        // T×3
   std::string template_origin;            // the file, or "neutral face of DIR"
+  std::shared_ptr<const inference::ExpressionBasis> expressions;  // null: no weights
+  std::string expressions_origin;                                 // its file
+  FileStamp expressions_stamp;
 
   uint32_t vertex_count() const { return static_cast<uint32_t>(template_positions.size() / 3); }
   // "/usr/share/meshtalk/model_int8.mtd (int8, native), template /usr/share/meshtalk/template.ply"
   std::string describe() const;
 };
 
-// template.ply in the folder of `model_path`.
+// template.ply / expressions.bin in the folder of `model_path`.
 std::string default_template_path(const std::string& model_path);
+std::string default_expressions_path(const std::string& model_path);
 
 Expected<Assets> load_assets(const Config& config, const Assets* previous = nullptr);
 

@@ -44,6 +44,7 @@ struct Config {
   uint64_t seed = 1;
   bool argmax = false;
   std::string template_path;
+  std::string expressions;  // expression shapes of the blendshape weights; "none": no weights
   // [gpio]
   std::string gpio = "none";  // gpiod:CHIP | sim | none
   int mute_line = 0;          // -1: no such line

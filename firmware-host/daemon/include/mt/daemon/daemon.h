@@ -144,6 +144,7 @@ struct PublishedFrame {
   int64_t publish_ns = 0;  // Devices::clock
   uint32_t flags = 0;
   std::span<const float> positions;  // valid during the call only
+  std::span<const float> weights;    // the segment's weights of the frame (ARKit's 52), or none
 };
 
 struct DaemonOptions {
