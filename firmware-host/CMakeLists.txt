@@ -6,6 +6,7 @@
 #   mt::hostcommon        what the tools and the daemon share (common/): audio source and GPIO
 #                         chip specs
 #   mt::talker_source     the synthetic talker as a source spec (common/), the lab tool's only
+#   mt::outputs           the senders of the blendshape weights (outputs/): Live Link Face
 #   meshtalkd, mt::daemon the on-device daemon (daemon/) and its systemd unit (systemd/)
 # Install rules: cmake/MtInstall.cmake.
 
@@ -51,4 +52,5 @@ add_executable(meshtalk cli/main.cpp)
 target_link_libraries(meshtalk PRIVATE mt::cli mt::build_flags)
 set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
+add_subdirectory(outputs)
 add_subdirectory(daemon)

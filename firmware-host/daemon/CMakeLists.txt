@@ -24,7 +24,7 @@ add_library(mt_daemon STATIC
 add_library(mt::daemon ALIAS mt_daemon)
 target_include_directories(mt_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_daemon
-  PUBLIC mt::daemon_config mt::runtime mt::shm mt::hal mt::core
+  PUBLIC mt::daemon_config mt::runtime mt::outputs mt::shm mt::hal mt::core
   PRIVATE mt::hostcommon mt::mesh PkgConfig::SYSTEMD Threads::Threads
           mt::build_flags)
 

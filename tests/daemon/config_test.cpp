@@ -145,6 +145,52 @@ TEST(Config, AnUnknownSectionIsNamed) {
   EXPECT_THAT(s.error().message(), HasSubstr("microphone: unknown section"));
 }
 
+// Issue 20: the senders live in nested tables, [output.livelink].
+TEST(Config, NestedOutputTablesSetTheirKeys) {
+  TempFile f("[output.livelink]\nenabled = true\nport = 12345\nsubject = \"face\"\n");
+  Config sut;
+  Status s = load_config_file(f.path(), &sut);
+  ASSERT_TRUE(s.ok()) << s.error().message();
+  EXPECT_TRUE(sut.livelink_enabled);
+  EXPECT_EQ(sut.livelink_port, 12345);
+  EXPECT_EQ(sut.livelink_subject, "face");
+  EXPECT_EQ(sut.livelink_address, "127.0.0.1");  // the default
+}
+
+TEST(Config, AFileWithOnlyAnOutputTableAndTheRestOnTheCommandLineWorks) {
+  TempFile f("[output.livelink]\nenabled = true\naddress = \"::1\"\n");
+  auto c = resolve_args({"--config", f.path(), "--audio", "sim:silence", "--model", "m.mtd"});
+  ASSERT_TRUE(c.ok()) << c.error().message();
+  EXPECT_TRUE(c->livelink_enabled);
+  EXPECT_EQ(c->livelink_address, "::1");
+  EXPECT_EQ(c->audio_source, "sim:silence");
+  auto flag = resolve_args(
+      {"--audio", "sim:silence", "--model", "m.mtd", "--livelink", "--livelink-port", "9999"});
+  ASSERT_TRUE(flag.ok()) << flag.error().message();
+  EXPECT_TRUE(flag->livelink_enabled);
+  EXPECT_EQ(flag->livelink_port, 9999);
+}
+
+TEST(Config, UnknownNestedKeysAndSectionsAreNamed) {
+  TempFile key("[output.livelink]\nenabeld = true\n");
+  Config sut;
+  Status s = load_config_file(key.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.livelink.enabeld: unknown key"));
+  TempFile section("[output.smoke_signals]\nenabled = true\n");
+  s = load_config_file(section.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.smoke_signals: unknown section"));
+  TempFile bare("[output]\nport = 1\n");
+  s = load_config_file(bare.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.port"));
+  TempFile range("[output.livelink]\nport = 70000\n");
+  s = load_config_file(range.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.livelink.port"));
+}
+
 TEST(Config, AValueOfTheWrongTypeOrOutOfRangeNamesKeyAndValue) {
   TempFile type("[audio]\nperiod_ms = \"ten\"\n");
   TempFile range("[audio]\nperiod_ms = 5000\n");

@@ -13,6 +13,7 @@
 #include <random>
 #include <set>
 
+#include "../support/udp_receiver.h"
 #include "daemon_test_util.h"
 #include "mt/core/stats.h"
 #include "mt/facekit/face_model.h"
@@ -90,6 +91,39 @@ TEST(DaemonRealTime, LatencyAndInferenceCpuMeetTheGoals) {
   EXPECT_LE(p50, testing::kSanitized ? 200.0 : 150.0);
   EXPECT_LE(p99, testing::kSanitized ? 400.0 : 250.0);
   EXPECT_LE(cpu_share, 0.25 * slack) << "inference CPU goal: 25% of one core";
+  EXPECT_NEAR(st.fps, 30.0, 3.0);
+  expect_contiguous(rig.log().frames());
+}
+
+// Issue 20: a sender whose receiver is not there never slows a frame: each datagram is one
+// non-blocking send, a refused one counted.
+TEST(DaemonRealTime, ASenderToAClosedPortNeverSlowsAFrame) {
+  int closed_port = 0;
+  {
+    mt::testing::UdpReceiver gone;
+    closed_port = gone.port();
+  }
+  RigOptions o = real_time_rig();
+  o.configure = [&](Config& c) {
+    c.livelink_enabled = true;
+    c.livelink_port = closed_port;
+  };
+  DaemonRig rig("closed-port", o);
+  ASSERT_TRUE(rig.start().ok());
+  const int64_t t0 = monotonic_now_ns();
+  std::this_thread::sleep_for(3s);
+  const DaemonStats st = rig.sut().stats();
+  const auto lat = latencies_ms(rig.log().frames(), t0 + kNsPerSec);
+  const double p50 = quantile(lat, 0.5), p99 = quantile(lat, 0.99);
+  std::printf(
+      "[ measured ] Live Link to a closed port: sound -> published mesh p50 %.1f ms, p99 "
+      "%.1f ms (%zu frames); %llu datagrams sent, %llu refused\n",
+      p50, p99, lat.size(), static_cast<unsigned long long>(st.output_sent),
+      static_cast<unsigned long long>(st.output_dropped));
+  ASSERT_GT(lat.size(), 40u);
+  EXPECT_GT(st.output_dropped, 0u) << "the closed port refuses them";
+  EXPECT_LE(p50, testing::kSanitized ? 200.0 : 150.0);
+  EXPECT_LE(p99, testing::kSanitized ? 400.0 : 250.0);
   EXPECT_NEAR(st.fps, 30.0, 3.0);
   expect_contiguous(rig.log().frames());
 }

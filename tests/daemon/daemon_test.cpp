@@ -6,6 +6,8 @@
 #include <cmath>
 #include <mutex>
 
+#include "../support/livelink_parser.h"
+#include "../support/udp_receiver.h"
 #include "daemon_test_util.h"
 #include "mt/hostcommon/gpio_spec.h"
 #include "mt/inference/animator.h"
@@ -205,6 +207,60 @@ TEST(DaemonPipeline, WithoutExpressionShapesTheSegmentCarriesNoWeights) {
   ASSERT_TRUE(rig.sut().wait().ok());
   reader.stop();
   EXPECT_EQ(rig.sut().stats().model.find("blendshapes"), std::string::npos);
+}
+
+// Issue 20: [output.livelink] sends each frame's weights as a Live Link Face packet.
+TEST(DaemonOutputs, LiveLinkPacketsCarryEachFramesWeights) {
+  mt::testing::UdpReceiver rx;
+  RigOptions o;
+  o.clip = babble_clip(2.0, 6);
+  o.configure = [&](Config& c) {
+    c.livelink_enabled = true;
+    c.livelink_port = rx.port();
+    c.livelink_subject = "test-face";
+  };
+  DaemonRig rig("livelink", o);
+  std::mutex mu;
+  std::vector<std::vector<float>> weights;
+  rig.log().set_tap([&](const PublishedFrame& f) {
+    std::lock_guard lock(mu);
+    weights.emplace_back(f.weights.begin(), f.weights.end());
+  });
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.sut().wait().ok());
+
+  std::vector<mt::testing::ParsedLiveLink> packets;
+  while (auto datagram = rx.receive(500)) {
+    auto p = mt::testing::parse_livelink(*datagram);
+    ASSERT_TRUE(p.has_value()) << "a packet the parser of the description reads";
+    packets.push_back(*p);
+  }
+  std::lock_guard lock(mu);
+  ASSERT_EQ(packets.size(), weights.size());
+  for (std::size_t i = 0; i < packets.size(); ++i) {
+    const auto& p = packets[i];
+    EXPECT_EQ(p.subject, "test-face");
+    EXPECT_EQ(p.frame, static_cast<int32_t>(i));
+    EXPECT_EQ(p.fps_num, 30);
+    ASSERT_EQ(p.values.size(), 61u);
+    for (int j = 0; j < 52; ++j) EXPECT_EQ(p.values[j], weights[i][j]) << "frame " << i << " " << j;
+  }
+  const DaemonStats st = rig.sut().stats();
+  EXPECT_EQ(st.output_sent, packets.size());
+  EXPECT_EQ(st.output_dropped, 0u);
+}
+
+TEST(DaemonOutputs, LiveLinkWithoutWeightsToSendIsRefusedNamingIt) {
+  RigOptions o;
+  o.configure = [](Config& c) {
+    c.livelink_enabled = true;
+    c.expressions = "none";
+  };
+  DaemonRig rig("livelink-none", o);
+  const Status s = rig.start();
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.livelink"));
+  EXPECT_THAT(s.error().message(), HasSubstr("no ARKit blendshape weights"));
 }
 
 TEST(DaemonAssets, ExpressionShapesThatCannotBeReadAreRefusedNamingTheFile) {

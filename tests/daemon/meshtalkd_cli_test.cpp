@@ -103,6 +103,24 @@ TEST(Meshtalkd, CheckConfigAcceptsAGoodConfigurationAndSaysWhatItWouldRun) {
   EXPECT_THAT(sut->out(), HasSubstr("meshtalkd-sim"));
 }
 
+// Issue 20: the senders and the weights are part of what --check-config says it would run, and
+// one that cannot work is a configuration problem naming it.
+TEST(Meshtalkd, CheckConfigListsTheWeightsAndTheSendersAndRefusesOneThatCannotWork) {
+  TempFile f("outputs");
+  f.write(config_text(testing::unique_segment("check-out"), testing::kDeviceModel, 1,
+                      "[output.livelink]\nenabled = true\nport = 45678\nsubject = \"face\"\n"));
+  auto sut = Child::spawn(kDaemon, {"--config", f.path(), "--check-config"});
+  ASSERT_TRUE(sut);
+  EXPECT_EQ(sut->wait(), 0) << sut->err();
+  EXPECT_THAT(sut->out(), HasSubstr("52 weights"));
+  EXPECT_THAT(sut->out(), HasSubstr("Live Link Face to 127.0.0.1:45678 (subject face)"));
+  auto unresolved = Child::spawn(
+      kDaemon, {"--config", f.path(), "--check-config", "--livelink-address", "no.such.invalid"});
+  ASSERT_TRUE(unresolved);
+  EXPECT_EQ(unresolved->wait(), 1);
+  EXPECT_THAT(unresolved->err(), HasSubstr("output.livelink: address 'no.such.invalid'"));
+}
+
 // meshtalkd links no libtorch: a TorchScript file is refused with the way to a device file.
 TEST(Meshtalkd, ATorchScriptModelFileIsRefusedNamingTheDeviceFileToMake) {
   for (const std::string& model : {testing::kFloatModel, testing::kInt8Model}) {

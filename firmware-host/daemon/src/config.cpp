@@ -7,6 +7,7 @@
 #include <climits>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <sstream>
 
 #include "meshtalk/shm_layout.h"
@@ -114,6 +115,20 @@ std::vector<ConfigKey> build_keys() {
                   100, 60000, {}, kReload));
   k.push_back(key("daemon", "log_level", "--log-level", "LEVEL", "debug, info, warn or error",
                   &Config::log_level, 0, 0, {"debug", "info", "warn", "error"}, kReload));
+  // [output.livelink]
+  k.push_back(key("output.livelink", "enabled", "--livelink", "",
+                  "send every frame's ARKit weights as Live Link Face packets over UDP (Unreal "
+                  "Engine's Live Link: MetaHuman; docs/avatars.md)",
+                  &Config::livelink_enabled, 0, 0, {}, kReload));
+  k.push_back(key("output.livelink", "address", "--livelink-address", "HOST",
+                  "the Live Link receiver's address (a host name is resolved at start and reload)",
+                  &Config::livelink_address, 0, 0, {}, kReload));
+  k.push_back(key("output.livelink", "port", "--livelink-port", "PORT",
+                  "the Live Link receiver's UDP port", &Config::livelink_port, 1, 65535, {},
+                  kReload));
+  k.push_back(key("output.livelink", "subject", "--livelink-subject", "NAME",
+                  "the Live Link subject name Unreal lists", &Config::livelink_subject, 0, 0, {},
+                  kReload));
   return k;
 }
 
@@ -363,19 +378,37 @@ Status load_config_file(const std::string& path, Config* config) {
     return Error(Errc::kIo, "reading configuration file " + path + ": " + e.what());
   }
   Config c = *config;
-  for (const auto& [section_name, section] : table) {
-    const std::string sname(section_name.str());
+  // A section holds keys ([audio]) or, as [output], the tables of nested sections
+  // ([output.livelink]).
+  auto is_section = [](const std::string& name) {
+    return std::any_of(config_keys().begin(), config_keys().end(),
+                       [&](const ConfigKey& k) { return name == k.section; });
+  };
+  auto is_parent = [](const std::string& name) {
+    return std::any_of(config_keys().begin(), config_keys().end(), [&](const ConfigKey& k) {
+      return std::string(k.section).rfind(name + ".", 0) == 0;
+    });
+  };
+  std::string sections;
+  for (const auto& k : config_keys())
+    if (sections.find(std::string(k.section) + ",") == std::string::npos)
+      sections += std::string(k.section) + ", ";
+  sections = sections.substr(0, sections.size() - 2);
+  std::function<Status(const std::string&, const toml::node&)> read_section =
+      [&](const std::string& sname, const toml::node& section) -> Status {
     const toml::table* t = section.as_table();
-    const bool known_section = std::any_of(config_keys().begin(), config_keys().end(),
-                                           [&](const ConfigKey& k) { return sname == k.section; });
-    if (!known_section || t == nullptr)
-      return Error(
-          Errc::kInvalidArgument,
-          where_in_file(path, section.source(), sname) +
-              (known_section ? ": expected a table [" + sname + "]"
-                             : ": unknown section (expected audio, model, gpio, shm, daemon)"));
+    const bool known = is_section(sname), parent = is_parent(sname);
+    if ((!known && !parent) || t == nullptr)
+      return Error(Errc::kInvalidArgument,
+                   where_in_file(path, section.source(), sname) +
+                       (known || parent ? ": expected a table [" + sname + "]"
+                                        : ": unknown section (expected " + sections + ")"));
     for (const auto& [key_name, node] : *t) {
       const std::string kname(key_name.str());
+      if (!known) {  // [output]: only nested sections
+        MT_RETURN_IF_ERROR(read_section(sname + "." + kname, node));
+        continue;
+      }
       const ConfigKey* found = nullptr;
       for (const auto& k : config_keys())
         if (sname == k.section && kname == k.name) found = &k;
@@ -385,7 +418,10 @@ Status load_config_file(const std::string& path, Config* config) {
                          removed_key_note(sname + "." + kname));
       MT_RETURN_IF_ERROR(set_from_node(*found, node, path, &c));
     }
-  }
+    return Status::Ok();
+  };
+  for (const auto& [section_name, section] : table)
+    MT_RETURN_IF_ERROR(read_section(std::string(section_name.str()), section));
   c.config_file = path;
   *config = std::move(c);
   return Status::Ok();
@@ -418,6 +454,10 @@ Status validate(const Config& c) {
                  "audio.faults / --faults: fault injection needs a sim: "
                  "source, not '" +
                      c.audio_source + "'" + origin);
+  if (c.livelink_enabled &&
+      (c.livelink_address.empty() || c.livelink_subject.empty() || c.livelink_subject.size() > 255))
+    return Error(Errc::kInvalidArgument,
+                 "output.livelink: an address and a subject of 1 to 255 bytes are needed" + origin);
   return Status::Ok();
 }
 

@@ -176,6 +176,8 @@ DaemonStats Controller::snapshot() const {
   s.led_on = d.led_on.load();
   s.muted = d.muted.load();
   s.worn = d.worn.load();
+  s.output_sent = d.output_sent.load();
+  s.output_dropped = d.output_dropped.load();
   s.inference_cpu_ns = d.inference_cpu.now_ns();
   s.capture_cpu_ns = d.capture_cpu.now_ns();
   s.control_cpu_ns = d.control_cpu.now_ns();
@@ -267,6 +269,13 @@ Status Controller::reload(const Config& next) {
   if (!segment_weights && loaded->expressions)
     MT_LOG(kWarn) << "reload: expression shapes now; the segment carries weights from the next "
                      "start";
+  {
+    std::vector<std::string> names;
+    if (s_.writer && s_.writer->weight_count() > 0) names = FrameWeights::names();
+    auto senders = FrameSenders::create(merged, names, s_.model_fps);
+    if (!senders.ok()) return refuse(senders.error());
+    swap->senders = std::move(*senders);
+  }
   swap->settings = settings(merged, loaded->fell_back);
   apply_log_level(merged);
   const std::string described = loaded->describe();
@@ -509,6 +518,8 @@ void Controller::send_status(bool final) {
         .add("worn", st.worn)
         .add("reloads", st.reloads)
         .add("reloads_refused", st.reloads_refused)
+        .add("output_sent", st.output_sent)
+        .add("output_dropped", st.output_dropped)
         .add("inference_cpu_ms", static_cast<double>(st.inference_cpu_ns) / 1e6)
         .add("pid", static_cast<int64_t>(::getpid()));
     if (const std::optional<Error> fatal = s_.fatal_error()) o.add("error", fatal->message());

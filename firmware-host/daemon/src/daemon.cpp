@@ -102,10 +102,16 @@ Expected<std::string> check_everything(const Config& c) {
                                                  std::to_string(devices->gpio->line_count()) +
                                                  " lines");
   }
+  std::vector<std::string> weight_names;
+  if (assets->expressions) weight_names = FrameWeights::names();
+  auto senders = FrameSenders::create(c, weight_names, assets->model->meta().fps);
+  if (!senders.ok()) return senders.error();
   std::string gpio = devices->gpio ? devices->gpio->name() : "no GPIO";
+  const std::string outputs = (*senders)->describe();
   return "configuration OK: " + devices->audio->description() + " -> " + assets->describe() +
-         " -> " + c.shm_name + " (" + std::to_string(assets->vertex_count()) + " vertices), " +
-         gpio;
+         " -> " + c.shm_name + " (" + std::to_string(assets->vertex_count()) + " vertices, " +
+         std::to_string(weight_names.size()) + " weights)" +
+         (outputs.empty() ? "" : " -> " + outputs) + ", " + gpio;
 }
 
 // ---- life cycle -------------------------------------------------------------------------------
@@ -158,6 +164,8 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   if (!writer.ok()) return writer.error();
   s.writer = std::move(*writer);
 
+  auto senders = FrameSenders::create(c, wo.weight_names, meta.fps);
+  if (!senders.ok()) return senders.error();
   auto lines = request_lines(d.devices.gpio.get(), c);
   if (!lines.ok()) return lines.error();
   auto animator =
@@ -175,9 +183,9 @@ Expected<std::unique_ptr<Daemon>> Daemon::create(Config config, Assets assets, D
   d.controller = std::make_unique<Controller>(s, config, std::move(assets), d.devices.gpio.get(),
                                               *lines, c.shm_name, wo.vertex_count, model_delay_ns);
   d.capture = std::make_unique<CaptureLoop>(s, *d.devices.audio);
-  d.inference =
-      std::make_unique<InferenceLoop>(s, std::move(*animator), std::move(template_positions),
-                                      std::move(weights), d.controller->initial_settings());
+  d.inference = std::make_unique<InferenceLoop>(
+      s, std::move(*animator), std::move(template_positions), std::move(weights),
+      std::move(*senders), d.controller->initial_settings());
 
   const int efd = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (efd < 0) return errno_error("eventfd", "0", errno);

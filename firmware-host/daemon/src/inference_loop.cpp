@@ -26,13 +26,15 @@ constexpr int kMaxChunksPerPass = 32;
 
 InferenceLoop::InferenceLoop(Shared& shared, std::unique_ptr<inference::Animator> animator,
                              std::vector<float> template_positions,
-                             std::unique_ptr<FrameWeights> weights, InferenceSettings settings)
+                             std::unique_ptr<FrameWeights> weights,
+                             std::unique_ptr<FrameSenders> senders, InferenceSettings settings)
     : s_(shared),
       rate_(shared.audio_config.sample_rate),
       chunk_ns_(static_cast<int64_t>(kChunkFrames) * kNsPerSec / rate_),
       animator_(std::move(animator)),
       template_(std::move(template_positions)),
       weights_(std::move(weights)),
+      senders_(std::move(senders)),
       no_weights_(shared.writer->weight_count(), 0.0f),
       settings_(settings),
       latency_(kLatencyWindow),
@@ -130,6 +132,7 @@ void InferenceLoop::apply_pending() {
   }
   if (!p) return;
   settings_ = p->settings;
+  senders_ = std::move(p->senders);
   if (!p->animator) return;
   animator_ = std::move(p->animator);
   template_ = std::move(p->template_positions);
@@ -368,6 +371,7 @@ void InferenceLoop::publish(uint64_t frame_number, int64_t capture_ns, uint32_t 
     s_.fail(e.context("publishing frame " + std::to_string(frame_number)));
     return;
   }
+  if (senders_ && !weights.empty()) senders_->send(frame_number, weights, s_.status);
   const int64_t now = s_.clock.now_ns();
   last_capture_ns_ = std::max(last_capture_ns_, capture_ns);
   if (counts_latency && capture_ns > 0)

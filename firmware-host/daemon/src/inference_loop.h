@@ -15,10 +15,11 @@ namespace mt::daemon {
 class InferenceLoop {
  public:
   // The Animator and its template as Daemon::create() made them, the blendshape weights of the
-  // frames on that template (null: none; the segment's weights are then zeros), the settings.
+  // frames on that template (null: none; the segment's weights are then zeros), the senders of
+  // the weights (null: none), the settings.
   InferenceLoop(Shared& shared, std::unique_ptr<inference::Animator> animator,
                 std::vector<float> template_positions, std::unique_ptr<FrameWeights> weights,
-                InferenceSettings settings);
+                std::unique_ptr<FrameSenders> senders, InferenceSettings settings);
   void run();  // the inference thread, until a stop is requested or a finite source ended
 
  private:
@@ -52,6 +53,7 @@ class InferenceLoop {
   std::unique_ptr<inference::Animator> animator_;
   std::vector<float> template_;
   std::unique_ptr<FrameWeights> weights_;
+  std::unique_ptr<FrameSenders> senders_;
   std::vector<float> no_weights_;  // zeros: the segment's weights without expression shapes
   InferenceSettings settings_;
   InferenceMode mode_ = InferenceMode::kLive;

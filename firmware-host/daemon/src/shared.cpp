@@ -107,6 +107,36 @@ std::span<const float> FrameWeights::of(std::span<const float> mesh) {
   return out_;
 }
 
+Expected<std::unique_ptr<FrameSenders>> FrameSenders::create(
+    const Config& c, const std::vector<std::string>& weight_names, int fps) {
+  auto s = std::make_unique<FrameSenders>();
+  if (c.livelink_enabled) {
+    auto dest =
+        outputs::UdpDestination::open(c.livelink_address, c.livelink_port, "output.livelink");
+    if (!dest.ok()) return dest.error();
+    auto ll =
+        outputs::LiveLinkSender::create(std::move(*dest), c.livelink_subject, fps, weight_names);
+    if (!ll.ok()) return ll.error();
+    s->livelink_ = std::move(*ll);
+    s->subject_ = c.livelink_subject;
+  }
+  return s;
+}
+
+void FrameSenders::send(uint64_t frame_number, std::span<const float> weights,
+                        DaemonStatus& status) {
+  if (livelink_) {
+    const bool sent = livelink_->send(frame_number, weights);
+    (sent ? status.output_sent : status.output_dropped).fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+std::string FrameSenders::describe() const {
+  if (!livelink_) return "";
+  return "Live Link Face to " + livelink_->destination().description() + " (subject " + subject_ +
+         ")";
+}
+
 void Shared::wake_control() {
   const uint64_t one = 1;
   if (control_fd.valid()) (void)!::write(control_fd.get(), &one, sizeof one);

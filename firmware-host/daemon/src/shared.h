@@ -28,6 +28,7 @@
 #include "mt/inference/animator.h"
 #include "mt/inference/arkit.h"
 #include "mt/inference/blendshapes.h"
+#include "mt/outputs/livelink.h"
 #include "mt/shm/writer.h"
 
 namespace mt::daemon {
@@ -110,11 +111,33 @@ class FrameWeights {
   std::vector<float> solved_, out_;
 };
 
+struct DaemonStatus;
+
+// The senders of each frame's weights to the engines avatars run in (docs/avatars.md,
+// "Senders"): made from the configuration by the controller (which resolves the addresses),
+// used by the inference loop, where each send is one non-blocking datagram and a dropped one
+// is counted (DaemonStatus::output_dropped), never waited for.
+class FrameSenders {
+ public:
+  // `weight_names`: the segment's. kInvalidArgument naming the output when one is enabled but
+  // cannot work (no weights to send, an address that does not resolve).
+  static Expected<std::unique_ptr<FrameSenders>> create(
+      const Config& c, const std::vector<std::string>& weight_names, int fps);
+  void send(uint64_t frame_number, std::span<const float> weights, DaemonStatus& status);
+  bool empty() const { return !livelink_; }
+  std::string describe() const;  // "Live Link Face to 127.0.0.1:11111 (subject meshtalk)", ""
+
+ private:
+  std::unique_ptr<outputs::LiveLinkSender> livelink_;
+  std::string subject_;
+};
+
 // A reload handed from the controller to the inference loop.
 struct PendingSwap {
   std::unique_ptr<inference::Animator> animator;  // null: keep the running one
   std::vector<float> template_positions;          // with a new animator: its template
   std::unique_ptr<FrameWeights> weights;          // with a new animator: null when none
+  std::unique_ptr<FrameSenders> senders;          // always: the reloaded configuration's
   InferenceSettings settings;
 };
 
@@ -146,6 +169,7 @@ struct DaemonStatus {
   std::atomic<uint64_t> frames_published{0}, frames_speech{0}, frames_silence{0}, frames_muted{0},
       frames_degraded{0}, samples_dropped{0}, animator_resets{0};
   std::atomic<double> latency_p50_ms{0}, latency_p99_ms{0}, fps{0};
+  std::atomic<uint64_t> output_sent{0}, output_dropped{0};  // FrameSenders' datagrams
   // controller
   std::atomic<bool> led_on{false};
   std::atomic<bool> muted{false}, worn{true};

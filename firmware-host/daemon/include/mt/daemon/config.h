@@ -66,6 +66,11 @@ struct Config {
   bool watchdog = true;
   int status_interval_ms = 1000;
   std::string log_level = "info";
+  // [output.livelink]: Live Link Face packets of every frame's ARKit weights (docs/avatars.md)
+  bool livelink_enabled = false;
+  std::string livelink_address = "127.0.0.1";
+  int livelink_port = 11111;
+  std::string livelink_subject = "meshtalk";
 
   // Not a key: the file these values came from ("" when none), for messages and reloads.
   std::string config_file;
@@ -77,7 +82,7 @@ struct Config {
 struct ConfigKey {
   using Field = std::variant<std::string Config::*, int Config::*, uint64_t Config::*,
                              bool Config::*, double Config::*, MuteMode Config::*>;
-  const char* section;  // "audio"
+  const char* section;  // "audio", or a nested table "output.livelink"
   const char* name;     // "period_ms"
   const char* flag;     // "--period-ms"
   const char* metavar;  // "MS" ("" for booleans)

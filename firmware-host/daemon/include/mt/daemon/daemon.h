@@ -129,6 +129,7 @@ struct DaemonStats {
   uint64_t device_losses = 0;            // times the microphone went away
   uint64_t animator_resets = 0;          // utterances ended by a drop or a long gap
   uint64_t reloads = 0, reloads_refused = 0;
+  uint64_t output_sent = 0, output_dropped = 0;   // datagrams of the [output.*] senders
   double latency_ms_p50 = 0, latency_ms_p99 = 0;  // the last 300 frames of captured sound
   double fps = 0;                                 // over the last status interval (Devices::clock)
   bool led_on = false, muted = false, worn = true;
