@@ -17,15 +17,20 @@ constexpr double kRidge = 1e-7;    // × the mean diagonal: keeps the normal mat
 
 }  // namespace
 
+bool is_expression_basis_meta(const std::string& meta_json) {
+  const nlohmann::json meta = nlohmann::json::parse(meta_json, nullptr, false);
+  return meta.is_object() && meta.value("kind", std::string()) == kKind;
+}
+
 Expected<ExpressionBasis> read_expression_basis(const std::string& path) {
   auto file = NativeFile::open(path);
   if (!file.ok()) return file.error();
   auto bad = [&](const std::string& why) { return Error(Errc::kCorrupt, path + ": " + why); };
-  const nlohmann::json meta = nlohmann::json::parse((*file)->meta_json(), nullptr, false);
-  if (!meta.is_object() || meta.value("kind", std::string()) != kKind)
+  if (!is_expression_basis_meta((*file)->meta_json()))
     return Error(Errc::kBadFormat, path +
                                        ": not an expression-basis file (its meta.json has no "
                                        "\"kind\": \"expression-basis\"; a model file?)");
+  const nlohmann::json meta = nlohmann::json::parse((*file)->meta_json(), nullptr, false);
   ExpressionBasis b;
   const auto names = meta.find("names");
   const auto vertices = meta.find("vertex_count");

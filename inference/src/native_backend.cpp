@@ -1,6 +1,7 @@
 // Device model files (native_file.h, native_weights.h): the model's steps on the native int8
 // kernels, without libtorch. What meshtalkd runs. See backend.h.
 #include "backend.h"
+#include "mt/inference/blendshapes.h"
 #include "native_steps.h"
 #include "native_weights.h"
 
@@ -68,6 +69,10 @@ Expected<LoadedModel> load_native_model(const std::string& path, const LoadOptio
                      "kernels, not on a libtorch quantized engine");
   auto file = NativeFile::open(path);
   if (!file) return file.error();
+  if (is_expression_basis_meta((*file)->meta_json()))
+    return Error(Errc::kBadFormat, path +
+                                       ": the face model's expression shapes (expressions.bin, "
+                                       "what the blendshape solver fits), not a model");
   auto meta = parse_model_meta((*file)->meta_json(), path);
   if (!meta) return meta.error();
   auto w = read_native_model(*file, *meta);

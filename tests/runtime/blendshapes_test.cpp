@@ -17,6 +17,7 @@
 #include "mt/facekit/face_model.h"
 #include "mt/facekit/region_masks.h"
 #include "mt/inference/arkit.h"
+#include "mt/inference/model.h"
 
 namespace mt::inference {
 namespace {
@@ -95,6 +96,14 @@ TEST(ExpressionBasisFile, AModelFileAGarbageFileAndAnAlteredFileAreRefusedNaming
   auto altered = read_expression_basis(dir.file("e.bin"));
   ASSERT_FALSE(altered.ok());
   EXPECT_EQ(altered.error().code(), Errc::kCorrupt);
+
+  // And the other way round: a model loader refuses the shapes as what they are.
+  ASSERT_TRUE(write_expression_basis(dir.file("shapes.bin"), random_basis(3, 20, 2), "t").ok());
+  auto as_model = Model::load(dir.file("shapes.bin"));
+  ASSERT_FALSE(as_model.ok());
+  EXPECT_NE(as_model.error().message().find("expression shapes (expressions.bin"),
+            std::string::npos)
+      << as_model.error().message();
 
   auto missing = read_expression_basis(dir.file("none.bin"));
   ASSERT_FALSE(missing.ok());

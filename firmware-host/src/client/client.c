@@ -528,7 +528,7 @@ int mt_client_check_image(const void* image, size_t size, char* err, size_t errl
   int rc = validate(&h, image, (uint64_t)size, name, &s, err, errlen);
   if (rc == MT_CLIENT_OK && h.state == MT_SHM_STATE_CLOSED)
     rc = fail(err, errlen, MT_CLIENT_E_CLOSED, "segment %s: its writer has closed it", name);
-  free(s.topology);
+  segment_release(&s); /* maps nothing here: frees the topology and names copies */
   return rc;
 }
 

@@ -48,6 +48,8 @@ struct ExpressionBasis {
 // kind of file in it), kCorrupt (checksum, shapes, names, non-finite offsets): each naming the
 // file.
 Expected<ExpressionBasis> read_expression_basis(const std::string& path);
+// Whether a container's meta.json is an expression basis's (Model::load refuses it as such).
+bool is_expression_basis_meta(const std::string& meta_json);
 // Written atomically; `source` goes into meta.json (where the shapes came from).
 Status write_expression_basis(const std::string& path, const ExpressionBasis& basis,
                               std::string_view source);
