@@ -13,8 +13,9 @@ add_library(mt_facekit STATIC
   src/region_masks.cpp)
 add_library(mt::facekit ALIAS mt_facekit)
 target_include_directories(mt_facekit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# mt::runtime for mt/inference/arkit.h alone: the face model's shape names, one table.
 target_link_libraries(mt_facekit PUBLIC mt::mesh mt::core
-                      PRIVATE nlohmann_json::nlohmann_json mt::build_flags)
+                      PRIVATE mt::runtime nlohmann_json::nlohmann_json mt::build_flags)
 # The default face-model folder is ${MT_SOURCE_DIR}/../shared/facekit (find_facekit_dir).
 set_source_files_properties(src/locate.cpp PROPERTIES
   COMPILE_DEFINITIONS "MT_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")

@@ -8,7 +8,7 @@ mt_add_gtest(facekit_test
     locate_test.cpp
     mesh_io_test.cpp
     region_masks_test.cpp
-  LIBS mt::facekit
+  LIBS mt::facekit mt::runtime
   LABELS unit)
 
 # The `meshtalk-lab facekit` command, compiled in-process with the CLI's parser and dispatcher.

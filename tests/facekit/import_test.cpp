@@ -8,6 +8,7 @@
 
 #include "facekit_test_util.h"
 #include "mt/facekit/face_model.h"
+#include "mt/inference/arkit.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::facekit {
@@ -246,7 +247,7 @@ TEST(ArkitNames, AreTheSharedFolderNamesInOrder) {
   const std::string text = testing::read_text(testing::shared_dir() + "/expressions.txt");
 
   std::string want;
-  for (auto name : kArkitExpressionNames) want += std::string(name) + "\n";
+  for (auto name : inference::kFaceKitShapeNames) want += std::string(name) + "\n";
 
   EXPECT_EQ(text, want);
 }

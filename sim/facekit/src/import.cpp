@@ -9,6 +9,7 @@
 #include <system_error>
 
 #include "manifest.h"
+#include "mt/inference/arkit.h"
 #include "mt/mesh/detail/file_util.h"
 #include "mt/mesh/detail/obj_reader.h"
 
@@ -175,7 +176,8 @@ Status import_ict_facekit(const std::string& checkout, const std::string& out_di
                      std::to_string(options.narrow_vertices) + " narrow-face vertices");
   }
   std::vector<std::string> names = options.expression_names;
-  if (names.empty()) names.assign(kArkitExpressionNames.begin(), kArkitExpressionNames.end());
+  if (names.empty())
+    names.assign(inference::kFaceKitShapeNames.begin(), inference::kFaceKitShapeNames.end());
   for (std::size_t i = 0; i < names.size(); ++i) {
     if (!plain_file_name(names[i]))
       return invalid("expression name '" + names[i] + "' is not a plain file name");

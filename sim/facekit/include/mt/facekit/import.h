@@ -35,25 +35,12 @@
 
 namespace mt::facekit {
 
-// The 53 ARKit-style blendshapes of ../shared/facekit/expressions.txt, in its order.
-inline constexpr std::array<std::string_view, 53> kArkitExpressionNames = {
-    "browDown_L",       "browDown_R",       "browInnerUp_L",  "browInnerUp_R",   "browOuterUp_L",
-    "browOuterUp_R",    "cheekPuff_L",      "cheekPuff_R",    "cheekSquint_L",   "cheekSquint_R",
-    "eyeBlink_L",       "eyeBlink_R",       "eyeLookDown_L",  "eyeLookDown_R",   "eyeLookIn_L",
-    "eyeLookIn_R",      "eyeLookOut_L",     "eyeLookOut_R",   "eyeLookUp_L",     "eyeLookUp_R",
-    "eyeSquint_L",      "eyeSquint_R",      "eyeWide_L",      "eyeWide_R",       "jawForward",
-    "jawLeft",          "jawOpen",          "jawRight",       "mouthClose",      "mouthDimple_L",
-    "mouthDimple_R",    "mouthFrown_L",     "mouthFrown_R",   "mouthFunnel",     "mouthLeft",
-    "mouthLowerDown_L", "mouthLowerDown_R", "mouthPress_L",   "mouthPress_R",    "mouthPucker",
-    "mouthRight",       "mouthRollLower",   "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper",
-    "mouthSmile_L",     "mouthSmile_R",     "mouthStretch_L", "mouthStretch_R",  "mouthUpperUp_L",
-    "mouthUpperUp_R",   "noseSneer_L",      "noseSneer_R"};
-
 struct ImportOptions {
   uint32_t face_vertices = 9409;    // N: the face area is the source's first N vertices
   uint32_t narrow_vertices = 6706;  // the narrow face: the first M ≤ N of them
   uint32_t identity_count = 100;    // identity000.obj ... identity099.obj
-  // Expression files to read, in output order; empty: kArkitExpressionNames.
+  // Expression files to read, in output order; empty: the 53 of ICT FaceKit
+  // (mt/inference/arkit.h, kFaceKitShapeNames).
   std::vector<std::string> expression_names;
   double scale = 10.0;  // source unit → mm (ICT FaceKit is in centimetres)
   // Required: the 68 Multi-PIE landmark vertex indices, each < narrow_vertices (the
