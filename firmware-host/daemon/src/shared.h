@@ -1,6 +1,7 @@
 // What the daemon's three loops share: the capture loop (capture_loop.h), the inference loop
 // (inference_loop.h) and the controller (controller.h) meet only here: the ring between
-// capture and inference, the doorbells, the requests the controller makes of the two loops,
+// capture and inference, the doorbells, the requests the controller makes of the two loops
+// (with what a reload hands the inference loop: PendingSwap, FrameWeights, FrameSenders),
 // one status struct every loop writes its counters into (DaemonStatus, read once by
 // Controller::snapshot()), the stop request and the fatal error, and the threads' exits. Which
 // thread writes what is written beside it; the atomics are the only members crossed between
@@ -124,7 +125,6 @@ class FrameSenders {
   static Expected<std::unique_ptr<FrameSenders>> create(
       const Config& c, const std::vector<std::string>& weight_names, int fps);
   void send(uint64_t frame_number, std::span<const float> weights, DaemonStatus& status);
-  bool empty() const { return !livelink_; }
   std::string describe() const;  // "Live Link Face to 127.0.0.1:11111 (subject meshtalk)", ""
 
  private:
