@@ -19,7 +19,9 @@ constexpr double kRidge = 1e-7;    // × the mean diagonal: keeps the normal mat
 
 bool is_expression_basis_meta(const std::string& meta_json) {
   const nlohmann::json meta = nlohmann::json::parse(meta_json, nullptr, false);
-  return meta.is_object() && meta.value("kind", std::string()) == kKind;
+  if (!meta.is_object()) return false;
+  const auto kind = meta.find("kind");  // any type: a forged model file must not make it throw
+  return kind != meta.end() && kind->is_string() && kind->get<std::string>() == kKind;
 }
 
 Expected<ExpressionBasis> read_expression_basis(const std::string& path) {

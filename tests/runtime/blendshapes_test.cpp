@@ -105,6 +105,11 @@ TEST(ExpressionBasisFile, AModelFileAGarbageFileAndAnAlteredFileAreRefusedNaming
             std::string::npos)
       << as_model.error().message();
 
+  EXPECT_FALSE(is_expression_basis_meta(R"({"kind": 5})"));  // refused, never thrown
+  EXPECT_FALSE(is_expression_basis_meta(R"([1, 2])"));
+  EXPECT_FALSE(is_expression_basis_meta("not json"));
+  EXPECT_TRUE(is_expression_basis_meta(R"({"kind": "expression-basis"})"));
+
   auto missing = read_expression_basis(dir.file("none.bin"));
   ASSERT_FALSE(missing.ok());
   EXPECT_EQ(missing.error().code(), Errc::kNotFound);
