@@ -28,7 +28,8 @@ TEST(LiveLinkPacket, ReadsBackFieldByFieldWithTheParserOfTheDescription) {
   f.subframe = 0.25f;
   f.fps_num = 30;
   for (std::size_t i = 0; i < kLiveLinkValues; ++i) f.values[i] = static_cast<float>(i) / 100.0f;
-  const std::vector<uint8_t> packet = encode_livelink(f);
+  std::vector<uint8_t> packet = {1, 2, 3};  // cleared first
+  encode_livelink(f, packet);
 
   EXPECT_EQ(packet.size(), 1 + 4 + 14 + 4 + 8 + 16 + 1 + 61 * 4);
   const auto p = parse_livelink(packet);
@@ -56,7 +57,8 @@ TEST(LiveLinkPacket, StartsWithTheBytesPyLiveLinkFaceSends) {
   LiveLinkFrame f;
   f.device_id = "0f1e2d3c-4b5a-6978-8796-a5b4c3d2e1f0";
   f.subject = "Python_LiveLinkFace";
-  const std::vector<uint8_t> packet = encode_livelink(f);
+  std::vector<uint8_t> packet = {1, 2, 3};  // cleared first
+  encode_livelink(f, packet);
   const uint8_t expected[] = {6, 0, 0, 0, '$', '0', 'f', '1'};
   EXPECT_EQ(std::memcmp(packet.data(), expected, sizeof expected), 0);
   EXPECT_EQ(packet[41], 0);  // the name length, big-endian, after 4 + 37 bytes

@@ -31,8 +31,8 @@ void put_string(std::vector<uint8_t>& out, const std::string& s) {
 
 }  // namespace
 
-std::vector<uint8_t> encode_livelink(const LiveLinkFrame& f) {
-  std::vector<uint8_t> out;
+void encode_livelink(const LiveLinkFrame& f, std::vector<uint8_t>& out) {
+  out.clear();
   out.reserve(1 + 4 + f.device_id.size() + 4 + f.subject.size() + 16 + 1 + 4 * kLiveLinkValues);
   put_u8(out, kLiveLinkPacketVersion);
   put_string(out, f.device_id);
@@ -43,7 +43,6 @@ std::vector<uint8_t> encode_livelink(const LiveLinkFrame& f) {
   put_u32(out, static_cast<uint32_t>(f.fps_den));
   put_u8(out, static_cast<uint8_t>(kLiveLinkValues));
   for (float v : f.values) put_f32(out, v);
-  return out;
 }
 
 Expected<std::unique_ptr<LiveLinkSender>> LiveLinkSender::create(
@@ -79,7 +78,7 @@ bool LiveLinkSender::send(uint64_t frame_number, std::span<const float> weights)
   frame_.values.fill(0.0f);
   for (std::size_t i = 0; i < weights.size() && i < slot_.size(); ++i)
     if (slot_[i] >= 0) frame_.values[static_cast<std::size_t>(slot_[i])] = weights[i];
-  packet_ = encode_livelink(frame_);
+  encode_livelink(frame_, packet_);
   return destination_.send(packet_);
 }
 

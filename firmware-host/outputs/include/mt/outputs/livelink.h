@@ -49,8 +49,9 @@ struct LiveLinkFrame {
   std::array<float, kLiveLinkValues> values{};  // EARFaceBlendShape order
 };
 
-// The packet of `frame` (device id and subject cut to 255 bytes).
-std::vector<uint8_t> encode_livelink(const LiveLinkFrame& frame);
+// The packet of `frame` (device id and subject cut to 255 bytes) into `out`, which is cleared
+// first and keeps its capacity: the sender reuses one buffer, so a frame allocates nothing.
+void encode_livelink(const LiveLinkFrame& frame, std::vector<uint8_t>& out);
 
 // Sends each frame's ARKit weights to one Live Link receiver.
 class LiveLinkSender {
