@@ -50,7 +50,7 @@ target_link_libraries(mt_model_meta PUBLIC mt::mel mt::core
 # mt::runtime: Model (device model files natively; TorchScript files through the loader
 # mt::torchscript registers), the per-frame steps on the native kernels, the whole-sequence
 # loops, the streaming Animator, and blendshape weights solved from its meshes (blendshapes.h,
-# arkit.h). No libtorch: what meshtalkd links.
+# arkit.h) with the visemes fitted to them (visemes.h). No libtorch: what meshtalkd links.
 add_library(mt_runtime STATIC
   src/animator.cpp
   src/arkit.cpp
@@ -60,7 +60,8 @@ add_library(mt_runtime STATIC
   src/native_backend.cpp
   src/native_file.cpp
   src/native_steps.cpp
-  src/native_weights.cpp)
+  src/native_weights.cpp
+  src/visemes.cpp)
 add_library(mt::runtime ALIAS mt_runtime)
 target_include_directories(mt_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_runtime PUBLIC mt::model_meta mt::mel mt::core PRIVATE mt::native

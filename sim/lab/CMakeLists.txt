@@ -1,5 +1,5 @@
 # meshtalk-lab: the lab's tool (main.cpp): the research commands (dataset, facekit, render,
-# animate, retarget, dub, eval, eval-real, quantcheck, model, blendshapes, bench --model) and the device tool's
+# animate, retarget, dub, eval, eval-real, quantcheck, model, blendshapes, visemes, bench --model) and the device tool's
 # commands (mt::cli, firmware-host/cli/), with the synthetic talker as a microphone.
 find_package(OpenMesh REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -14,6 +14,7 @@ add_executable(meshtalk-lab
   cmd_facekit.cpp
   cmd_model.cpp
   cmd_render.cpp
+  cmd_visemes.cpp
   lab_commands.cpp
   model_io.cpp
   mouth_plot.cpp)

@@ -23,6 +23,7 @@ int cmd_quantcheck(std::span<const std::string> args);
 int cmd_bench_model(std::span<const std::string> args);
 int cmd_model(std::span<const std::string> args);
 int cmd_blendshapes(std::span<const std::string> args);
+int cmd_visemes(std::span<const std::string> args);
 
 // "meshtalk-lab COMMAND: message" on stderr and, with --json, {"ok":false,"error","code"} on
 // stdout; returns 1. For the commands with subcommands (facekit, model).

@@ -40,6 +40,8 @@ int main(int argc, char** argv) {
       {"blendshapes",
        "blendshape weights solved from a split's meshes (and a model's): their errors and speed",
        cmd_blendshapes},
+      {"visemes", "the viseme poses measured on a split, and how often the fit names each",
+       cmd_visemes},
   };
   commands.insert(commands.end(), lab.begin(), lab.end());
   const std::vector<std::string> args(argv + 1, argv + argc);

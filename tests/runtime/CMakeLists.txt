@@ -42,6 +42,13 @@ mt_add_gtest(blendshapes_test
   FIXTURES test_models)
 target_compile_definitions(blendshapes_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
+mt_add_gtest(visemes_test
+  SOURCES visemes_test.cpp
+  LIBS mt::runtime mt::talker nlohmann_json::nlohmann_json
+  LABELS unit
+  FIXTURES test_models)
+target_compile_definitions(visemes_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::torchscript mt::facekit mt::sim nlohmann_json::nlohmann_json

@@ -251,6 +251,41 @@ const PhonemeInfo& unknown_entry() {
 
 }  // namespace
 
+const char* ovr_viseme(const PhonemeInfo& p) {
+  if (p.silence) return "sil";
+  if (p.vowel) {
+    if (p.rounding >= 0.5f) return p.openness >= 0.35f ? "oh" : "ou";
+    if (p.openness >= 0.6f || (p.openness >= 0.45f && p.spread < 0.3f)) return "aa";
+    if (p.spread >= 0.5f && p.openness < 0.3f) return "ih";
+    if (p.openness >= 0.38f && p.spread >= 0.35f) return "E";
+    return nullptr;
+  }
+  if (p.closure || p.place == Place::kBilabial) return "PP";
+  switch (p.place) {
+    case Place::kLabiodental:
+      return "FF";
+    case Place::kDental:
+      return "TH";
+    case Place::kPostalveolar:
+      return "CH";
+    case Place::kVelar:
+    case Place::kUvular:
+      return "kk";
+    case Place::kLabiovelar:
+      return "ou";
+    case Place::kRetroflex:
+      return "RR";
+    case Place::kAlveolar:
+      if (p.manner == Manner::kAffricate) return "CH";
+      if (p.manner == Manner::kFricative) return "SS";
+      if (p.manner == Manner::kNasal || p.manner == Manner::kLateral) return "nn";
+      if (p.manner == Manner::kApproximant || p.manner == Manner::kTrill) return "RR";
+      return "DD";  // stops, the tap
+    default:
+      return nullptr;
+  }
+}
+
 const char* place_name(Place place) {
   switch (place) {
     case Place::kNone:

@@ -87,6 +87,12 @@ bool is_known_phoneme(const std::string& symbol);
 // True for espeak-ng's pause symbols: "_" and anything starting with "_", and "||".
 bool is_pause_symbol(const std::string& symbol);
 
+// The Oculus (OVR LipSync) viseme a phoneme shows as, by OVR's reference ("PP" for p b m, "FF"
+// f v, "TH", "DD" t d, "kk" k g, "CH" tS dZ S, "SS" s z, "nn" n l, "RR" r, "aa" car, "E" bed,
+// "ih" tip, "oh" toe, "ou" book, "sil" silence), decided from the articulatory features; null
+// for a phoneme no viseme stands for (schwas and r-coloured vowels, /h/, /j/, glottal stops).
+const char* ovr_viseme(const PhonemeInfo& phoneme);
+
 // The CMU / radio phone set (the CMU Pronouncing Dictionary's 39 phones, lower case, plus the
 // extra phones of flite's and festival's US English lexicons: ax axr dx el em en nx hv, and
 // their pauses pau, sil, h#, brth) mapped onto this inventory, so that visemes, coarticulation
