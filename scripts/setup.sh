@@ -14,8 +14,8 @@ DEVICE_PACKAGES=(
   libasound2-dev libgpiod-dev libsoxr-dev libsndfile1-dev
   # meshes (the template, record), JSON (meta.json)
   libopenmesh-dev nlohmann-json3-dev
-  # meshtalkd: TOML configuration, systemd notifications
-  libtomlplusplus-dev libsystemd-dev
+  # meshtalkd: TOML configuration, systemd notifications, OSC (the VMC and VRChat senders)
+  libtomlplusplus-dev libsystemd-dev liblo-dev
 )
 LAB_PACKAGES=(
   git

@@ -23,7 +23,7 @@ target_compile_definitions(daemon_unit_test PRIVATE MT_SOURCE_DIR="${PROJECT_SOU
 mt_add_gtest(daemon_test
   SOURCES daemon_test.cpp daemon_faults_test.cpp daemon_gpio_test.cpp daemon_test_util.cpp
           process_util.cpp progress_test.cpp
-  LIBS mt::daemon mt::hostcommon mt::sim mt::facekit Meshtalk::client
+  LIBS mt::daemon mt::hostcommon mt::sim mt::facekit Meshtalk::client PkgConfig::LIBLO
   LABELS sim
   FIXTURES test_models)
 target_compile_definitions(daemon_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")

@@ -95,35 +95,49 @@ TEST(DaemonRealTime, LatencyAndInferenceCpuMeetTheGoals) {
   expect_contiguous(rig.log().frames());
 }
 
-// Issue 20: a sender whose receiver is not there never slows a frame: each datagram is one
-// non-blocking send, a refused one counted.
-TEST(DaemonRealTime, ASenderToAClosedPortNeverSlowsAFrame) {
-  int closed_port = 0;
+// Issue 20: senders whose receivers are not there never slow a frame: each datagram is one
+// non-blocking send, a refused one counted. Two senders at once, Live Link Face and OSC to
+// VRChat (the most datagrams: one per parameter), within the latency and CPU goals.
+TEST(DaemonRealTime, TwoSendersToClosedPortsNeverSlowAFrame) {
+  int closed_port = 0, closed_osc_port = 0;
   {
-    mt::testing::UdpReceiver gone;
+    mt::testing::UdpReceiver gone, gone_too;
     closed_port = gone.port();
+    closed_osc_port = gone_too.port();
   }
   RigOptions o = real_time_rig();
   o.configure = [&](Config& c) {
     c.livelink_enabled = true;
     c.livelink_port = closed_port;
+    c.osc_enabled = true;
+    c.osc_protocol = "vrchat";
+    c.osc_port = closed_osc_port;
   };
   DaemonRig rig("closed-port", o);
   ASSERT_TRUE(rig.start().ok());
   const int64_t t0 = monotonic_now_ns();
+  const int64_t cpu0 = rig.sut().stats().inference_cpu_ns;
   std::this_thread::sleep_for(3s);
+  const int64_t wall = monotonic_now_ns() - t0;
   const DaemonStats st = rig.sut().stats();
+  const double cpu_share =
+      static_cast<double>(st.inference_cpu_ns - cpu0) / static_cast<double>(wall);
   const auto lat = latencies_ms(rig.log().frames(), t0 + kNsPerSec);
   const double p50 = quantile(lat, 0.5), p99 = quantile(lat, 0.99);
   std::printf(
-      "[ measured ] Live Link to a closed port: sound -> published mesh p50 %.1f ms, p99 "
-      "%.1f ms (%zu frames); %llu datagrams sent, %llu refused\n",
-      p50, p99, lat.size(), static_cast<unsigned long long>(st.output_sent),
+      "[ measured ] Live Link and OSC (vrchat) to closed ports: sound -> published mesh p50 "
+      "%.1f ms, p99 %.1f ms (%zu frames); inference thread %.1f%% of one core; %llu datagrams "
+      "sent, %llu refused\n",
+      p50, p99, lat.size(), 100 * cpu_share, static_cast<unsigned long long>(st.output_sent),
       static_cast<unsigned long long>(st.output_dropped));
   ASSERT_GT(lat.size(), 40u);
-  EXPECT_GT(st.output_dropped, 0u) << "the closed port refuses them";
+  EXPECT_GT(st.output_dropped, 0u) << "the closed ports refuse them";
+  EXPECT_GT(st.output_sent + st.output_dropped, 50u * st.frames_published)
+      << "Live Link's one datagram and OSC's one per parameter, every frame";
+  const double slack = testing::kSanitized ? 3.0 : 1.0;
   EXPECT_LE(p50, testing::kSanitized ? 200.0 : 150.0);
   EXPECT_LE(p99, testing::kSanitized ? 400.0 : 250.0);
+  EXPECT_LE(cpu_share, 0.25 * slack) << "inference CPU goal: 25% of one core";
   EXPECT_NEAR(st.fps, 30.0, 3.0);
   expect_contiguous(rig.log().frames());
 }

@@ -7,12 +7,14 @@
 #include <mutex>
 
 #include "../support/livelink_parser.h"
+#include "../support/osc_receiver.h"
 #include "../support/udp_receiver.h"
 #include "daemon_test_util.h"
 #include "mt/hostcommon/gpio_spec.h"
 #include "mt/inference/animator.h"
 #include "mt/inference/arkit.h"
 #include "mt/inference/blendshapes.h"
+#include "mt/inference/visemes.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
@@ -157,10 +159,12 @@ TEST(DaemonPipeline, EveryFrameCarriesItsBlendshapeWeightsInTheSegment) {
   ASSERT_TRUE(rig.start().ok());
   ASSERT_TRUE(DaemonRig::eventually([&] { return reader.attached(); }));
   const std::vector<std::string> names = reader.weight_names();
-  ASSERT_EQ(names.size(), 52u);
+  ASSERT_EQ(names.size(), 52u + inference::kVisemeCount);
   EXPECT_EQ(names[0], "eyeBlinkLeft");
   EXPECT_EQ(names[17], "jawOpen");
   EXPECT_EQ(names[51], "tongueOut");
+  EXPECT_EQ(names[52], "viseme_sil");
+  EXPECT_EQ(names[53], "viseme_PP");
   ASSERT_TRUE(rig.sut().wait().ok());
   reader.stop();
   for (const SegmentReader::Seen& seen : reader.seen()) {  // what a reader got is what was sent
@@ -179,20 +183,28 @@ TEST(DaemonPipeline, EveryFrameCarriesItsBlendshapeWeightsInTheSegment) {
   ASSERT_TRUE(solver.ok());
   auto arkit = inference::ArkitMapping::create(assets.expressions->names);
   ASSERT_TRUE(arkit.ok());
-  float largest = 0;
-  std::vector<float> solved(assets.expressions->count()), expected(52);
+  const std::vector<std::string> arkit_names(names.begin(), names.begin() + 52);
+  auto visemes = inference::VisemeFit::create(arkit_names);
+  ASSERT_TRUE(visemes.ok());
+  float largest = 0, largest_viseme = 0;
+  std::vector<float> solved(assets.expressions->count()), expected(52),
+      expected_visemes(inference::kVisemeCount);
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    ASSERT_EQ(weights[f].size(), 52u);
+    ASSERT_EQ(weights[f].size(), names.size());
     ASSERT_TRUE(solver->solve(positions[f], solved).ok());
     arkit->map(solved, expected);
-    for (int j = 0; j < 52; ++j) {
+    visemes->fit(expected, expected_visemes);
+    for (std::size_t j = 0; j < names.size(); ++j) {
+      const float want = j < 52 ? expected[j] : expected_visemes[j - 52];
       EXPECT_GE(weights[f][j], 0.0f);
       EXPECT_LE(weights[f][j], 1.0f);
-      EXPECT_NEAR(weights[f][j], expected[j], 1e-6) << "frame " << f << " weight " << j;
-      largest = std::max(largest, weights[f][j]);
+      EXPECT_NEAR(weights[f][j], want, 1e-6) << "frame " << f << " weight " << names[j];
+      if (j < 52) largest = std::max(largest, weights[f][j]);
+      if (j > 52) largest_viseme = std::max(largest_viseme, weights[f][j]);  // not sil
     }
   }
   EXPECT_GT(largest, 0.1f) << "a talking face moves some shape";
+  EXPECT_GT(largest_viseme, 0.1f) << "and shows some viseme other than silence";
 }
 
 TEST(DaemonPipeline, WithoutExpressionShapesTheSegmentCarriesNoWeights) {
@@ -247,6 +259,48 @@ TEST(DaemonOutputs, LiveLinkPacketsCarryEachFramesWeights) {
   }
   const DaemonStats st = rig.sut().stats();
   EXPECT_EQ(st.output_sent, packets.size());
+  EXPECT_EQ(st.output_dropped, 0u);
+}
+
+// Issue 20: [output.osc] sends each frame's weights as VMC messages (Perfect Sync clip names),
+// beside Live Link: two senders at once.
+TEST(DaemonOutputs, VmcMessagesCarryEachFramesWeightsBesideLiveLink) {
+  mt::testing::OscReceiver osc;
+  mt::testing::UdpReceiver livelink;
+  RigOptions o;
+  o.clip = babble_clip(1.0, 6);
+  o.configure = [&](Config& c) {
+    c.osc_enabled = true;
+    c.osc_port = osc.port();
+    c.livelink_enabled = true;
+    c.livelink_port = livelink.port();
+  };
+  DaemonRig rig("osc", o);
+  std::mutex mu;
+  std::vector<std::vector<float>> weights;
+  rig.log().set_tap([&](const PublishedFrame& f) {
+    std::lock_guard lock(mu);
+    weights.emplace_back(f.weights.begin(), f.weights.end());
+  });
+  ASSERT_TRUE(rig.start().ok());
+  ASSERT_TRUE(rig.sut().wait().ok());
+  std::lock_guard lock(mu);
+  ASSERT_GT(weights.size(), 10u);
+  osc.receive(weights.size() * 53);
+  ASSERT_EQ(osc.messages.size(), weights.size() * 53) << "52 values and Apply a frame";
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    const auto* frame = &osc.messages[f * 53];
+    EXPECT_EQ(frame[52].path, "/VMC/Ext/Blend/Apply");
+    EXPECT_EQ(frame[17].s, "JawOpen");
+    EXPECT_EQ(frame[17].f, weights[f][17]) << "frame " << f;
+    EXPECT_EQ(frame[0].s, "EyeBlinkLeft");
+    EXPECT_EQ(frame[0].f, weights[f][0]) << "frame " << f;
+  }
+  std::size_t packets = 0;
+  while (livelink.receive(500)) ++packets;
+  EXPECT_EQ(packets, weights.size());
+  const DaemonStats st = rig.sut().stats();
+  EXPECT_EQ(st.output_sent, weights.size() * 3) << "two VMC bundles and one Live Link packet";
   EXPECT_EQ(st.output_dropped, 0u);
 }
 

@@ -112,7 +112,7 @@ TEST(Meshtalkd, CheckConfigListsTheWeightsAndTheSendersAndRefusesOneThatCannotWo
   auto sut = Child::spawn(kDaemon, {"--config", f.path(), "--check-config"});
   ASSERT_TRUE(sut);
   EXPECT_EQ(sut->wait(), 0) << sut->err();
-  EXPECT_THAT(sut->out(), HasSubstr("52 weights"));
+  EXPECT_THAT(sut->out(), HasSubstr("67 weights"));
   EXPECT_THAT(sut->out(), HasSubstr("Live Link Face to 127.0.0.1:45678 (subject face)"));
   auto unresolved = Child::spawn(
       kDaemon, {"--config", f.path(), "--check-config", "--livelink-address", "no.such.invalid"});

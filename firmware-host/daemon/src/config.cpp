@@ -129,6 +129,29 @@ std::vector<ConfigKey> build_keys() {
   k.push_back(key("output.livelink", "subject", "--livelink-subject", "NAME",
                   "the Live Link subject name Unreal lists", &Config::livelink_subject, 0, 0, {},
                   kReload));
+  // [output.osc]
+  k.push_back(key("output.osc", "enabled", "--osc", "",
+                  "send every frame's weights as OSC messages over UDP (VMC: VSeeFace, Warudo, "
+                  "VRM apps; or VRChat's avatar parameters; docs/avatars.md)",
+                  &Config::osc_enabled, 0, 0, {}, kReload));
+  k.push_back(key("output.osc", "address", "--osc-address", "HOST",
+                  "the OSC receiver's address (a host name is resolved at start and reload)",
+                  &Config::osc_address, 0, 0, {}, kReload));
+  k.push_back(key("output.osc", "port", "--osc-port", "PORT",
+                  "the OSC receiver's UDP port; 0: the protocol's (39539 for vmc, 9000 for "
+                  "vrchat)",
+                  &Config::osc_port, 0, 65535, {}, kReload));
+  k.push_back(key("output.osc", "protocol", "--osc-protocol", "NAME",
+                  "vmc (/VMC/Ext/Blend/Val and Apply) or vrchat (Unified Expressions avatar "
+                  "parameters)",
+                  &Config::osc_protocol, 0, 0, {"vmc", "vrchat"}, kReload));
+  k.push_back(key("output.osc", "shapes", "--osc-shapes", "SET",
+                  "vmc: the avatar's blend shape clips, perfect-sync (ARKit's 52) or vrm (the "
+                  "presets A I U E O Blink_L Blink_R)",
+                  &Config::osc_shapes, 0, 0, {"perfect-sync", "vrm"}, kReload));
+  k.push_back(key("output.osc", "prefix", "--osc-prefix", "TEXT",
+                  "vrchat: what follows /avatar/parameters/ before each parameter's name",
+                  &Config::osc_prefix, 0, 0, {}, kReload));
   return k;
 }
 
@@ -458,6 +481,8 @@ Status validate(const Config& c) {
       (c.livelink_address.empty() || c.livelink_subject.empty() || c.livelink_subject.size() > 255))
     return Error(Errc::kInvalidArgument,
                  "output.livelink: an address and a subject of 1 to 255 bytes are needed" + origin);
+  if (c.osc_enabled && c.osc_address.empty())
+    return Error(Errc::kInvalidArgument, "output.osc: an address is needed" + origin);
   return Status::Ok();
 }
 

@@ -91,19 +91,28 @@ Expected<std::unique_ptr<FrameWeights>> FrameWeights::create(
   if (!solver.ok()) return solver.error();
   auto arkit = inference::ArkitMapping::create(basis.names);
   if (!arkit.ok()) return arkit.error();
-  std::unique_ptr<FrameWeights> w(new FrameWeights(std::move(*solver), *arkit));
+  auto visemes = inference::VisemeFit::create(
+      {inference::kArkitShapeNames.begin(), inference::kArkitShapeNames.end()});
+  if (!visemes.ok()) return visemes.error();
+  std::unique_ptr<FrameWeights> w(new FrameWeights(std::move(*solver), *arkit, *visemes));
   w->solved_.assign(basis.count(), 0.0f);
-  w->out_.assign(inference::kArkitShapeNames.size(), 0.0f);
+  w->out_.assign(inference::kArkitShapeNames.size() + inference::kVisemeCount, 0.0f);
   return w;
 }
 
 std::vector<std::string> FrameWeights::names() {
-  return {inference::kArkitShapeNames.begin(), inference::kArkitShapeNames.end()};
+  std::vector<std::string> n(inference::kArkitShapeNames.begin(),
+                             inference::kArkitShapeNames.end());
+  n.insert(n.end(), inference::kVisemeNames.begin(), inference::kVisemeNames.end());
+  return n;
 }
 
 std::span<const float> FrameWeights::of(std::span<const float> mesh) {
   (void)solver_.solve(mesh, solved_);  // on a non-finite mesh: the previous frame's weights
-  arkit_.map(solved_, out_);
+  const std::size_t arkit = inference::kArkitShapeNames.size();
+  const std::span<float> out(out_);
+  arkit_.map(solved_, out.first(arkit));
+  visemes_.fit(out.first(arkit), out.subspan(arkit));
   return out_;
 }
 
@@ -120,21 +129,58 @@ Expected<std::unique_ptr<FrameSenders>> FrameSenders::create(
     s->livelink_ = std::move(*ll);
     s->subject_ = c.livelink_subject;
   }
+  if (c.osc_enabled) {
+    auto protocol = outputs::parse_osc_protocol(c.osc_protocol);
+    if (!protocol.ok()) return protocol.error();
+    auto shapes = outputs::parse_vmc_shapes(c.osc_shapes);
+    if (!shapes.ok()) return shapes.error();
+    const bool vmc = *protocol == outputs::OscProtocol::kVmc;
+    const int port = c.osc_port != 0 ? c.osc_port
+                     : vmc           ? outputs::kVmcDefaultPort
+                                     : outputs::kVrchatDefaultPort;
+    auto dest = outputs::UdpDestination::open(c.osc_address, port, "output.osc");
+    if (!dest.ok()) return dest.error();
+    auto osc = outputs::OscSender::create(std::move(*dest), *protocol, *shapes, c.osc_prefix,
+                                          weight_names);
+    if (!osc.ok()) return osc.error();
+    s->osc_what_ = vmc ? "VMC (" + c.osc_shapes + " clips)"
+                       : "VRChat Unified Expressions (/avatar/parameters/" + c.osc_prefix + ")";
+    s->osc_ = std::move(*osc);
+  }
   return s;
 }
 
 void FrameSenders::send(uint64_t frame_number, std::span<const float> weights,
                         DaemonStatus& status) {
+  auto count = [&status](const outputs::UdpDestination& d, uint64_t sent, uint64_t dropped) {
+    status.output_sent.fetch_add(d.sent() - sent, std::memory_order_relaxed);
+    status.output_dropped.fetch_add(d.dropped() - dropped, std::memory_order_relaxed);
+  };
   if (livelink_) {
-    const bool sent = livelink_->send(frame_number, weights);
-    (sent ? status.output_sent : status.output_dropped).fetch_add(1, std::memory_order_relaxed);
+    const auto& d = livelink_->destination();
+    const uint64_t sent = d.sent(), dropped = d.dropped();
+    (void)livelink_->send(frame_number, weights);
+    count(d, sent, dropped);
+  }
+  if (osc_) {
+    const auto& d = osc_->destination();
+    const uint64_t sent = d.sent(), dropped = d.dropped();
+    (void)osc_->send(weights);
+    count(d, sent, dropped);
   }
 }
 
 std::string FrameSenders::describe() const {
-  if (!livelink_) return "";
-  return "Live Link Face to " + livelink_->destination().description() + " (subject " + subject_ +
-         ")";
+  std::string out;
+  if (livelink_)
+    out += "Live Link Face to " + livelink_->destination().description() + " (subject " + subject_ +
+           ")";
+  if (osc_)
+    out += std::string(out.empty() ? "" : "; ") + "OSC " + osc_what_ + " to " +
+           osc_->destination().description() + ", " + std::to_string(osc_->shape_count()) +
+           " shapes in " + std::to_string(osc_->datagrams_per_frame()) + " datagram" +
+           (osc_->datagrams_per_frame() == 1 ? "" : "s") + " a frame";
+  return out;
 }
 
 void Shared::wake_control() {

@@ -29,7 +29,9 @@
 #include "mt/inference/animator.h"
 #include "mt/inference/arkit.h"
 #include "mt/inference/blendshapes.h"
+#include "mt/inference/visemes.h"
 #include "mt/outputs/livelink.h"
+#include "mt/outputs/osc.h"
 #include "mt/shm/writer.h"
 
 namespace mt::daemon {
@@ -93,22 +95,24 @@ struct InferenceSettings {
 };
 
 // The blendshape weights every published frame carries (docs/avatars.md): the solver on the
-// running template, mapped to ARKit's 52 (mt/inference/arkit.h), in kArkitShapeNames' order,
-// which are the segment's weight names.
+// running template, mapped to ARKit's 52 (mt/inference/arkit.h) in kArkitShapeNames' order,
+// then the 15 visemes fitted to them (mt/inference/visemes.h) in kVisemeNames' order: the
+// segment's weight names.
 class FrameWeights {
  public:
   static Expected<std::unique_ptr<FrameWeights>> create(const inference::ExpressionBasis& basis,
                                                         std::span<const float> template_positions);
-  static std::vector<std::string> names();  // ARKit's 52
+  static std::vector<std::string> names();  // ARKit's 52, then the visemes
   // The weights of `mesh` (its previous frame's when the mesh is not finite). Valid until the
   // next call.
   std::span<const float> of(std::span<const float> mesh);
 
  private:
-  FrameWeights(inference::BlendshapeSolver s, inference::ArkitMapping m)
-      : solver_(std::move(s)), arkit_(m) {}
+  FrameWeights(inference::BlendshapeSolver s, inference::ArkitMapping m, inference::VisemeFit v)
+      : solver_(std::move(s)), arkit_(m), visemes_(v) {}
   inference::BlendshapeSolver solver_;
   inference::ArkitMapping arkit_;
+  inference::VisemeFit visemes_;
   std::vector<float> solved_, out_;
 };
 
@@ -124,12 +128,17 @@ class FrameSenders {
   // cannot work (no weights to send, an address that does not resolve).
   static Expected<std::unique_ptr<FrameSenders>> create(
       const Config& c, const std::vector<std::string>& weight_names, int fps);
+  // Every sender's datagrams of one frame, each counted sent or dropped.
   void send(uint64_t frame_number, std::span<const float> weights, DaemonStatus& status);
-  std::string describe() const;  // "Live Link Face to 127.0.0.1:11111 (subject meshtalk)", ""
+  // The senders, "; " between them ("Live Link Face to 127.0.0.1:11111 (subject meshtalk)");
+  // "" for none.
+  std::string describe() const;
 
  private:
   std::unique_ptr<outputs::LiveLinkSender> livelink_;
   std::string subject_;
+  std::unique_ptr<outputs::OscSender> osc_;
+  std::string osc_what_;  // "VMC (perfect-sync)", "VRChat (/avatar/parameters/v2/)"
 };
 
 // A reload handed from the controller to the inference loop.

@@ -71,6 +71,13 @@ struct Config {
   std::string livelink_address = "127.0.0.1";
   int livelink_port = 11111;
   std::string livelink_subject = "meshtalk";
+  // [output.osc]: OSC messages of every frame's weights, VMC or VRChat (docs/avatars.md)
+  bool osc_enabled = false;
+  std::string osc_address = "127.0.0.1";
+  int osc_port = 0;  // 0: the protocol's (39539 for vmc, 9000 for vrchat)
+  std::string osc_protocol = "vmc";
+  std::string osc_shapes = "perfect-sync";  // vmc: the avatar's clips, perfect-sync or vrm
+  std::string osc_prefix = "v2/";           // vrchat: after /avatar/parameters/
 
   // Not a key: the file these values came from ("" when none), for messages and reloads.
   std::string config_file;
