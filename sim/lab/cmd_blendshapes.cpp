@@ -18,6 +18,10 @@
 #include "model_io.h"
 #include "mt/core/stats.h"
 #include "mt/inference/blendshapes.h"
+#include "mt/render/camera.h"
+#include "mt/render/image.h"
+#include "mt/render/png.h"
+#include "mt/render/renderer.h"
 #include "progress.h"
 
 namespace mt::cli {
@@ -27,7 +31,7 @@ using inference::BlendshapeSolver;
 using nlohmann::json;
 
 struct Options {
-  std::string data, model, expressions, facekit;
+  std::string data, model, expressions, facekit, picture;
   uint32_t max_sequences = 0;
   uint32_t max_vertices = inference::BlendshapeSolverOptions{}.max_vertices;
   int max_sweeps = inference::BlendshapeSolverOptions{}.max_sweeps;
@@ -81,6 +85,31 @@ Expected<std::vector<float>> read_weights(const std::string& dir, uint32_t frame
   return w;
 }
 
+// The model's mesh, its recomposition from the solved weights, and the distance between them
+// on the recomposed mesh (0 dark blue .. 0.5 mm dark red), side by side.
+// Returns the largest distance (mm).
+Expected<float> write_picture(const std::string& path, std::span<const uint32_t> triangles,
+                              std::span<const float> mesh, std::span<const float> back) {
+  auto camera = render::frame_camera(mesh, render::CameraPreset::kThreeQuarter, 1.0f);
+  if (!camera) return camera.error();
+  render::RenderOptions ro;
+  ro.width = ro.height = 360;
+  render::Renderer renderer(ro);
+  std::vector<float> distance(mesh.size() / 3);
+  for (std::size_t v = 0; v < distance.size(); ++v)
+    distance[v] = static_cast<float>(std::hypot(mesh[3 * v] - back[3 * v],
+                                                mesh[3 * v + 1] - back[3 * v + 1],
+                                                mesh[3 * v + 2] - back[3 * v + 2]));
+  render::Image a, b, c;
+  MT_RETURN_IF_ERROR(renderer.render({mesh, triangles}, *camera, &a));
+  MT_RETURN_IF_ERROR(renderer.render({back, triangles}, *camera, &b));
+  MT_RETURN_IF_ERROR(
+      renderer.render({back, triangles}, *camera, &c, render::heatmap_colours(distance, 0, 0.5f)));
+  MT_RETURN_IF_ERROR(
+      render::write_png(path, render::side_by_side(render::side_by_side(a, b), c)));
+  return *std::max_element(distance.begin(), distance.end());
+}
+
 Expected<json> run(const Options& o) {
   auto split = EvalSplit::open(o.data, o.facekit);
   if (!split) return split.error();
@@ -105,6 +134,9 @@ Expected<json> run(const Options& o) {
   double weight_error = 0;
   int64_t weight_frames = 0;
   Distance truth_distance, model_distance;
+  // --picture: the first sequence's model frame whose lips are farthest from the template.
+  std::vector<float> picture_mesh, picture_back;
+  double picture_opening = -1;
   std::vector<double> frame_us;
   int64_t sweeps = 0;
   uint32_t solve_vertices = 0;
@@ -144,8 +176,17 @@ Expected<json> run(const Options& o) {
       solver->reset();
       Status st = animate_streaming(
           model, item->templ, item->audio, {1, false}, [&](const inference::AnimatedFrame& fr) {
-            if (solver->solve(fr.positions, w).ok() && solver->recompose(w, back).ok())
-              model_distance.add(back, fr.positions, lips);
+            if (!solver->solve(fr.positions, w).ok() || !solver->recompose(w, back).ok()) return;
+            model_distance.add(back, fr.positions, lips);
+            if (i != 0 || o.picture.empty()) return;
+            double opening = 0;
+            for (uint32_t v : lips)
+              opening += std::abs(fr.positions[3 * v + 1] - item->templ[3 * v + 1]);
+            if (opening > picture_opening) {
+              picture_opening = opening;
+              picture_mesh.assign(fr.positions.begin(), fr.positions.end());
+              picture_back = back;
+            }
           });
       if (!st.ok()) {
         Error e = st.error();
@@ -178,6 +219,15 @@ Expected<json> run(const Options& o) {
                           ? 0.0
                           : static_cast<double>(sweeps) / static_cast<double>(frame_us.size())}};
   if (model) out["model"] = model_distance.to_json(), out["model_file"] = o.model;
+  if (!o.picture.empty()) {
+    if (picture_mesh.empty())
+      return Error(Errc::kInvalidArgument, "--picture needs --model and a sequence");
+    auto largest =
+        write_picture(o.picture, split->face().triangles(), picture_mesh, picture_back);
+    if (!largest) return largest.error();
+    out["picture"] = o.picture;
+    out["picture_largest_distance_mm"] = *largest;
+  }
   return out;
 }
 
@@ -189,13 +239,15 @@ int cmd_blendshapes(std::span<const std::string> argv) {
   Args args(
       "meshtalk-lab blendshapes --data DATASET/SPLIT [--model M] [--expressions FILE]\n"
       "                         [--max-sequences N] [--max-vertices N] [--max-sweeps N]\n"
-      "                         [--smoothing S] [--json]",
+      "                         [--smoothing S] [--picture FILE.png] [--json]",
       "Solves every true mesh of a dataset split for its blendshape weights (the solver\n"
       "meshtalkd runs, mt/inference/blendshapes.h) and compares them with the weights that made\n"
       "the mesh: the mean absolute weight error, the recomposed mesh's mean vertex and lip\n"
       "error, and the solve's time per frame on this thread (µs). With --model, also the\n"
       "model's own meshes (streamed from each sequence's audio) against their recomposition.\n"
-      "The expression shapes are the dataset's face model's, or FILE (expressions.bin).");
+      "The expression shapes are the dataset's face model's, or FILE (expressions.bin).\n"
+      "--picture draws the first sequence's most open model frame: the mesh, its\n"
+      "recomposition from the solved weights, and their distance (0 blue .. 0.5 mm red).");
   args.option("--data", &o.data, "DIR", "a dataset split, e.g. DATASET/test", Args::kRequired)
       .option("--model", &o.model, "M", "a model (.pt or .mtd) whose meshes to solve too")
       .option("--expressions", &o.expressions, "FILE", "expression shapes (expressions.bin)")
@@ -209,6 +261,8 @@ int cmd_blendshapes(std::span<const std::string> argv) {
                   std::to_string(inference::BlendshapeSolverOptions{}.max_sweeps) + ")")
       .option("--smoothing", &smoothing, "S", "temporal smoothing in [0, 1) (default 0)")
       .option("--facekit", &o.facekit, "DIR", "the face model folder")
+      .option("--picture", &o.picture, "FILE.png",
+              "with --model: draw a frame as mesh, recomposition and their distance")
       .flag("--json", &o.json, "print the results as JSON on stdout");
   if (auto code = args.parse(argv)) return *code;
   if (!smoothing.empty()) {

@@ -114,6 +114,13 @@ TEST(Meshtalkd, CheckConfigListsTheWeightsAndTheSendersAndRefusesOneThatCannotWo
   EXPECT_EQ(sut->wait(), 0) << sut->err();
   EXPECT_THAT(sut->out(), HasSubstr("67 weights"));
   EXPECT_THAT(sut->out(), HasSubstr("Live Link Face to 127.0.0.1:45678 (subject face)"));
+  auto both = Child::spawn(kDaemon, {"--config", f.path(), "--check-config", "--osc",
+                                     "--osc-protocol", "vrchat"});
+  ASSERT_TRUE(both);
+  EXPECT_EQ(both->wait(), 0) << both->err();
+  EXPECT_THAT(both->out(),
+              HasSubstr("; OSC VRChat Unified Expressions (/avatar/parameters/v2/) to "
+                        "127.0.0.1:9000, 96 shapes in 96 datagrams a frame"));
   auto unresolved = Child::spawn(
       kDaemon, {"--config", f.path(), "--check-config", "--livelink-address", "no.such.invalid"});
   ASSERT_TRUE(unresolved);
