@@ -44,7 +44,7 @@ add_dependencies(daemon_integration_test meshtalk meshtalk-lab)
 # model file), so it runs under the sanitizers too, on the models the normal build made.
 mt_add_gtest(meshtalkd_test
   SOURCES meshtalkd_cli_test.cpp process_util.cpp
-  LIBS mt::core mt::shm
+  LIBS mt::core mt::shm PkgConfig::LIBLO
   LABELS integration
   FIXTURES test_models
   RUN_SERIAL)

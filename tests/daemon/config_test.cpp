@@ -171,6 +171,32 @@ TEST(Config, AFileWithOnlyAnOutputTableAndTheRestOnTheCommandLineWorks) {
   EXPECT_EQ(flag->livelink_port, 9999);
 }
 
+TEST(Config, TheOscTableSetsItsKeysAndRefusesAnUnknownProtocol) {
+  TempFile f(
+      "[output.osc]\nenabled = true\nprotocol = \"vrchat\"\nprefix = \"FT/v2/\"\nport = 9001\n");
+  Config sut;
+  Status s = load_config_file(f.path(), &sut);
+  ASSERT_TRUE(s.ok()) << s.error().message();
+  EXPECT_TRUE(sut.osc_enabled);
+  EXPECT_EQ(sut.osc_protocol, "vrchat");
+  EXPECT_EQ(sut.osc_prefix, "FT/v2/");
+  EXPECT_EQ(sut.osc_port, 9001);
+  EXPECT_EQ(sut.osc_address, "127.0.0.1");  // the defaults
+  EXPECT_EQ(sut.osc_shapes, "perfect-sync");
+  EXPECT_EQ(Config{}.osc_port, 0) << "0: the protocol's port";
+  TempFile bad("[output.osc]\nprotocol = \"midi\"\n");
+  s = load_config_file(bad.path(), &sut);
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.error().message(), HasSubstr("output.osc.protocol"));
+  EXPECT_THAT(s.error().message(), HasSubstr("midi"));
+  auto flags = resolve_args({"--audio", "sim:silence", "--model", "m.mtd", "--osc", "--osc-shapes",
+                             "vrm", "--osc-address", "10.0.0.2"});
+  ASSERT_TRUE(flags.ok()) << flags.error().message();
+  EXPECT_TRUE(flags->osc_enabled);
+  EXPECT_EQ(flags->osc_shapes, "vrm");
+  EXPECT_EQ(flags->osc_address, "10.0.0.2");
+}
+
 TEST(Config, UnknownNestedKeysAndSectionsAreNamed) {
   TempFile key("[output.livelink]\nenabeld = true\n");
   Config sut;
@@ -216,8 +242,7 @@ TEST(Config, ANonFiniteNumberInTheFileIsRefusedNamingFileAndKey) {
     Status s = load_config_file(f.path(), &sut);
     ASSERT_FALSE(s.ok()) << value;
     EXPECT_EQ(s.code(), Errc::kInvalidArgument);
-    EXPECT_THAT(s.error().message(),
-                HasSubstr(f.path() + ":2: daemon.speech_threshold_dbfs: "))
+    EXPECT_THAT(s.error().message(), HasSubstr(f.path() + ":2: daemon.speech_threshold_dbfs: "))
         << value;
     EXPECT_THAT(s.error().message(), HasSubstr("is not finite (-120..0)")) << value;
     EXPECT_EQ(sut.speech_threshold_dbfs, Config{}.speech_threshold_dbfs) << value;
@@ -261,7 +286,8 @@ TEST(Config, ASegmentNameWithAControlCharacterIsRefused) {
     EXPECT_THAT(sut.error().message(), HasSubstr("shm.name / --shm: "));
     EXPECT_THAT(sut.error().message(), HasSubstr("may not contain control characters"));
   }
-  EXPECT_TRUE(resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--shm", "/mesh-talk_2"}).ok());
+  EXPECT_TRUE(
+      resolve_args({"--audio", "sim:silence", "--model", "m.pt", "--shm", "/mesh-talk_2"}).ok());
 }
 
 TEST(Config, AMissingFileIsNotFoundNamingIt) {

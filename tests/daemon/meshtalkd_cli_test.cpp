@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/osc_receiver.h"
 #include "process_util.h"
 
 namespace mt::daemon {
@@ -114,13 +115,12 @@ TEST(Meshtalkd, CheckConfigListsTheWeightsAndTheSendersAndRefusesOneThatCannotWo
   EXPECT_EQ(sut->wait(), 0) << sut->err();
   EXPECT_THAT(sut->out(), HasSubstr("67 weights"));
   EXPECT_THAT(sut->out(), HasSubstr("Live Link Face to 127.0.0.1:45678 (subject face)"));
-  auto both = Child::spawn(kDaemon, {"--config", f.path(), "--check-config", "--osc",
-                                     "--osc-protocol", "vrchat"});
+  auto both = Child::spawn(
+      kDaemon, {"--config", f.path(), "--check-config", "--osc", "--osc-protocol", "vrchat"});
   ASSERT_TRUE(both);
   EXPECT_EQ(both->wait(), 0) << both->err();
-  EXPECT_THAT(both->out(),
-              HasSubstr("; OSC VRChat Unified Expressions (/avatar/parameters/v2/) to "
-                        "127.0.0.1:9000, 96 shapes in 96 datagrams a frame"));
+  EXPECT_THAT(both->out(), HasSubstr("; OSC VRChat Unified Expressions (/avatar/parameters/v2/) to "
+                                     "127.0.0.1:9000, 96 shapes in 96 datagrams a frame"));
   auto unresolved = Child::spawn(
       kDaemon, {"--config", f.path(), "--check-config", "--livelink-address", "no.such.invalid"});
   ASSERT_TRUE(unresolved);
@@ -289,6 +289,33 @@ TEST(Meshtalkd, SighupReloadsTheFileAndABadOneKeepsTheRunningModel) {
   EXPECT_EQ(sut->wait(), 0);
   EXPECT_THAT(sut->err(), HasSubstr("reload refused"));
   EXPECT_THAT(sut->err(), HasSubstr("/nonexistent/new-model.pt"));
+}
+
+// Issue 20: the senders' keys reload: SIGHUP turns a VMC sender into a VRChat one elsewhere.
+TEST(Meshtalkd, SighupReplacesTheOscSender) {
+  mt::testing::OscReceiver vmc, vrchat;
+  const std::string shm = testing::unique_segment("hup-osc");
+  TempFile f("hup-osc");
+  f.write(config_text(shm, testing::kDeviceModel, 1,
+                      "[output.osc]\nenabled = true\nport = " + std::to_string(vmc.port()) + "\n"));
+  auto sut = start_daemon({"--config", f.path(), "--json-status"});
+  ASSERT_TRUE(sut);
+  vmc.receive(53);
+  ASSERT_GE(vmc.messages.size(), 53u) << sut->err();
+  EXPECT_EQ(vmc.messages[0].path, "/VMC/Ext/Blend/Val");
+
+  f.write(config_text(shm, testing::kDeviceModel, 1,
+                      "[output.osc]\nenabled = true\nprotocol = \"vrchat\"\nport = " +
+                          std::to_string(vrchat.port()) + "\n"));
+  sut->signal(SIGHUP);
+  ASSERT_TRUE(
+      testing::eventually([&] { return last_json_number(sut->out(), "reloads") == 1; }, 20s))
+      << sut->err();
+  vrchat.receive(96);
+  ASSERT_GE(vrchat.messages.size(), 96u) << sut->err();
+  EXPECT_EQ(vrchat.messages[0].path.rfind("/avatar/parameters/v2/", 0), 0u);
+  sut->signal(SIGTERM);
+  EXPECT_EQ(sut->wait(), 0);
 }
 
 TEST(Meshtalkd, NotifiesSystemdOfReadyStatusWatchdogAndStopping) {
