@@ -96,14 +96,14 @@ TEST(DaemonRealTime, LatencyAndInferenceCpuMeetTheGoals) {
 }
 
 // Issue 20: senders whose receivers are not there never slow a frame: each datagram is one
-// non-blocking send, a refused one counted. Two senders at once, Live Link Face and OSC to
-// VRChat (the most datagrams: one per parameter), within the latency and CPU goals.
-TEST(DaemonRealTime, TwoSendersToClosedPortsNeverSlowAFrame) {
-  int closed_port = 0, closed_osc_port = 0;
+// non-blocking send, a refused one counted. Two senders at once, within the latency and CPU
+// goals: Live Link Face to a closed local port, OSC to VRChat (the most datagrams: one per
+// parameter) at an address nobody has (TEST-NET-1, RFC 5737: unreachable, or lost on the way).
+TEST(DaemonRealTime, TwoSendersToAbsentReceiversNeverSlowAFrame) {
+  int closed_port = 0;
   {
-    mt::testing::UdpReceiver gone, gone_too;
+    mt::testing::UdpReceiver gone;
     closed_port = gone.port();
-    closed_osc_port = gone_too.port();
   }
   RigOptions o = real_time_rig();
   o.configure = [&](Config& c) {
@@ -111,7 +111,7 @@ TEST(DaemonRealTime, TwoSendersToClosedPortsNeverSlowAFrame) {
     c.livelink_port = closed_port;
     c.osc_enabled = true;
     c.osc_protocol = "vrchat";
-    c.osc_port = closed_osc_port;
+    c.osc_address = "192.0.2.1";
   };
   DaemonRig rig("closed-port", o);
   ASSERT_TRUE(rig.start().ok());
@@ -125,13 +125,14 @@ TEST(DaemonRealTime, TwoSendersToClosedPortsNeverSlowAFrame) {
   const auto lat = latencies_ms(rig.log().frames(), t0 + kNsPerSec);
   const double p50 = quantile(lat, 0.5), p99 = quantile(lat, 0.99);
   std::printf(
-      "[ measured ] Live Link and OSC (vrchat) to closed ports: sound -> published mesh p50 "
+      "[ measured ] Live Link to a closed port, OSC (vrchat) to 192.0.2.1: sound -> published "
+      "mesh p50 "
       "%.1f ms, p99 %.1f ms (%zu frames); inference thread %.1f%% of one core; %llu datagrams "
       "sent, %llu refused\n",
       p50, p99, lat.size(), 100 * cpu_share, static_cast<unsigned long long>(st.output_sent),
       static_cast<unsigned long long>(st.output_dropped));
   ASSERT_GT(lat.size(), 40u);
-  EXPECT_GT(st.output_dropped, 0u) << "the closed ports refuse them";
+  EXPECT_GT(st.output_dropped, 0u) << "the closed port refuses them";
   EXPECT_GT(st.output_sent + st.output_dropped, 50u * st.frames_published)
       << "Live Link's one datagram and OSC's one per parameter, every frame";
   const double slack = testing::kSanitized ? 3.0 : 1.0;

@@ -122,6 +122,16 @@ TEST(UdpDestination, AClosedPortCountsDropsAndNeverWaits) {
   EXPECT_EQ(dest->sent() + dest->dropped(), 20u);
 }
 
+TEST(UdpDestination, AnAddressNobodyHasCountsEveryDatagramAndNeverWaits) {
+  // TEST-NET-1 (RFC 5737): without a route the kernel refuses at once (ENETUNREACH); with one
+  // the datagrams leave and are lost on the way. Either way each send returns at once.
+  auto dest = UdpDestination::open("192.0.2.1", 9000, "output.osc");
+  ASSERT_TRUE(dest.ok()) << dest.error().message();
+  const std::vector<uint8_t> datagram(300, 7);
+  for (int i = 0; i < 200; ++i) (void)dest->send(datagram);
+  EXPECT_EQ(dest->sent() + dest->dropped(), 200u);
+}
+
 TEST(UdpDestination, BadPortsAndAddressesAreRefusedNamingThem) {
   auto port = UdpDestination::open("127.0.0.1", 70000, "output.livelink");
   ASSERT_FALSE(port.ok());
