@@ -32,7 +32,8 @@ add_library(mt_native STATIC
   src/native_audio.cpp
   src/native_decoder.cpp)
 add_library(mt::native ALIAS mt_native)
-target_include_directories(mt_native PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(mt_native PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
+                           ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mt_native PRIVATE mt::build_flags)
 # The inner loops want the vectoriser at full strength.
 target_compile_options(mt_native PRIVATE -O3)

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -11,36 +13,88 @@
 namespace mt::inference {
 namespace {
 
-// On x86 a copy for AVX-512 and AVX2 is picked at load (ifunc), as the release build targets
-// plain x86-64.
+// The matrix-vector kernels, one per instruction set (Int8Kernel, int8_matrix.h); each gives
+// exactly out[r] = Σ_i q[r, i] · u[i] (int32) for i < cols, rows `ld` apart.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define MT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#define MT_HAVE_VNNI 1
+#define MT_X86_KERNELS 1
 #else
-#define MT_VECTOR_CLONES
-#define MT_HAVE_VNNI 0
+#define MT_X86_KERNELS 0
 #endif
 
-// out[r] = Σ_i q[r, i] · u[i] (int32) for i < cols, rows `ld` apart, the portable way: 16-bit
-// products, which the vectoriser turns into multiply-add instructions.
-MT_VECTOR_CLONES void gemv_u8s8_plain(const int8_t* q, int rows, int cols, int ld,
-                                      const uint8_t* u, int32_t* out) {
-  for (int r = 0; r < rows; ++r) {
-    const int8_t* row = q + static_cast<size_t>(r) * ld;
+// The portable loop: 16-bit products, which the vectoriser turns into widening multiply-adds
+// (SSE2's pmaddwd on plain x86-64, NEON's smlal on arm64).
+#define MT_GEMV_WIDENING_BODY                                                                      \
+  for (int r = 0; r < rows; ++r) {                                                                 \
+    const int8_t* row = q + static_cast<size_t>(r) * ld;                                           \
+    int32_t s = 0;                                                                                 \
+    for (int i = 0; i < cols; ++i) s += static_cast<int16_t>(row[i]) * static_cast<int16_t>(u[i]); \
+    out[r] = s;                                                                                    \
+  }
+
+void gemv_portable(const int8_t* q, int rows, int cols, int ld, const uint8_t* u, int32_t* out) {
+  MT_GEMV_WIDENING_BODY
+}
+
+#if MT_X86_KERNELS
+// The same loop for AVX2: 256-bit vpmaddwd, 16 multiply-adds per instruction.
+__attribute__((target("avx2"))) void gemv_avx2(const int8_t* q, int rows, int cols, int ld,
+                                               const uint8_t* u, int32_t* out) {
+  MT_GEMV_WIDENING_BODY
+}
+
+// AVX-VNNI (VEX, 256-bit): vpdpbusd multiplies 32 unsigned by 32 signed bytes and adds them in
+// 8 int32 lanes; four rows share each load of u; the tail (< 32 columns) is summed plainly.
+__attribute__((target("avx2,avxvnni"))) void gemv_avx_vnni(const int8_t* q, int rows, int cols,
+                                                           int ld, const uint8_t* u, int32_t* out) {
+  const int full = cols / 32 * 32;
+  auto tail = [&](const int8_t* p) {
     int32_t s = 0;
-    for (int i = 0; i < cols; ++i) s += static_cast<int16_t>(row[i]) * static_cast<int16_t>(u[i]);
-    out[r] = s;
+    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * int32_t{u[i]};
+    return s;
+  };
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    __m256i a0 = _mm256_setzero_si256(), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < full; i += 32) {
+      // (No lambda for the loads: a lambda does not inherit the function's target.)
+      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(u + i));
+      const __m256i* w = reinterpret_cast<const __m256i*>(p + i);
+      a0 = _mm256_dpbusd_avx_epi32(a0, x, _mm256_loadu_si256(w));
+      a1 = _mm256_dpbusd_avx_epi32(
+          a1, x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + ld + i)));
+      a2 = _mm256_dpbusd_avx_epi32(
+          a2, x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 2 * ld + i)));
+      a3 = _mm256_dpbusd_avx_epi32(
+          a3, x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 3 * ld + i)));
+    }
+    // The four sums at once: horizontal adds of pairs, then of pairs of pairs, then the halves.
+    const __m256i h = _mm256_hadd_epi32(_mm256_hadd_epi32(a0, a1), _mm256_hadd_epi32(a2, a3));
+    __m128i four = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+    if (full < cols)
+      four = _mm_add_epi32(
+          four, _mm_setr_epi32(tail(p), tail(p + ld), tail(p + 2 * ld), tail(p + 3 * ld)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + r), four);
+  }
+  for (; r < rows; ++r) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    __m256i a = _mm256_setzero_si256();
+    for (int i = 0; i < full; i += 32)
+      a = _mm256_dpbusd_avx_epi32(a, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(u + i)),
+                                  _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + i)));
+    const __m128i h = _mm_add_epi32(_mm256_castsi256_si128(a), _mm256_extracti128_si256(a, 1));
+    const __m128i h2 = _mm_hadd_epi32(h, h);
+    out[r] = _mm_cvtsi128_si32(_mm_hadd_epi32(h2, h2)) + tail(p);
   }
 }
 
-#if MT_HAVE_VNNI
 // GCC 12's AVX-512 headers trip -Wmaybe-uninitialized in their own reduce and masked-load
 // helpers (an "undefined" vector they start from).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-// The same with AVX-512 VNNI: vpdpbusd multiplies 64 unsigned by 64 signed bytes and adds them
-// in 16 int32 lanes; four rows share each load of u.
-__attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_u8s8_vnni(
+// AVX-512 VNNI: vpdpbusd on 64 unsigned by 64 signed bytes in 16 int32 lanes; four rows share
+// each load of u; the tail is a masked load.
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_avx512_vnni(
     const int8_t* q, int rows, int cols, int ld, const uint8_t* u, int32_t* out) {
   const int full = cols / 64 * 64;
   const __mmask64 tail = cols == full ? 0 : (~__mmask64{0} >> (64 - (cols - full)));
@@ -64,10 +118,14 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_u8s8_vnni(
     }
     // The four sums at once (a transposing reduction, ~10 instructions instead of 4 × 8):
     // pairs of rows interleaved and added, then pairs of pairs, then the four 128-bit lanes.
-    const __m512i p01 = _mm512_add_epi32(_mm512_unpacklo_epi32(a0, a1), _mm512_unpackhi_epi32(a0, a1));
-    const __m512i p23 = _mm512_add_epi32(_mm512_unpacklo_epi32(a2, a3), _mm512_unpackhi_epi32(a2, a3));
-    const __m512i quad = _mm512_add_epi32(_mm512_unpacklo_epi64(p01, p23), _mm512_unpackhi_epi64(p01, p23));
-    const __m256i h = _mm256_add_epi32(_mm512_castsi512_si256(quad), _mm512_extracti64x4_epi64(quad, 1));
+    const __m512i p01 =
+        _mm512_add_epi32(_mm512_unpacklo_epi32(a0, a1), _mm512_unpackhi_epi32(a0, a1));
+    const __m512i p23 =
+        _mm512_add_epi32(_mm512_unpacklo_epi32(a2, a3), _mm512_unpackhi_epi32(a2, a3));
+    const __m512i quad =
+        _mm512_add_epi32(_mm512_unpacklo_epi64(p01, p23), _mm512_unpackhi_epi64(p01, p23));
+    const __m256i h =
+        _mm256_add_epi32(_mm512_castsi512_si256(quad), _mm512_extracti64x4_epi64(quad, 1));
     const __m128i four = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
     _mm_storeu_si128(reinterpret_cast<__m128i*>(out + r), four);
   }
@@ -83,25 +141,65 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_u8s8_vnni(
   }
 }
 #pragma GCC diagnostic pop
-#endif
+#endif  // MT_X86_KERNELS
 
-bool cpu_has_vnni() {
-#if MT_HAVE_VNNI
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-         __builtin_cpu_supports("avx512vnni");
-#else
-  return false;
+bool cpu_supports(Int8Kernel k) {
+  switch (k) {
+    case Int8Kernel::kPortable:
+      return true;
+#if MT_X86_KERNELS
+    case Int8Kernel::kAvx2:
+      return __builtin_cpu_supports("avx2");
+    case Int8Kernel::kAvxVnni:
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni");
+    case Int8Kernel::kAvx512Vnni:
+      return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+             __builtin_cpu_supports("avx512vnni");
 #endif
+    default:
+      return false;
+  }
 }
 
-std::atomic<bool> g_vnni{cpu_has_vnni()};
+constexpr Int8Kernel kAllKernels[] = {Int8Kernel::kPortable, Int8Kernel::kAvx2,
+                                      Int8Kernel::kAvxVnni, Int8Kernel::kAvx512Vnni};
+
+// The best kernel this CPU has, or the one MT_INT8_KERNEL names when the CPU has it.
+Int8Kernel initial_kernel() {
+  Int8Kernel best = Int8Kernel::kPortable;
+  for (Int8Kernel k : kAllKernels)
+    if (cpu_supports(k)) best = k;
+  if (const char* forced = std::getenv("MT_INT8_KERNEL"); forced != nullptr && *forced != '\0') {
+    for (Int8Kernel k : kAllKernels)
+      if (std::strcmp(forced, int8_kernel_name(k)) == 0 && cpu_supports(k)) return k;
+  }
+  return best;
+}
+
+std::atomic<Int8Kernel> g_kernel{initial_kernel()};
 
 void gemv_u8s8(const int8_t* q, int rows, int cols, int ld, const uint8_t* u, int32_t* out) {
-#if MT_HAVE_VNNI
-  if (g_vnni.load(std::memory_order_relaxed)) return gemv_u8s8_vnni(q, rows, cols, ld, u, out);
+  switch (g_kernel.load(std::memory_order_relaxed)) {
+#if MT_X86_KERNELS
+    case Int8Kernel::kAvx512Vnni:
+      return gemv_avx512_vnni(q, rows, cols, ld, u, out);
+    case Int8Kernel::kAvxVnni:
+      return gemv_avx_vnni(q, rows, cols, ld, u, out);
+    case Int8Kernel::kAvx2:
+      return gemv_avx2(q, rows, cols, ld, u, out);
 #endif
-  gemv_u8s8_plain(q, rows, cols, ld, u, out);
+    default:
+      return gemv_portable(q, rows, cols, ld, u, out);
+  }
 }
+
+// On x86 a copy of the small loops below for AVX-512 and AVX2 is picked at load (ifunc), as
+// the release build targets plain x86-64.
+#if MT_X86_KERNELS
+#define MT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define MT_VECTOR_CLONES
+#endif
 
 // lo = min(lo, x), hi = max(hi, x).
 MT_VECTOR_CLONES void min_max(const float* x, size_t n, float& lo, float& hi) {
@@ -134,12 +232,36 @@ std::vector<int32_t> row_sums(const int8_t* q, int rows, int cols, int ld) {
 
 }  // namespace
 
-bool int8_dot_instructions() { return g_vnni.load(); }
-
-bool use_int8_dot_instructions(bool on) {
-  g_vnni.store(on && cpu_has_vnni());
-  return g_vnni.load();
+const char* int8_kernel_name(Int8Kernel k) {
+  switch (k) {
+    case Int8Kernel::kPortable:
+      return "portable";
+    case Int8Kernel::kAvx2:
+      return "avx2";
+    case Int8Kernel::kAvxVnni:
+      return "avx-vnni";
+    case Int8Kernel::kAvx512Vnni:
+      return "avx512-vnni";
+  }
+  return "?";
 }
+
+std::vector<Int8Kernel> int8_kernels() {
+  std::vector<Int8Kernel> out;
+  for (Int8Kernel k : kAllKernels)
+    if (cpu_supports(k)) out.push_back(k);
+  return out;
+}
+
+Int8Kernel int8_kernel() { return g_kernel.load(); }
+
+bool use_int8_kernel(Int8Kernel k) {
+  if (!cpu_supports(k)) return false;
+  g_kernel.store(k);
+  return true;
+}
+
+void use_best_int8_kernel() { g_kernel.store(int8_kernels().back()); }
 
 void QuantizedVector::quantize(std::span<const float> x) {
   float lo = 0.0f, hi = 0.0f;

@@ -10,6 +10,8 @@
 #include <span>
 #include <vector>
 
+#include "mt/inference/int8_kernel.h"
+
 namespace mt::inference {
 
 // A float vector quantized to uint8 with a scale and zero point (x ≈ scale · (u - zero)), the
@@ -26,14 +28,14 @@ struct QuantizedVector {
 // An int8 matrix with one scale per row and a float bias: y = bias + scale ⊙ (Q x).
 struct Int8Matrix {
   int rows = 0, cols = 0;
-  int ld = 0;                  // row r starts at q + r·ld (cols, or more for a columns() view)
-  const int8_t* q = nullptr;   // rows × cols, in `storage`
+  int ld = 0;                 // row r starts at q + r·ld (cols, or more for a columns() view)
+  const int8_t* q = nullptr;  // rows × cols, in `storage`
   // What holds q: a vector of its own (quantize), or the model file's weight tensor, so that
   // the runtime reads the module's int8 weights in place instead of a copy (from_qint8).
   std::shared_ptr<const void> storage;
-  std::vector<float> scale;    // rows
-  std::vector<float> bias;     // rows (zeros when the layer has none)
-  std::vector<int32_t> sums;   // rows: Σ of each row of q (apply_quantized's zero point term)
+  std::vector<float> scale;   // rows
+  std::vector<float> bias;    // rows (zeros when the layer has none)
+  std::vector<int32_t> sums;  // rows: Σ of each row of q (apply_quantized's zero point term)
 
   // Symmetric per-row quantization of rows × cols of w (rows `stride` apart): scale max|w|/127.
   static Int8Matrix quantize(const float* w, int stride, int rows, int cols, const float* bias);
@@ -51,16 +53,11 @@ struct Int8Matrix {
   Int8Matrix columns(int first, int count, bool with_bias) const;
 
   // y[r] = (bias + scale ⊙ (Q x))[r] · mul[r] + add[r], x quantized (x.u has cols values): an
-  // integer dot product per row (AVX-512 VNNI where the CPU has it: 64 multiply-adds per
-  // instruction). mul and add may be empty (1 and 0).
+  // integer dot product per row on the kernel int8_kernel() names (mt/inference/int8_kernel.h). mul and add may be empty
+  // (1 and 0).
   void apply_quantized(const QuantizedVector& x, float* y, std::span<const float> mul = {},
                        std::span<const float> add = {}) const;
 };
 
-// Whether apply_quantized uses the CPU's 8-bit dot-product instructions (for reports).
-bool int8_dot_instructions();
-// Turns them off (the portable loop) or back on where the CPU has them, for the tests that
-// compare both; returns int8_dot_instructions(). Process-wide.
-bool use_int8_dot_instructions(bool on);
 
 }  // namespace mt::inference

@@ -14,6 +14,7 @@
 #include "mt/core/stats.h"
 #include "mt/inference/animator.h"
 #include "mt/inference/gumbel.h"
+#include "mt/inference/int8_kernel.h"
 #include "mt/inference/mel.h"
 #include "mt/sim/signal.h"
 #include "progress.h"
@@ -88,6 +89,7 @@ Expected<json> bench_stream(std::shared_ptr<const Model> model, std::span<const 
   json j = {{"model", model->path()},
             {"quantized", model->meta().quantized},
             {"engine", model->engine()},
+            {"int8_kernel", inference::int8_kernel_name(inference::int8_kernel())},
             {"heads", model->meta().heads},
             {"classes", model->meta().classes},
             {"vertices", model->meta().vertex_count},

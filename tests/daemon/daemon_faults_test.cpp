@@ -296,7 +296,7 @@ TEST_F(DaemonReload, AnotherModelFileIsLoadedAndTakesOver) {
   const Status sut = rig_->sut().reload(next);
 
   ASSERT_TRUE(sut.ok()) << sut.error().message();
-  EXPECT_THAT(rig_->sut().stats().model, HasSubstr("other.mtd (int8, native)"));
+  EXPECT_THAT(rig_->sut().stats().model, HasSubstr("other.mtd (int8, native, "));
   expect_frames_keep_coming();
   expect_contiguous(rig_->log().frames());
   std::filesystem::remove_all(dir);

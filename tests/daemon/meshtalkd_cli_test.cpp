@@ -100,7 +100,7 @@ TEST(Meshtalkd, CheckConfigAcceptsAGoodConfigurationAndSaysWhatItWouldRun) {
   ASSERT_TRUE(sut);
   EXPECT_EQ(sut->wait(), 0) << sut->err();
   EXPECT_THAT(sut->out(), HasSubstr("configuration OK"));
-  EXPECT_THAT(sut->out(), HasSubstr("model_int8.mtd (int8, native)"));
+  EXPECT_THAT(sut->out(), HasSubstr("model_int8.mtd (int8, native, "));
   EXPECT_THAT(sut->out(), HasSubstr("meshtalkd-sim"));
 }
 

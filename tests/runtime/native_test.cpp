@@ -3,7 +3,9 @@
 // (the weights read from a model file, TorchScript as the reference) is in runtime_test.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <random>
 
@@ -35,7 +37,8 @@ std::vector<double> exact(const Int8Matrix& m, std::span<const float> x) {
     double s = 0;
     for (int i = 0; i < m.cols; ++i)
       s += double(m.q[static_cast<size_t>(r) * m.cols + i]) * double(x[static_cast<size_t>(i)]);
-    y[static_cast<size_t>(r)] = m.bias[static_cast<size_t>(r)] + m.scale[static_cast<size_t>(r)] * s;
+    y[static_cast<size_t>(r)] =
+        m.bias[static_cast<size_t>(r)] + m.scale[static_cast<size_t>(r)] * s;
   }
   return y;
 }
@@ -79,12 +82,42 @@ TEST(QuantizedVector, NonFiniteInputsGiveDefinedCodes) {
   EXPECT_TRUE(std::isfinite(q.scale));
 }
 
-TEST(Int8Matrix, QuantizedProductIsTheExactIntegerFormulaOnEitherKernel) {
+// Every kernel this CPU can run (int8_kernels(); the best one is what the process starts on).
+std::string kernels_tested() {
+  std::string names;
+  for (Int8Kernel k : int8_kernels())
+    names += std::string(names.empty() ? "" : ", ") + int8_kernel_name(k);
+  return names;
+}
+
+TEST(Int8Matrix, TheBestKernelTheCpuHasRunsUnlessTheEnvironmentNamesAnother) {
+  const char* forced = std::getenv("MT_INT8_KERNEL");
+  const auto all = int8_kernels();
+  ASSERT_FALSE(all.empty());
+  EXPECT_EQ(all.front(), Int8Kernel::kPortable);
+  std::cout << "int8 kernels on this CPU: " << kernels_tested() << "; running "
+            << int8_kernel_name(int8_kernel()) << "\n";
+  if (forced == nullptr || *forced == '\0') {
+    EXPECT_EQ(int8_kernel(), all.back());
+  } else if (std::any_of(all.begin(), all.end(), [&](Int8Kernel k) {
+               return std::string(int8_kernel_name(k)) == forced;
+             })) {
+    EXPECT_EQ(std::string(int8_kernel_name(int8_kernel())), forced);
+  }
+  // A kernel the CPU lacks is refused and changes nothing.
+  const Int8Kernel now = int8_kernel();
+  for (Int8Kernel k :
+       {Int8Kernel::kPortable, Int8Kernel::kAvx2, Int8Kernel::kAvxVnni, Int8Kernel::kAvx512Vnni})
+    if (std::find(all.begin(), all.end(), k) == all.end()) {
+      EXPECT_FALSE(use_int8_kernel(k)) << int8_kernel_name(k);
+      EXPECT_EQ(int8_kernel(), now);
+    }
+}
+
+TEST(Int8Matrix, QuantizedProductIsTheExactIntegerFormulaOnEveryKernel) {
   std::mt19937 rng(2);
-  const bool vnni = use_int8_dot_instructions(true);
-  std::cout << "AVX-512 VNNI: " << (vnni ? "yes" : "no (only the portable loop is tested)")
-            << "\n";
-  for (int cols : {1, 5, 63, 64, 65, 127, 128, 200, 512}) {
+  std::cout << "int8 kernels tested: " << kernels_tested() << "\n";
+  for (int cols : {1, 5, 31, 32, 33, 63, 64, 65, 127, 128, 200, 512}) {
     for (int rows : {1, 3, 4, 7, 9}) {
       const Int8Matrix m = random_matrix(rows, cols, rng);
       QuantizedVector x;
@@ -100,18 +133,18 @@ TEST(Int8Matrix, QuantizedProductIsTheExactIntegerFormulaOnEitherKernel) {
         const size_t k = static_cast<size_t>(r);
         want[k] = (m.bias[k] + m.scale[k] * x.scale * float(d)) * mul[k] + add[k];
       }
-      for (const bool on : {true, false}) {
-        use_int8_dot_instructions(on);
+      for (const Int8Kernel k : int8_kernels()) {
+        ASSERT_TRUE(use_int8_kernel(k));
         std::vector<float> got(static_cast<size_t>(rows));
         m.apply_quantized(x, got.data(), mul, add);
         for (int r = 0; r < rows; ++r)
           EXPECT_NEAR(got[static_cast<size_t>(r)], want[static_cast<size_t>(r)],
                       1e-5f * (1.0f + std::abs(want[static_cast<size_t>(r)])))
-              << rows << " x " << cols << ", row " << r << (on ? ", VNNI" : ", portable");
+              << rows << " x " << cols << ", row " << r << ", " << int8_kernel_name(k);
       }
     }
   }
-  use_int8_dot_instructions(true);
+  use_best_int8_kernel();
 }
 
 TEST(Int8Matrix, TheQuantizedProductStaysWithinHalfAStepOfTheExactOne) {
@@ -316,17 +349,19 @@ TEST(Int8Matrix, AColumnsViewIsTheProductOverThoseColumns) {
   EXPECT_EQ(v.ld, 200);
   QuantizedVector x;
   x.quantize(random_floats(100, rng));
-  for (const bool on : {true, false}) {
-    use_int8_dot_instructions(on);
+  for (const Int8Kernel k : int8_kernels()) {
+    ASSERT_TRUE(use_int8_kernel(k));
     std::vector<float> got(9);
     v.apply_quantized(x, got.data());
     for (size_t r = 0; r < 9; ++r) {
       int64_t d = 0;
-      for (size_t i = 0; i < 100; ++i) d += int64_t{m.q[r * 200 + 37 + i]} * (int64_t{x.u[i]} - x.zero);
-      EXPECT_NEAR(got[r], m.scale[r] * x.scale * float(d), 1e-4f * (1 + std::abs(got[r])));
+      for (size_t i = 0; i < 100; ++i)
+        d += int64_t{m.q[r * 200 + 37 + i]} * (int64_t{x.u[i]} - x.zero);
+      EXPECT_NEAR(got[r], m.scale[r] * x.scale * float(d), 1e-4f * (1 + std::abs(got[r])))
+          << int8_kernel_name(k);
     }
   }
-  use_int8_dot_instructions(true);
+  use_best_int8_kernel();
 }
 
 // The context step's past taps with and without the embedding tables: the same bases up to

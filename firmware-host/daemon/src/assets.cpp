@@ -5,6 +5,7 @@
 #include "mt/core/clock.h"
 #include "mt/core/log.h"
 #include "mt/core/posix.h"
+#include "mt/inference/int8_kernel.h"
 #include "mt/mesh/mesh_io.h"
 
 namespace mt::daemon {
@@ -69,7 +70,11 @@ Expected<FileStamp> stamp_file(const std::string& path) {
 std::string Assets::describe() const {
   std::string d = model_stamp.path;
   if (model) {
-    d += model->meta().quantized ? " (int8, " + model->engine() + ")" : " (float)";
+    std::string engine = model->engine();
+    if (engine == "native")  // which of its integer kernels this CPU runs
+      engine +=
+          std::string(", ") + inference::int8_kernel_name(inference::int8_kernel()) + " kernel";
+    d += model->meta().quantized ? " (int8, " + engine + ")" : " (float)";
     if (fell_back) d += " [fallback for " + configured_model + "]";
   }
   d += ", template " + template_origin;
