@@ -5,6 +5,7 @@
 #include <lo/lo.h>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -41,9 +42,11 @@ class OscReceiver {
     Message m;
     m.path = path;
     m.types = types;
+    // The arguments through char and float pointers: liblo aligns them to 4 bytes, not to
+    // the lo_arg union's 8.
     for (int i = 0; i < argc; ++i) {
-      if (types[i] == 's') m.s = &argv[i]->s;
-      if (types[i] == 'f') m.f = argv[i]->f;
+      if (types[i] == 's') m.s = static_cast<const char*>(static_cast<const void*>(argv[i]));
+      if (types[i] == 'f') std::memcpy(&m.f, argv[i], sizeof m.f);
     }
     r->messages.push_back(m);
     ++r->in_bundle_;

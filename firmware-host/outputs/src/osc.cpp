@@ -112,8 +112,10 @@ Expected<std::unique_ptr<OscSender>> OscSender::create(
     if (vmc) lo_message_add_string(m, r.name.c_str());
     lo_message_add_float(m, 0.0f);
     // liblo keeps the arguments in host order and converts a copy when serialising: the
-    // float argument is written in place each frame.
-    r.value = &lo_message_get_argv(m)[vmc ? 1 : 0]->f;
+    // float argument is written in place each frame. Its address is the lo_arg union's (every
+    // member at offset 0), which liblo aligns to 4 bytes only: the float is reached through a
+    // float pointer, never through the 8-byte-aligned union.
+    r.value = static_cast<float*>(static_cast<void*>(lo_message_get_argv(m)[vmc ? 1 : 0]));
     if (vmc) {
       MT_RETURN_IF_ERROR(add_to_bundle(kVmcValPath, m));
     } else {
