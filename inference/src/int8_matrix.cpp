@@ -9,6 +9,11 @@
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #endif
+#if defined(__aarch64__)
+#include <arm_neon.h>
+#include <asm/hwcap.h>
+#include <sys/auxv.h>
+#endif
 
 namespace mt::inference {
 namespace {
@@ -143,6 +148,90 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) void gemv_avx512_vnni(
 #pragma GCC diagnostic pop
 #endif  // MT_X86_KERNELS
 
+#if defined(__aarch64__) && defined(__GNUC__) && !defined(__clang__)
+#define MT_ARM64_KERNELS 1
+#else
+#define MT_ARM64_KERNELS 0
+#endif
+
+#if MT_ARM64_KERNELS
+// The dot-product extension (ARMv8.2 asimddp: Cortex-A76/A77/A78, the Quest 2/3 class): sdot
+// multiplies 16 signed by 16 signed bytes into 4 int32 lanes. u is unsigned, so it goes in
+// shifted by 128 (an exclusive or of the sign bit) and 128 · Σ q (the row's sum, which the
+// matrix keeps) is added back: Σ q·u = Σ q·(u − 128) + 128 · Σ q. Four rows share each load.
+__attribute__((target("arch=armv8.2-a+dotprod"))) void gemv_dotprod(const int8_t* q, int rows,
+                                                                    int cols, int ld,
+                                                                    const uint8_t* u,
+                                                                    const int32_t* sums,
+                                                                    int32_t* out) {
+  const int full = cols / 16 * 16;
+  const uint8x16_t sign = vdupq_n_u8(0x80);
+  auto tail = [&](const int8_t* p) {
+    int32_t s = 0;
+    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * (int32_t{u[i]} - 128);
+    return s;
+  };
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    int32x4_t a0 = vdupq_n_s32(0), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < full; i += 16) {
+      const int8x16_t x = vreinterpretq_s8_u8(veorq_u8(vld1q_u8(u + i), sign));
+      a0 = vdotq_s32(a0, vld1q_s8(p + i), x);
+      a1 = vdotq_s32(a1, vld1q_s8(p + ld + i), x);
+      a2 = vdotq_s32(a2, vld1q_s8(p + 2 * ld + i), x);
+      a3 = vdotq_s32(a3, vld1q_s8(p + 3 * ld + i), x);
+    }
+    out[r] = vaddvq_s32(a0) + tail(p) + 128 * sums[r];
+    out[r + 1] = vaddvq_s32(a1) + tail(p + ld) + 128 * sums[r + 1];
+    out[r + 2] = vaddvq_s32(a2) + tail(p + 2 * ld) + 128 * sums[r + 2];
+    out[r + 3] = vaddvq_s32(a3) + tail(p + 3 * ld) + 128 * sums[r + 3];
+  }
+  for (; r < rows; ++r) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    int32x4_t a = vdupq_n_s32(0);
+    for (int i = 0; i < full; i += 16)
+      a = vdotq_s32(a, vld1q_s8(p + i), vreinterpretq_s8_u8(veorq_u8(vld1q_u8(u + i), sign)));
+    out[r] = vaddvq_s32(a) + tail(p) + 128 * sums[r];
+  }
+}
+
+// The 8-bit matrix-multiply extension (ARMv8.6 i8mm: Cortex-A510/A710/X2 and later): usdot
+// multiplies 16 unsigned by 16 signed bytes, so u goes in as it is. Four rows share each load.
+__attribute__((target("arch=armv8.6-a+i8mm"))) void gemv_i8mm(const int8_t* q, int rows, int cols,
+                                                              int ld, const uint8_t* u,
+                                                              int32_t* out) {
+  const int full = cols / 16 * 16;
+  auto tail = [&](const int8_t* p) {
+    int32_t s = 0;
+    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * int32_t{u[i]};
+    return s;
+  };
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    int32x4_t a0 = vdupq_n_s32(0), a1 = a0, a2 = a0, a3 = a0;
+    for (int i = 0; i < full; i += 16) {
+      const uint8x16_t x = vld1q_u8(u + i);
+      a0 = vusdotq_s32(a0, x, vld1q_s8(p + i));
+      a1 = vusdotq_s32(a1, x, vld1q_s8(p + ld + i));
+      a2 = vusdotq_s32(a2, x, vld1q_s8(p + 2 * ld + i));
+      a3 = vusdotq_s32(a3, x, vld1q_s8(p + 3 * ld + i));
+    }
+    out[r] = vaddvq_s32(a0) + tail(p);
+    out[r + 1] = vaddvq_s32(a1) + tail(p + ld);
+    out[r + 2] = vaddvq_s32(a2) + tail(p + 2 * ld);
+    out[r + 3] = vaddvq_s32(a3) + tail(p + 3 * ld);
+  }
+  for (; r < rows; ++r) {
+    const int8_t* p = q + static_cast<size_t>(r) * ld;
+    int32x4_t a = vdupq_n_s32(0);
+    for (int i = 0; i < full; i += 16) a = vusdotq_s32(a, vld1q_u8(u + i), vld1q_s8(p + i));
+    out[r] = vaddvq_s32(a) + tail(p);
+  }
+}
+#endif  // MT_ARM64_KERNELS
+
 bool cpu_supports(Int8Kernel k) {
   switch (k) {
     case Int8Kernel::kPortable:
@@ -156,13 +245,21 @@ bool cpu_supports(Int8Kernel k) {
       return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
              __builtin_cpu_supports("avx512vnni");
 #endif
+#if MT_ARM64_KERNELS
+    case Int8Kernel::kDotprod:
+      return (getauxval(AT_HWCAP) & HWCAP_ASIMDDP) != 0;
+    case Int8Kernel::kI8mm:
+      return (getauxval(AT_HWCAP2) & HWCAP2_I8MM) != 0;
+#endif
     default:
       return false;
   }
 }
 
+// Each architecture's in the order of their speed (a CPU has only its own).
 constexpr Int8Kernel kAllKernels[] = {Int8Kernel::kPortable, Int8Kernel::kAvx2,
-                                      Int8Kernel::kAvxVnni, Int8Kernel::kAvx512Vnni};
+                                      Int8Kernel::kAvxVnni,  Int8Kernel::kAvx512Vnni,
+                                      Int8Kernel::kDotprod,  Int8Kernel::kI8mm};
 
 // The best kernel this CPU has, or the one MT_INT8_KERNEL names when the CPU has it.
 Int8Kernel initial_kernel() {
@@ -178,8 +275,16 @@ Int8Kernel initial_kernel() {
 
 std::atomic<Int8Kernel> g_kernel{initial_kernel()};
 
-void gemv_u8s8(const int8_t* q, int rows, int cols, int ld, const uint8_t* u, int32_t* out) {
+// `sums`: each row's Σ q (the dot-product kernel adds back its shift of u).
+void gemv_u8s8(const int8_t* q, int rows, int cols, int ld, const uint8_t* u,
+               [[maybe_unused]] const int32_t* sums, int32_t* out) {
   switch (g_kernel.load(std::memory_order_relaxed)) {
+#if MT_ARM64_KERNELS
+    case Int8Kernel::kI8mm:
+      return gemv_i8mm(q, rows, cols, ld, u, out);
+    case Int8Kernel::kDotprod:
+      return gemv_dotprod(q, rows, cols, ld, u, sums, out);
+#endif
 #if MT_X86_KERNELS
     case Int8Kernel::kAvx512Vnni:
       return gemv_avx512_vnni(q, rows, cols, ld, u, out);
@@ -242,6 +347,10 @@ const char* int8_kernel_name(Int8Kernel k) {
       return "avx-vnni";
     case Int8Kernel::kAvx512Vnni:
       return "avx512-vnni";
+    case Int8Kernel::kDotprod:
+      return "dotprod";
+    case Int8Kernel::kI8mm:
+      return "i8mm";
   }
   return "?";
 }
@@ -348,7 +457,7 @@ void Int8Matrix::apply_quantized(const QuantizedVector& x, float* y, std::span<c
                                  std::span<const float> add) const {
   thread_local std::vector<int32_t> dots;  // grows to the largest matrix once per thread
   dots.resize(static_cast<size_t>(rows));
-  gemv_u8s8(q, rows, cols, ld, x.u.data(), dots.data());
+  gemv_u8s8(q, rows, cols, ld, x.u.data(), sums.data(), dots.data());
   for (int r = 0; r < rows; ++r) {
     const size_t i = static_cast<size_t>(r);
     const int32_t d = dots[i] - x.zero * sums[i];

@@ -106,8 +106,8 @@ TEST(Int8Matrix, TheBestKernelTheCpuHasRunsUnlessTheEnvironmentNamesAnother) {
   }
   // A kernel the CPU lacks is refused and changes nothing.
   const Int8Kernel now = int8_kernel();
-  for (Int8Kernel k :
-       {Int8Kernel::kPortable, Int8Kernel::kAvx2, Int8Kernel::kAvxVnni, Int8Kernel::kAvx512Vnni})
+  for (Int8Kernel k : {Int8Kernel::kPortable, Int8Kernel::kAvx2, Int8Kernel::kAvxVnni,
+                       Int8Kernel::kAvx512Vnni, Int8Kernel::kDotprod, Int8Kernel::kI8mm})
     if (std::find(all.begin(), all.end(), k) == all.end()) {
       EXPECT_FALSE(use_int8_kernel(k)) << int8_kernel_name(k);
       EXPECT_EQ(int8_kernel(), now);
