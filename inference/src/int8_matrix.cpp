@@ -36,6 +36,13 @@ namespace {
     out[r] = s;                                                                                    \
   }
 
+// Σ_{from ≤ i < to} p[i] · (u[i] − shift): the vector kernels' tails.
+int32_t dot_tail(const int8_t* p, const uint8_t* u, int from, int to, int32_t shift = 0) {
+  int32_t s = 0;
+  for (int i = from; i < to; ++i) s += int32_t{p[i]} * (int32_t{u[i]} - shift);
+  return s;
+}
+
 void gemv_portable(const int8_t* q, int rows, int cols, int ld, const uint8_t* u, int32_t* out) {
   MT_GEMV_WIDENING_BODY
 }
@@ -52,11 +59,7 @@ __attribute__((target("avx2"))) void gemv_avx2(const int8_t* q, int rows, int co
 __attribute__((target("avx2,avxvnni"))) void gemv_avx_vnni(const int8_t* q, int rows, int cols,
                                                            int ld, const uint8_t* u, int32_t* out) {
   const int full = cols / 32 * 32;
-  auto tail = [&](const int8_t* p) {
-    int32_t s = 0;
-    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * int32_t{u[i]};
-    return s;
-  };
+  auto tail = [&](const int8_t* p) { return dot_tail(p, u, full, cols); };
   int r = 0;
   for (; r + 4 <= rows; r += 4) {
     const int8_t* p = q + static_cast<size_t>(r) * ld;
@@ -166,11 +169,7 @@ __attribute__((target("arch=armv8.2-a+dotprod"))) void gemv_dotprod(const int8_t
                                                                     int32_t* out) {
   const int full = cols / 16 * 16;
   const uint8x16_t sign = vdupq_n_u8(0x80);
-  auto tail = [&](const int8_t* p) {
-    int32_t s = 0;
-    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * (int32_t{u[i]} - 128);
-    return s;
-  };
+  auto tail = [&](const int8_t* p) { return dot_tail(p, u, full, cols, 128); };
   int r = 0;
   for (; r + 4 <= rows; r += 4) {
     const int8_t* p = q + static_cast<size_t>(r) * ld;
@@ -202,11 +201,7 @@ __attribute__((target("arch=armv8.6-a+i8mm"))) void gemv_i8mm(const int8_t* q, i
                                                               int ld, const uint8_t* u,
                                                               int32_t* out) {
   const int full = cols / 16 * 16;
-  auto tail = [&](const int8_t* p) {
-    int32_t s = 0;
-    for (int i = full; i < cols; ++i) s += int32_t{p[i]} * int32_t{u[i]};
-    return s;
-  };
+  auto tail = [&](const int8_t* p) { return dot_tail(p, u, full, cols); };
   int r = 0;
   for (; r + 4 <= rows; r += 4) {
     const int8_t* p = q + static_cast<size_t>(r) * ld;

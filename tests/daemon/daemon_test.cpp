@@ -144,17 +144,32 @@ TEST(DaemonPipeline, AReaderSeesEveryFrameWholeInOrderAndTheStatistics) {
 }
 
 // Issue 20: every frame carries ARKit's 52 blendshape weights, solved from its own mesh.
+// Every published frame's weights, as the rig's frame log hands them over (on the inference
+// thread); read once the daemon has stopped.
+class PublishedWeights {
+ public:
+  explicit PublishedWeights(DaemonRig& rig) {
+    rig.log().set_tap([this](const PublishedFrame& f) {
+      std::lock_guard lock(mu_);
+      frames_.emplace_back(f.weights.begin(), f.weights.end());
+    });
+  }
+  std::vector<std::vector<float>> frames() const {
+    std::lock_guard lock(mu_);
+    return frames_;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<std::vector<float>> frames_;
+};
+
 TEST(DaemonPipeline, EveryFrameCarriesItsBlendshapeWeightsInTheSegment) {
   RigOptions o;
   o.clip = babble_clip(3.0, 4);
   o.keep_positions = true;
   DaemonRig rig("weights", o);
-  std::mutex mu;
-  std::vector<std::vector<float>> weights;
-  rig.log().set_tap([&](const PublishedFrame& f) {
-    std::lock_guard lock(mu);
-    weights.emplace_back(f.weights.begin(), f.weights.end());
-  });
+  PublishedWeights published(rig);
   SegmentReader reader(rig.segment());
   ASSERT_TRUE(rig.start().ok());
   ASSERT_TRUE(DaemonRig::eventually([&] { return reader.attached(); }));
@@ -167,8 +182,8 @@ TEST(DaemonPipeline, EveryFrameCarriesItsBlendshapeWeightsInTheSegment) {
   EXPECT_EQ(names[53], "viseme_PP");
   ASSERT_TRUE(rig.sut().wait().ok());
   reader.stop();
+  const auto weights = published.frames();
   for (const SegmentReader::Seen& seen : reader.seen()) {  // what a reader got is what was sent
-    std::lock_guard lock(mu);
     ASSERT_LT(seen.number, weights.size());
     EXPECT_EQ(seen.weights, weights[seen.number]) << "frame " << seen.number;
   }
@@ -232,12 +247,7 @@ TEST(DaemonOutputs, LiveLinkPacketsCarryEachFramesWeights) {
     c.livelink_subject = "test-face";
   };
   DaemonRig rig("livelink", o);
-  std::mutex mu;
-  std::vector<std::vector<float>> weights;
-  rig.log().set_tap([&](const PublishedFrame& f) {
-    std::lock_guard lock(mu);
-    weights.emplace_back(f.weights.begin(), f.weights.end());
-  });
+  PublishedWeights published(rig);
   ASSERT_TRUE(rig.start().ok());
   ASSERT_TRUE(rig.sut().wait().ok());
 
@@ -247,7 +257,7 @@ TEST(DaemonOutputs, LiveLinkPacketsCarryEachFramesWeights) {
     ASSERT_TRUE(p.has_value()) << "a packet the parser of the description reads";
     packets.push_back(*p);
   }
-  std::lock_guard lock(mu);
+  const auto weights = published.frames();
   ASSERT_EQ(packets.size(), weights.size());
   for (std::size_t i = 0; i < packets.size(); ++i) {
     const auto& p = packets[i];
@@ -276,15 +286,10 @@ TEST(DaemonOutputs, VmcMessagesCarryEachFramesWeightsBesideLiveLink) {
     c.livelink_port = livelink.port();
   };
   DaemonRig rig("osc", o);
-  std::mutex mu;
-  std::vector<std::vector<float>> weights;
-  rig.log().set_tap([&](const PublishedFrame& f) {
-    std::lock_guard lock(mu);
-    weights.emplace_back(f.weights.begin(), f.weights.end());
-  });
+  PublishedWeights published(rig);
   ASSERT_TRUE(rig.start().ok());
   ASSERT_TRUE(rig.sut().wait().ok());
-  std::lock_guard lock(mu);
+  const auto weights = published.frames();
   ASSERT_GT(weights.size(), 10u);
   osc.receive(weights.size() * 53);
   ASSERT_EQ(osc.messages.size(), weights.size() * 53) << "52 values and Apply a frame";

@@ -120,7 +120,7 @@ struct DaemonStatus;
 
 // The senders of each frame's weights to the engines avatars run in (docs/avatars.md,
 // "Senders"): made from the configuration by the controller (which resolves the addresses),
-// used by the inference loop, where each send is one non-blocking datagram and a dropped one
+// used by the inference loop, where every datagram is one non-blocking send and a dropped one
 // is counted (DaemonStatus::output_dropped), never waited for.
 class FrameSenders {
  public:
