@@ -4,9 +4,9 @@
 //   vmc     the Virtual Motion Capture protocol (VSeeFace, VMagicMirror, Warudo, VRM apps; port
 //           39539): one `/VMC/Ext/Blend/Val` message (string name, float value) per shape, then
 //           `/VMC/Ext/Blend/Apply`. The shapes are the avatar's blend shape clips: ARKit's 52
-//           under their "Perfect Sync" clip names (kVmcPerfectSync), or VRM's presets
-//           (kVmcVrmPresets: the vowels A I U E O from the visemes and the blinks) for avatars
-//           without Perfect Sync.
+//           under their "Perfect Sync" clip names (vmc_perfect_sync_shapes()), or VRM's
+//           presets (vmc_vrm_preset_shapes(): the vowels A I U E O from the visemes, the
+//           blinks) for avatars without Perfect Sync.
 //   vrchat  VRChat's avatar parameters (port 9000): `/avatar/parameters/` + prefix + name with
 //           one float, the VRCFaceTracking "Unified Expressions" parameters (their base shapes
 //           and the combined ones avatars are commonly built with) computed from ARKit's
