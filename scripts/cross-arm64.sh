@@ -101,8 +101,10 @@ start=$(date +%s)
 # are not built (quick_tests). Left out as well: Speech.EveryTrainingVariant..., whose
 # fingerprint (pitch, zero crossings, duration) sees espeak-ng's formant-only "max" variant
 # differ by 0.0006 on arm64 against 0.006 on x86 (its threshold is 0.002): the lab's synthetic
-# voices, not the headset's.
-EXCLUDE='_NOT_BUILT$|^make_test_models$|^Speech\.EveryTrainingVariantSynthesisesAndChangesTheVoice$'
+# voices, not the headset's. And the ALSA recovery tests, which read a PCM that runs on the
+# wall clock with a 40 ms buffer: an emulated reader falls behind it (one run of three lost
+# 865 frames to an overrun).
+EXCLUDE='_NOT_BUILT$|^make_test_models$|^Speech\.EveryTrainingVariantSynthesisesAndChangesTheVoice$|^AlsaRecoveryTest\.'
 (cd "$BUILD" && ctest -j "$(nproc)" -LE 'slow|integration' -FS test_models -E "$EXCLUDE" \
   --timeout 900 --output-on-failure)
 # The int8 kernels on the CPU models qemu has: no dot product, dot product, and i8mm too

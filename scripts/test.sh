@@ -10,23 +10,23 @@
 #   scripts/test.sh --no-sanitize   skip the sanitizer build
 #   scripts/test.sh --no-fuzz       skip the fuzz step (scripts/fuzz.sh, a few seconds per
 #                                   libFuzzer target, build-fuzz/ with clang)
-#   scripts/test.sh --no-arm64      skip the arm64 step (scripts/cross-arm64.sh: the cross
-#                                   build in build-arm64/ and its tests under qemu, 15 min
-#                                   from nothing, less with its sysroot cached)
+#   scripts/test.sh --arm64         add the arm64 step (scripts/cross-arm64.sh: the cross build
+#                                   in build-arm64/ and its tests under qemu, 15 min from
+#                                   nothing, 13 with its sysroot cached)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 slow=0
 sanitize=1
 fuzz=1
-arm64=1
+arm64=0
 for a in "$@"; do
   case "$a" in
     --slow) slow=1 ;;
     --no-sanitize) sanitize=0 ;;
     --no-fuzz) fuzz=0 ;;
-    --no-arm64) arm64=0 ;;
-    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize, --no-fuzz, --no-arm64)" >&2; exit 2 ;;
+    --arm64) arm64=1 ;;
+    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize, --no-fuzz, --arm64)" >&2; exit 2 ;;
   esac
 done
 
