@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "args.h"
+#include "mt/core/version.h"
 
 namespace mt::cli {
 namespace {
@@ -38,6 +39,10 @@ int run_tool(std::string_view tool, const std::vector<Command>& commands,
   }
   if (args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
     print_help(std::cout, tool, commands);
+    return 0;
+  }
+  if (args[0] == "--version") {
+    std::cout << tool << " " << kVersion << "\n";
     return 0;
   }
   for (const auto& c : commands)

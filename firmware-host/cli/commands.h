@@ -30,7 +30,8 @@ int cmd_bench(std::span<const std::string> args, const CommandFn& model_bench = 
 // feed, watch, record, bench (with `model_bench` as above).
 std::vector<Command> device_commands(const CommandFn& model_bench = {});
 
-// `tool COMMAND [options]`: help, dispatch, and the usage error for an unknown command.
+// `tool COMMAND [options]`: help, --version, dispatch, and the usage error for an unknown
+// command.
 int run_tool(std::string_view tool, const std::vector<Command>& commands,
              std::span<const std::string> args);
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mt/core/log.h"
+#include "mt/core/version.h"
 #include "mt/daemon/config.h"
 #include "mt/daemon/daemon.h"
 #include "mt/hostcommon/gpio_spec.h"
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (cl->version) {
-    std::cout << "meshtalkd 0.1.0\n";
+    std::cout << "meshtalkd " << kVersion << "\n";
     return 0;
   }
   auto config = resolve(*cl);

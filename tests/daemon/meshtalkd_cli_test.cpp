@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "../support/osc_receiver.h"
+#include "mt/core/version.h"
 #include "process_util.h"
 
 namespace mt::daemon {
@@ -83,6 +84,13 @@ TEST(Meshtalkd, HelpListsTheFlagsAndExitsZero) {
   EXPECT_EQ(sut->wait(), 0);
   EXPECT_THAT(sut->out(), HasSubstr("--check-config"));
   EXPECT_THAT(sut->out(), HasSubstr("--max-latency-ms"));
+}
+
+TEST(Meshtalkd, VersionIsTheProjectsVersion) {
+  auto sut = Child::spawn(kDaemon, {"--version"});
+  ASSERT_TRUE(sut);
+  EXPECT_EQ(sut->wait(), 0);
+  EXPECT_EQ(sut->out(), std::string("meshtalkd ") + mt::kVersion + "\n");
 }
 
 TEST(Meshtalkd, AnUnknownFlagIsAUsageErrorNamingIt) {

@@ -19,6 +19,7 @@
 
 #include "../support/subprocess.h"
 #include "mt/core/clock.h"
+#include "mt/core/version.h"
 #include "shm_test_util.h"
 
 namespace mt::shm {
@@ -92,6 +93,12 @@ TEST(MeshtalkCli, HelpListsCommandsAndExitsZero) {
   EXPECT_THAT(top.out, HasSubstr("bench"));
   EXPECT_EQ(watch.exit_code, 0);
   EXPECT_THAT(watch.out, HasSubstr("--shm NAME"));
+}
+
+TEST(MeshtalkCli, VersionIsTheProjectsVersion) {
+  const Outcome sut = meshtalk({"--version"});
+  EXPECT_EQ(sut.exit_code, 0);
+  EXPECT_EQ(sut.out, std::string("meshtalk ") + mt::kVersion + "\n");
 }
 
 TEST(MeshtalkCli, UnknownFlagIsRejectedByName) {
