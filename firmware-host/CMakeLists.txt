@@ -50,7 +50,6 @@ target_link_libraries(mt_cli PUBLIC mt::core
 
 add_executable(meshtalk cli/main.cpp)
 target_link_libraries(meshtalk PRIVATE mt::cli mt::build_flags)
-set_target_properties(meshtalk PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 add_subdirectory(outputs)
 add_subdirectory(daemon)

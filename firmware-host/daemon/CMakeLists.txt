@@ -30,7 +30,6 @@ target_link_libraries(mt_daemon
 
 add_executable(meshtalkd main.cpp)
 target_link_libraries(meshtalkd PRIVATE mt::daemon mt::hostcommon mt::sim mt::core mt::build_flags)
-set_target_properties(meshtalkd PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 # Installed with `cmake --install` (component meshtalkd): the daemon, its systemd unit, the
 # sysusers.d entry of its dedicated user and an example configuration.
@@ -48,4 +47,16 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalkd.service
         DESTINATION ${MT_SYSTEMD_UNIT_DIR} COMPONENT meshtalkd)
 install(FILES ${PROJECT_SOURCE_DIR}/firmware-host/systemd/meshtalkd.sysusers
         DESTINATION ${MT_SYSUSERS_DIR} RENAME meshtalkd.conf COMPONENT meshtalkd)
-install(FILES meshtalkd.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/meshtalk COMPONENT meshtalkd)
+# The example configuration names the model where this prefix installs it. With the prefix /usr
+# it goes to /etc (where the unit looks, GNUInstallDirs' FULL_SYSCONFDIR), otherwise under the
+# prefix (so that `cmake --install --prefix DIR` keeps it there).
+file(READ meshtalkd.toml mt_toml)
+string(REPLACE "/usr/local/share/meshtalk/" "${CMAKE_INSTALL_FULL_DATADIR}/meshtalk/" mt_toml "${mt_toml}")
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/meshtalkd.toml CONTENT "${mt_toml}")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS meshtalkd.toml)
+if(IS_ABSOLUTE "${CMAKE_INSTALL_SYSCONFDIR}" OR CMAKE_INSTALL_FULL_SYSCONFDIR STREQUAL "/etc")
+  set(mt_conf_dir ${CMAKE_INSTALL_FULL_SYSCONFDIR}/meshtalk)
+else()
+  set(mt_conf_dir ${CMAKE_INSTALL_SYSCONFDIR}/meshtalk)
+endif()
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/meshtalkd.toml DESTINATION ${mt_conf_dir} COMPONENT meshtalkd)

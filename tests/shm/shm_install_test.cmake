@@ -19,6 +19,7 @@ if(SANITIZE)
 endif()
 set(prefix ${WORK_DIR}/prefix)
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix} --component meshtalk_client)
+run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix} --component meshtalk_client_dev)
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix} --component meshtalk_cli)
 run(${prefix}/bin/meshtalk --help)
 
