@@ -64,3 +64,4 @@ if(MT_FUZZ)
 endif()
 
 include(cmake/MtInstall.cmake)
+include(cmake/MtPackage.cmake)

@@ -29,3 +29,5 @@ set(ENV{PKG_CONFIG_LIBDIR}
 set(CMAKE_EXE_LINKER_FLAGS_INIT "-Wl,-rpath-link,${MT_ARM64_SYSROOT}/usr/lib/aarch64-linux-gnu")
 set(CMAKE_SHARED_LINKER_FLAGS_INIT "-Wl,-rpath-link,${MT_ARM64_SYSROOT}/usr/lib/aarch64-linux-gnu")
 set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64;-L;${MT_ARM64_SYSROOT})
+# Debian's multiarch library folder, which GNUInstallDirs picks only when not cross-compiling.
+set(CMAKE_INSTALL_LIBDIR lib/aarch64-linux-gnu CACHE PATH "object code libraries (lib/aarch64-linux-gnu: Debian's)")

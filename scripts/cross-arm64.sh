@@ -9,7 +9,7 @@
 # of their own: the -dev packages scripts/setup.sh names (so the two lists cannot drift), plus
 # the C and C++ runtimes' headers, extracted by mmdebstrap from this machine's own package
 # sources. It is cached outside the tree ($MT_CROSS_CACHE, default ~/.cache/meshtalk-edge),
-# named by a hash of its package list, so a changed list makes a new one. Host tools:
+# named by a hash of its package list and recipe, so a changed list makes a new one. Host tools:
 # crossbuild-essential-arm64 (the cross compiler), qemu-user (qemu-aarch64), mmdebstrap.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,7 +41,9 @@ mapfile -t PACKAGES < <(grep -o '\b[a-z0-9.+-]*-dev\b' scripts/setup.sh | sort -
 # the runtimes, and the BLAS libtorch loads (setup.sh: without it the reference BLAS)
 PACKAGES+=(libc6-dev libstdc++-12-dev libopenblas0-pthread)
 LIST=$(printf '%s\n' "${PACKAGES[@]}" | sort -u)
-HASH=$(printf '%s' "$LIST" | sha256sum | cut -c1-12)
+# Named by the list and by how it is made (bump RECIPE when the steps below change).
+RECIPE=2
+HASH=$(printf '%s\nrecipe %s' "$LIST" "$RECIPE" | sha256sum | cut -c1-12)
 CACHE=${MT_CROSS_CACHE:-$HOME/.cache/meshtalk-edge}
 SYSROOT=$CACHE/sysroot-arm64-$HASH
 if [ ! -f "$SYSROOT/.complete" ]; then
@@ -53,9 +55,32 @@ if [ ! -f "$SYSROOT/.complete" ]; then
   mkdir -p "$CACHE"
   start=$(date +%s)
   # The host's own package sources (a file given as the mirror is pasted into the sources).
-  mmdebstrap --quiet --arch=arm64 --variant=extract \
+  # The downloaded packages are kept for the database below (--skip=cleanup/apt/cache).
+  mmdebstrap --quiet --arch=arm64 --variant=extract --skip=cleanup/apt/cache \
     --include="$(printf '%s,' "${PACKAGES[@]}" | sed 's/,$//')" \
     bookworm "$SYSROOT.tmp" "$SOURCES"
+  # Extracting installs nothing, so dpkg's database is empty. dpkg-shlibdeps asks it which
+  # package holds each library an arm64 binary needs (scripts/package.sh --arm64, with
+  # DPKG_ADMINDIR set to it): record every package as installed, with its file list and its
+  # shlibs and symbols files. The paths are the host's (the sysroot's prefix in front), as
+  # dpkg-shlibdeps finds the libraries there.
+  db=$SYSROOT.tmp/var/lib/dpkg
+  : >"$db/status"
+  echo 1 >"$db/info/format" # the multiarch layout: info/PACKAGE:ARCH.list for Multi-Arch: same
+  ctl=$(mktemp -d)
+  for deb in "$SYSROOT.tmp"/var/cache/apt/archives/*.deb; do
+    name=$(dpkg-deb -f "$deb" Package)
+    [ "$(dpkg-deb -f "$deb" Multi-Arch)" = same ] && name=$name:$(dpkg-deb -f "$deb" Architecture)
+    { dpkg-deb -f "$deb" | sed '/^Package:/a Status: install ok installed'; echo; } >>"$db/status"
+    dpkg-deb --fsys-tarfile "$deb" | tar -t | sed -e 's|^\.||' -e 's|/$||' -e '/^$/d' \
+      -e "s|^|$SYSROOT|" >"$db/info/$name.list"
+    rm -rf "${ctl:?}"/*
+    dpkg-deb -e "$deb" "$ctl"
+    for f in shlibs symbols; do
+      if [ -f "$ctl/$f" ]; then cp "$ctl/$f" "$db/info/$name.$f"; fi
+    done
+  done
+  rm -rf "$ctl" "$SYSROOT.tmp"/var/cache/apt/archives/*.deb
   # Absolute symlinks point into the host once the tree is a sysroot: make them relative.
   find "$SYSROOT.tmp" -type l -lname '/*' -print0 | while IFS= read -r -d '' link; do
     target=$(readlink "$link")

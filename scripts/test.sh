@@ -10,23 +10,29 @@
 #   scripts/test.sh --no-sanitize   skip the sanitizer build
 #   scripts/test.sh --no-fuzz       skip the fuzz step (scripts/fuzz.sh, a few seconds per
 #                                   libFuzzer target, build-fuzz/ with clang)
+#   scripts/test.sh --no-package    skip the package step (scripts/package.sh test: the Debian
+#                                   packages built in build-deb/, lintian, then installed into a
+#                                   clean Debian 12 root and run there; about 3 min)
 #   scripts/test.sh --arm64         add the arm64 step (scripts/cross-arm64.sh: the cross build
 #                                   in build-arm64/ and its tests under qemu, 15 min from
-#                                   nothing, 13 with its sysroot cached)
+#                                   nothing, 13 with its sysroot cached; then the arm64
+#                                   packages, scripts/package.sh test --arm64, 2.5 min)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 slow=0
 sanitize=1
 fuzz=1
+package=1
 arm64=0
 for a in "$@"; do
   case "$a" in
     --slow) slow=1 ;;
     --no-sanitize) sanitize=0 ;;
     --no-fuzz) fuzz=0 ;;
+    --no-package) package=0 ;;
     --arm64) arm64=1 ;;
-    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize, --no-fuzz, --arm64)" >&2; exit 2 ;;
+    *) echo "test.sh: unknown option '$a' (known: --slow, --no-sanitize, --no-fuzz, --no-package, --arm64)" >&2; exit 2 ;;
   esac
 done
 
@@ -67,8 +73,18 @@ if [ $fuzz -eq 1 ] && [ $slow -eq 0 ]; then
   echo "== fuzz ($(( $(date +%s) - start )) s)"
   scripts/fuzz.sh 5
 fi
+if [ $package -eq 1 ] && [ $slow -eq 0 ]; then
+  echo "== packages ($(( $(date +%s) - start )) s)"
+  if [ "$(id -u)" -eq 0 ]; then
+    scripts/package.sh test
+  else
+    echo "packages: not root, so built and checked only (the install test needs chroot)"
+    scripts/package.sh build
+  fi
+fi
 if [ $arm64 -eq 1 ] && [ $slow -eq 0 ]; then
   echo "== arm64 ($(( $(date +%s) - start )) s)"
   scripts/cross-arm64.sh test
+  scripts/package.sh test --arm64
 fi
 echo "== all tests passed in $(( $(date +%s) - start )) s"
