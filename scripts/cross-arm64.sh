@@ -98,6 +98,9 @@ if [ ! -f "$SYSROOT/.complete" ]; then
   printf '%s\n' "$LIST" >"$SYSROOT.tmp/.packages"
   touch "$SYSROOT.tmp/.complete"
   mv "$SYSROOT.tmp" "$SYSROOT"
+  # Sysroots of other lists or recipes are stale now (1.2 GB each).
+  find "$CACHE" -mindepth 1 -maxdepth 1 -name 'sysroot-arm64-*' ! -name "$(basename "$SYSROOT")" \
+    -exec rm -rf {} +
   echo "cross-arm64: sysroot made in $(($(date +%s) - start)) s"
 fi
 echo "cross-arm64: sysroot $SYSROOT"
@@ -106,6 +109,11 @@ echo "cross-arm64: sysroot $SYSROOT"
 # ---- configure and build -----------------------------------------------------------------
 BUILD=${MT_ARM64_BUILD:-build-arm64}
 start=$(date +%s)
+# A build made against another sysroot has its libraries' paths cached: start it afresh.
+if [ -f "$BUILD/CMakeCache.txt" ] && ! grep -qx "MT_ARM64_SYSROOT:[A-Z]*=$SYSROOT" "$BUILD/CMakeCache.txt"; then
+  echo "cross-arm64: $BUILD was made against another sysroot: removing it"
+  rm -rf "$BUILD"
+fi
 cmake -S . -B "$BUILD" -G Ninja -DMT_WERROR=ON -DCMAKE_TOOLCHAIN_FILE="$ROOT/cmake/toolchain-aarch64.cmake" \
   -DMT_ARM64_SYSROOT="$SYSROOT" >/dev/null
 cmake --build "$BUILD" -j "$(nproc)"
@@ -133,14 +141,20 @@ EXCLUDE='_NOT_BUILT$|^make_test_models$|^Speech\.EveryTrainingVariantSynthesises
 (cd "$BUILD" && ctest -j "$(nproc)" -LE 'slow|integration' -FS test_models -E "$EXCLUDE" \
   --timeout 900 --output-on-failure)
 # The int8 kernels on the CPU models qemu has: no dot product, dot product, and i8mm too
-# (native_test's Int8Matrix tests run every kernel the CPU reports).
+# (native_test's Int8Matrix tests run every kernel the CPU reports), and on each the device
+# model file's animation against the one the native build made (reference_test).
 for cpu in cortex-a53 cortex-a76 max; do
-  if ! out=$(QEMU_CPU=$cpu qemu-aarch64 -L "$SYSROOT" "$BUILD/tests/native_test" \
-    --gtest_filter='Int8Matrix.*' 2>&1); then
-    echo "$out"
-    echo "cross-arm64: the int8 kernel tests failed on -cpu $cpu" >&2
-    exit 1
-  fi
-  echo "cross-arm64: -cpu $cpu: $(grep -o 'int8 kernels tested: .*' <<<"$out"), exact"
+  all=""
+  for t in "native_test --gtest_filter=Int8Matrix.*" reference_test; do
+    read -r -a cmd <<<"$t"
+    if ! out=$(QEMU_CPU=$cpu qemu-aarch64 -L "$SYSROOT" "$BUILD/tests/${cmd[0]}" "${cmd[@]:1}" 2>&1); then
+      echo "$out"
+      echo "cross-arm64: ${cmd[0]} failed on -cpu $cpu" >&2
+      exit 1
+    fi
+    all+=$out$'\n'
+  done
+  echo "cross-arm64: -cpu $cpu: $(grep -o 'int8 kernels tested: .*' <<<"$all"), exact;" \
+    "$(grep -o 'reference: .*' <<<"$all")"
 done
 echo "cross-arm64: tests passed in $(($(date +%s) - start)) s"

@@ -65,6 +65,11 @@ if [ "$ARCH" = arm64 ] && [ "$(dpkg --print-architecture)" != arm64 ]; then
   BUILD=build-deb-arm64
   SYSROOT=$(scripts/cross-arm64.sh sysroot | sed -n 's/^cross-arm64: sysroot //p')
   cross=(-DCMAKE_TOOLCHAIN_FILE="$ROOT/cmake/toolchain-aarch64.cmake" -DMT_ARM64_SYSROOT="$SYSROOT")
+  # A build made against another sysroot has its libraries' paths cached: start it afresh.
+  if [ -f "$BUILD/CMakeCache.txt" ] &&
+    ! grep -qx "MT_ARM64_SYSROOT:[A-Z]*=$SYSROOT" "$BUILD/CMakeCache.txt"; then
+    rm -rf "$BUILD"
+  fi
 fi
 say "configure and build $BUILD (the device part for $ARCH, prefix /usr)"
 # /lib/systemd/system: where Debian 12's packages keep their units (lintian checks it).

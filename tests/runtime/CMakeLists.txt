@@ -49,6 +49,15 @@ mt_add_gtest(visemes_test
   FIXTURES test_models)
 target_compile_definitions(visemes_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
 
+# The device model file's animation against the reference the native build wrote (mt::runtime,
+# no libtorch): the same face on x86 and, under qemu, on arm64.
+mt_add_gtest(reference_test
+  SOURCES reference_test.cpp
+  LIBS mt::runtime mt::mesh mt::sim
+  LABELS unit
+  FIXTURES test_models)
+target_compile_definitions(reference_test PRIVATE MT_TEST_MODELS="${MT_TEST_MODELS}")
+
 mt_add_gtest(runtime_test
   SOURCES runtime_test.cpp
   LIBS mt::torchscript mt::facekit mt::sim nlohmann_json::nlohmann_json

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Makes the tiny models the runtime, CLI and daemon tests load (ctest fixture test_models):
 # the tiny training recipe (dataset -> step 1 -> step 2 -> baseline -> float/int8 export),
-# about 2 minutes on 2 cores, and the int8 model's device model file (model_int8.mtd, what
-# meshtalkd runs), remade whenever it is older than model_int8.pt or its writer changed. Skipped when OUT already holds models made by the same
-# training code and dataset generator (OUT/stamp).
+# about 2 minutes on 2 cores, the int8 model's device model file (model_int8.mtd, what
+# meshtalkd runs), remade whenever it is older than model_int8.pt or its writer changed, and a
+# reference animation by it (reference/, remade likewise). Training is skipped when OUT already
+# holds models made by the same training code and dataset generator (OUT/stamp).
 #   tests/runtime/make_test_models.sh OUT MESHTALK_LAB_BINARY
 set -euo pipefail
 out=$1
@@ -22,10 +23,23 @@ device() {
     "$meshtalk" model device "$out/model_int8.pt" --out "$out/model_int8.mtd" >/dev/null
   fi
 }
+# The reference animation (tests/runtime/reference_test.cpp): the device model file on one test
+# sequence, most likely codes, written by this (native) build for every other build to match;
+# remade with the model file or the tool (whose Animator it is).
+reference() {
+  local first=$out/reference/frame_000000.ply
+  if [ ! -f "$first" ] || [ "$first" -ot "$out/model_int8.mtd" ] || [ "$first" -ot "$meshtalk" ]; then
+    rm -rf "$out/reference"
+    cp "$out/dataset/test/seq_000000/audio.wav" "$out/reference.wav"
+    "$meshtalk" animate --model "$out/model_int8.mtd" --template "$out/template.ply" \
+      --audio "$out/reference.wav" --argmax --out "$out/reference" --quiet >/dev/null
+  fi
+}
 if [ -f "$out/stamp" ] && [ "$(cat "$out/stamp")" = "$stamp" ] &&
    [ -f "$out/model.pt" ] && [ -f "$out/model_int8.pt" ] && [ -f "$out/baseline.pt" ]; then
   template
   device
+  reference
   echo "test models in $out are up to date"
   exit 0
 fi
@@ -42,4 +56,5 @@ for f in model.pt model_int8.pt baseline.pt eval.json; do cp "$out/run/$f" "$out
 ln -sfn run/dataset "$out/dataset"
 template
 device
+reference
 echo "$stamp" > "$out/stamp"
