@@ -22,17 +22,7 @@ case "$STEP" in sysroot | build | test) ;; *)
 esac
 
 # ---- host tools --------------------------------------------------------------------------
-missing=()
-for p in crossbuild-essential-arm64 qemu-user mmdebstrap; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  SUDO=""
-  [ "$(id -u)" -ne 0 ] && SUDO=sudo
-  echo "cross-arm64: installing ${missing[*]}"
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
-    "${missing[@]}" >/dev/null
-fi
+scripts/install-missing.sh cross-arm64 crossbuild-essential-arm64 qemu-user mmdebstrap
 
 # ---- the sysroot -------------------------------------------------------------------------
 # setup.sh's -dev packages (the clang runtime is the host's fuzzing tool, not a library to link)

@@ -39,17 +39,7 @@ start=$(date +%s)
 say() { echo "package: $* ($(($(date +%s) - start)) s)"; }
 
 # ---- host tools --------------------------------------------------------------------------
-missing=()
-for p in dpkg-dev file lintian help2man mmdebstrap pkg-config; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  SUDO=""
-  [ "$(id -u)" -ne 0 ] && SUDO=sudo
-  say "installing ${missing[*]}"
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
-    "${missing[@]}" >/dev/null
-fi
+scripts/install-missing.sh package dpkg-dev file lintian help2man mmdebstrap pkg-config
 for f in models/model_int8.mtd models/template.ply models/expressions.bin models/LICENSE.facekit; do
   if [ ! -f "$f" ]; then
     echo "package: $f is missing: the packages ship it (a lab build writes the face data:" \
