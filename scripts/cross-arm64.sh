@@ -3,7 +3,10 @@
 #
 #   scripts/cross-arm64.sh sysroot   make (or reuse) the arm64 sysroot and print its path
 #   scripts/cross-arm64.sh build     ... and configure and build build-arm64/
-#   scripts/cross-arm64.sh test      ... and run the tests that do not load libtorch under qemu
+#   scripts/cross-arm64.sh test      ... and run its tests under qemu (those left out: below)
+#   scripts/cross-arm64.sh count [SECONDS]
+#                                    instructions per frame of the shipped model's int8 products
+#                                    on each arm64 kernel, counted by qemu (builds meshtalk-lab)
 #
 # Multiarch cannot hold arm64 libtorch beside amd64's, so the arm64 libraries live in a sysroot
 # of their own: the -dev packages scripts/setup.sh names (so the two lists cannot drift), plus
@@ -15,8 +18,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 STEP=${1:-test}
-case "$STEP" in sysroot | build | test) ;; *)
-  echo "usage: scripts/cross-arm64.sh [sysroot|build|test]" >&2
+case "$STEP" in sysroot | build | test | count) ;; *)
+  echo "usage: scripts/cross-arm64.sh [sysroot|build|test|count [SECONDS]]" >&2
   exit 2
   ;;
 esac
@@ -96,6 +99,52 @@ fi
 echo "cross-arm64: sysroot $SYSROOT"
 [ "$STEP" = sysroot ] && exit 0
 
+# ---- instructions per frame (count) ----------------------------------------------------------
+# No arm64 hardware here, so the kernels' speed-up is estimated by the instructions they
+# execute. Debian's qemu 7.2 has no plugins; its logs do: in_asm prints each translated block's
+# instructions once, exec (with nochain, so that chained blocks are logged too) each execution
+# of a block. Both only for the int8 products (dfilter: Int8Matrix::apply_quantized, into which
+# the portable loop is inlined, and the gemv_* kernels it calls), added up by awk as they stream
+# through a pipe, over `meshtalk-lab bench` of SECONDS of audio on the shipped model.
+count_instructions() {  # seconds
+  local lab=$BUILD/bin/meshtalk-lab work ranges
+  work=$(mktemp -d)
+  # Where qemu-aarch64 loads a PIE program (its `-d page` map), plus each function's offset.
+  local addr size name
+  ranges=""
+  while read -r addr size _ name; do
+    ranges+="${ranges:+,}$(printf '0x%x+0x%x' $((0x5500000000 + 0x$addr)) $((0x$size)))"
+  done < <(aarch64-linux-gnu-nm -S --defined-only "$lab" |
+    awk '$3 ~ /^[tT]$/ && $4 ~ /apply_quantized|gemv_(dotprod|i8mm)/')
+  echo "instructions per frame in the int8 products, models/model_int8.mtd, qemu -cpu max:"
+  local base=""
+  for kernel in portable dotprod i8mm; do
+    mkfifo "$work/log"
+    awk '
+      /^IN:/ { block = 1; pc = ""; n = 0; next }
+      block && /^0x/ { if (pc == "") { pc = substr($1, 3, length($1) - 3); sub(/^0+/, "", pc) } n++; next }
+      block { if (pc != "") size[pc] = n; block = 0 }
+      /^Trace/ { split($4, f, "/"); p = f[2]; sub(/^0+/, "", p); total += size[p] }
+      END { print total + 0 }' <"$work/log" >"$work/count" &
+    QEMU_CPU=max MT_INT8_KERNEL=$kernel qemu-aarch64 -L "$SYSROOT" -d in_asm,exec,nochain \
+      -dfilter "$ranges" -D "$work/log" "$lab" bench --model "$ROOT/models/model_int8.mtd" \
+      --seconds "$1" --no-reference --json >"$work/bench.json"
+    wait
+    rm -f "$work/log"
+    if ! grep -q "\"int8_kernel\":\"$kernel\"" "$work/bench.json"; then
+      echo "cross-arm64: the bench did not run the $kernel kernel: $(cat "$work/bench.json")" >&2
+      exit 1
+    fi
+    local frames total
+    frames=$(grep -o '"frames":[0-9]*' "$work/bench.json" | cut -d: -f2)
+    total=$(cat "$work/count")
+    [ -z "$base" ] && base=$((total / frames))
+    awk -v k="$kernel" -v t="$total" -v f="$frames" -v b="$base" 'BEGIN {
+      printf "  %-9s %12d (%d frames; %.2fx fewer than portable)\n", k, t / f, f, b / (t / f) }'
+  done
+  rm -rf "$work"
+}
+
 # ---- configure and build -----------------------------------------------------------------
 BUILD=${MT_ARM64_BUILD:-build-arm64}
 start=$(date +%s)
@@ -106,6 +155,11 @@ if [ -f "$BUILD/CMakeCache.txt" ] && ! grep -qx "MT_ARM64_SYSROOT:[A-Z]*=$SYSROO
 fi
 cmake -S . -B "$BUILD" -G Ninja -DMT_WERROR=ON -DCMAKE_TOOLCHAIN_FILE="$ROOT/cmake/toolchain-aarch64.cmake" \
   -DMT_ARM64_SYSROOT="$SYSROOT" >/dev/null
+if [ "$STEP" = count ]; then
+  cmake --build "$BUILD" -j "$(nproc)" --target meshtalk-lab
+  count_instructions "${2:-1}"
+  exit 0
+fi
 cmake --build "$BUILD" -j "$(nproc)"
 echo "cross-arm64: built $BUILD in $(($(date +%s) - start)) s"
 [ "$STEP" = build ] && exit 0
@@ -119,17 +173,30 @@ if [ ! -f build-test-models/model_int8.mtd ]; then
   exit 1
 fi
 start=$(date +%s)
-# Without binfmt_misc the host cannot exec an arm64 binary, so the tests that start programs of
-# their own (meshtalkd, meshtalk) stay native-only: the `integration` label. libtorch's tests
-# are not built (quick_tests). Left out as well: Speech.EveryTrainingVariant..., whose
-# fingerprint (pitch, zero crossings, duration) sees espeak-ng's formant-only "max" variant
-# differ by 0.0006 on arm64 against 0.006 on x86 (its threshold is 0.002): the lab's synthetic
-# voices, not the headset's. And the ALSA recovery tests, which read a PCM that runs on the
-# wall clock with a 40 ms buffer: an emulated reader falls behind it (one run of three lost
-# 865 frames to an overrun).
-EXCLUDE='_NOT_BUILT$|^make_test_models$|^Speech\.EveryTrainingVariantSynthesisesAndChangesTheVoice$|^AlsaRecoveryTest\.'
-(cd "$BUILD" && ctest -j "$(nproc)" -LE 'slow|integration' -FS test_models -E "$EXCLUDE" \
-  --timeout 900 --output-on-failure)
+# Every test that is not `slow`, libtorch's included, but:
+# - Speech.EveryTrainingVariant...: its fingerprint (pitch, zero crossings, duration) sees
+#   espeak-ng's formant-only "max" variant differ by 0.0006 on arm64 against 0.006 on x86 (its
+#   threshold is 0.002): the lab's synthetic voices, not the headset's.
+# - the ALSA recovery tests, which read a PCM that runs on the wall clock with a 40 ms buffer:
+#   an emulated reader falls behind it (one run of three lost 865 frames to an overrun).
+# - the real-time goals (DaemonRealTime, DaemonSoak, and DaemonReadersIntegration's 30 +- 3 fps
+#   over a few seconds, which an emulated daemon catching up misses): they measure the
+#   emulator.
+# - the lab's model commands run as programs (meshtalk-lab animate, eval, eval-real,
+#   retarget, dub, model, quantcheck, bench; DaemonEval runs eval): each loads libtorch, 5 to
+#   55 s a test under qemu, 10 min in all, and none of it runs on a headset. Their code is
+#   tested in process above (runtime_test).
+# - shm_install: a host-side script that runs the installed tool (scripts/package.sh --arm64
+#   tests the arm64 install).
+# The programs the others start (meshtalkd, meshtalk) run under qemu too: without
+# binfmt_misc the host cannot exec an arm64 binary, so the tests prefix the emulator
+# (MT_TEST_EMULATOR, tests/support/subprocess.h).
+EXCLUDE='_NOT_BUILT$|^make_test_models$|^Speech\.EveryTrainingVariantSynthesisesAndChangesTheVoice$'
+EXCLUDE+='|^AlsaRecoveryTest\.|^DaemonRealTime\.|^DaemonSoak\.|^DaemonReadersIntegration\.'
+EXCLUDE+='|^Meshtalk(Animate|Eval|EvalReal|Retarget|Dub|Model|Quantcheck|Bench)\.|^DaemonEval\.'
+EXCLUDE+='|^shm_install$'
+(cd "$BUILD" && MT_TEST_EMULATOR="$(command -v qemu-aarch64) -L $SYSROOT" \
+  ctest -j "$(nproc)" -LE slow -FS test_models -E "$EXCLUDE" --timeout 900 --output-on-failure)
 # The int8 kernels on the CPU models qemu has: no dot product, dot product, and i8mm too
 # (native_test's Int8Matrix tests run every kernel the CPU reports), and on each the device
 # model file's animation against the one the native build made (reference_test).

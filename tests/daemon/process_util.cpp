@@ -52,8 +52,7 @@ std::unique_ptr<Child> Child::spawn(const std::string& program,
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
   posix_spawn_file_actions_adddup2(&fa, err[1], STDERR_FILENO);
-  std::vector<std::string> argv_s{program};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<std::string> argv_s = mt::testing::command_line(program, args);
   std::vector<char*> argv;
   for (auto& a : argv_s) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -71,7 +70,7 @@ std::unique_ptr<Child> Child::spawn(const std::string& program,
   posix_spawnattr_setsigmask(&attr, &none);
   posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
   std::unique_ptr<Child> c(new Child());
-  const int rc = ::posix_spawn(&c->pid_, program.c_str(), &fa, &attr, argv.data(), envp.data());
+  const int rc = ::posix_spawn(&c->pid_, argv[0], &fa, &attr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&fa);
   posix_spawnattr_destroy(&attr);
   ::close(out[1]);

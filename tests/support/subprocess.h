@@ -9,13 +9,31 @@
 
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "mt/core/clock.h"
 
 namespace mt::testing {
+
+// The command that starts `program args...`: itself, or, when the tests were cross-built and
+// run under an emulator, the emulator running it. Without binfmt_misc the host cannot exec a
+// foreign binary, so scripts/cross-arm64.sh sets MT_TEST_EMULATOR to the emulator's command
+// ("/usr/bin/qemu-aarch64 -L SYSROOT": an absolute path, words split at spaces).
+inline std::vector<std::string> command_line(const std::string& program,
+                                             const std::vector<std::string>& args) {
+  std::vector<std::string> argv;
+  if (const char* emulator = std::getenv("MT_TEST_EMULATOR"); emulator != nullptr) {
+    std::istringstream words(emulator);
+    for (std::string w; words >> w;) argv.push_back(w);
+  }
+  argv.push_back(program);
+  argv.insert(argv.end(), args.begin(), args.end());
+  return argv;
+}
 
 // One poll (up to `poll_ms`) of a child's stdout and stderr pipes, fds[0] and fds[1]: what
 // arrived goes to `append(which, data, size)` (0 stdout, 1 stderr); a pipe at its end is
@@ -50,8 +68,9 @@ inline Outcome run_program(const std::string& binary, const std::vector<std::str
   // Everything the child needs is made before fork(): other threads of the test (a writer,
   // a second command run with std::async) may hold the allocator's lock at that moment, and
   // the child may then only make async-signal-safe calls until execv.
-  std::vector<char*> argv{const_cast<char*>(binary.c_str())};
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  const std::vector<std::string> command = command_line(binary, args);
+  std::vector<char*> argv;
+  for (const auto& a : command) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   int out[2], err[2];
   if (::pipe(out) != 0 || ::pipe(err) != 0) return {};
@@ -61,7 +80,7 @@ inline Outcome run_program(const std::string& binary, const std::vector<std::str
     ::dup2(err[1], STDERR_FILENO);
     ::close(out[0]);
     ::close(err[0]);
-    ::execv(binary.c_str(), argv.data());
+    ::execv(argv[0], argv.data());
     ::_exit(127);
   }
   ::close(out[1]);
