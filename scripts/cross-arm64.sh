@@ -140,7 +140,8 @@ count_instructions() {  # seconds
     total=$(cat "$work/count")
     [ -z "$base" ] && base=$((total / frames))
     awk -v k="$kernel" -v t="$total" -v f="$frames" -v b="$base" 'BEGIN {
-      printf "  %-9s %12d (%d frames; %.2fx fewer than portable)\n", k, t / f, f, b / (t / f) }'
+      printf "  %-9s %12d (%d frames", k, t / f, f
+      if (k == "portable") print "; the baseline)"; else printf "; %.2fx fewer)\n", b / (t / f) }'
   done
   rm -rf "$work"
 }
