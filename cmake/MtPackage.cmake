@@ -43,7 +43,7 @@ Files: usr/share/meshtalk/template.ply usr/share/meshtalk/expressions.bin
 Copyright: 2020 USC Institute for Creative Technologies
 Comment: data of the ICT FaceKit face model: its neutral face and expression shapes
 License: Expat
-${mt_facekit_terms}")
+ ${mt_facekit_terms}")
 configure_file(${mt_deb_dir}/copyright.in ${mt_deb_out}/meshtalkd/copyright @ONLY)
 
 # /usr/share/doc/PACKAGE/{copyright,changelog.gz}, which Debian policy asks of every package.
