@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -391,14 +392,35 @@ def spawn(nproc: int, argv: List[str]) -> int:
     in its stream-redirect parsing, so this is the tested launcher here.)"""
     import torch.multiprocessing as mp
     from training import train as this   # importable name for the spawned processes
+    ctx = mp.start_processes(this._spawned, args=(nproc, _free_port(), argv), nprocs=nproc,
+                             join=False, start_method="spawn")
+
+    # A signal that ends this launcher (the recipe's SIGTERM, a closed terminal) ends its ranks
+    # too. Left running, they would go on writing the checkpoints a restarted run reads, and
+    # hold the CPU: two orphaned ranks once spun in gloo beside the real-time tests.
+    def end(signum, _frame):
+        raise SystemExit(128 + signum)
+    previous = {sig: signal.signal(sig, end) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        mp.spawn(this._spawned, args=(nproc, _free_port(), argv), nprocs=nproc, join=True)
+        while not ctx.join():
+            pass
     except mp.ProcessRaisedException as e:
         print(f"error: a rank failed: {e}", file=sys.stderr)
         return 1
     except mp.ProcessExitedException as e:
         print(f"error: a rank exited: {e}", file=sys.stderr)
         return 1
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for proc in ctx.processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in ctx.processes:
+            proc.join(10)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
     return 0
 
 

@@ -3,8 +3,10 @@ DistributedDataParallel runs with 2 CPU processes (gloo)."""
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -283,6 +285,46 @@ def test_ddp_two_cpu_processes_gloo(dataset_dir, tmp_path):
     assert ck["iter"] == 4 and ck["done"]
     assert len(ck["rng"]["torch"]) == 2          # one RNG state per rank
     assert all(np.isfinite(h["val"]) for h in ck["history"])
+
+
+def test_a_signal_to_the_launcher_ends_its_ranks(dataset_dir, tmp_path):
+    # The recipe ends a stage with SIGTERM to `training.train`; its spawned ranks must end
+    # with it (they once went on spinning in gloo, orphaned).
+    out = tmp_path / "term"
+    cmd = [sys.executable, "-m", "training.train", "step1", "--nproc", "2", "--config", "tiny",
+           "--data", str(dataset_dir), "--out", str(out), "--no-progress", "--device", "cpu",
+           "--set", "train.step1_iters=100000", "--set", "train.val_every=1000",
+           "--set", "train.ckpt_every=2", "--set", "train.threads=1", "--set", "train.batch=2"]
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    launcher = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+
+    def children():
+        found = []
+        for d in Path("/proc").iterdir():
+            try:
+                if d.name.isdigit() and f"PPid:\t{launcher.pid}\n" in (d / "status").read_text():
+                    found.append(int(d.name))
+            except OSError:
+                pass
+        return found
+    try:
+        deadline = time.time() + 120
+        while not (out / "step1.ckpt").exists():   # both ranks are training
+            assert launcher.poll() is None and time.time() < deadline, launcher.stderr.read()
+            time.sleep(0.2)
+        ranks = children()
+        assert len(ranks) >= 2, ranks
+        launcher.send_signal(signal.SIGTERM)
+        assert launcher.wait(timeout=30) == 128 + signal.SIGTERM
+        deadline = time.time() + 15
+        while any(Path(f"/proc/{pid}").exists() for pid in ranks) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in ranks if Path(f"/proc/{pid}").exists()], "ranks outlived it"
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
 
 
 def test_the_recipes_ranks_share_the_batch_and_a_share_that_does_not_divide_is_refused():
